@@ -1,0 +1,23 @@
+PYTHON ?= python3
+
+.PHONY: setup test lint generate bench check-generated clean
+
+setup:            ## install dyncodegen (editable) with its test dependencies
+	$(PYTHON) -m pip install -e '.[test]'
+
+test:             ## lint, then the whole test suite
+	$(PYTHON) -m ruff check src tests
+	$(PYTHON) -m pytest -q
+
+lint:
+	$(PYTHON) -m ruff check src tests
+
+generate:         ## regenerate generated/ from gen/*.toml
+	for r in gen/*.toml; do dyncodegen generate $$r || exit 1; done
+
+bench:            ## forward-dynamics timings against Pinocchio and CasADi
+	dyncodegen bench fivebar
+	dyncodegen bench fivebar_elastic
+
+clean:
+	dyncodegen cache clear

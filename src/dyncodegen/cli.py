@@ -1,0 +1,133 @@
+"""The ``dyncodegen`` command: list, generate, build, bench, cache."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from . import __version__
+from .errors import DyncodegenError
+
+
+def _versions() -> str:
+    import platform
+
+    parts = [f"dyncodegen {__version__}", f"python {platform.python_version()}"]
+    for mod in ("casadi", "numpy", "cffi", "jinja2"):
+        try:
+            parts.append(f"{mod} {__import__(mod).__version__}")
+        except ImportError:
+            parts.append(f"{mod} missing")
+    try:
+        from .build import compiler
+
+        parts.append(f"cc: {compiler()[1]}")
+    except DyncodegenError as exc:
+        parts.append(f"cc: {exc}")
+    return "\n".join(parts)
+
+
+def _list(_args: argparse.Namespace) -> int:
+    from .recipe import load_recipe, recipe_names
+
+    for name in recipe_names():
+        r = load_recipe(name)
+        print(f"{name:20s} {r.mechanism:10s} {'elastic' if r.elastic else 'rigid  '}  "
+              f"methods: {', '.join(r.methods):14s} {r.description}")
+    return 0
+
+
+def _generate(args: argparse.Namespace) -> int:
+    from .codegen import generate
+    from .recipe import REPO, load_recipe
+
+    recipe = load_recipe(args.variant)
+    out = Path(args.out) if args.out else REPO / "generated" / recipe.name
+    gen = generate(recipe)
+    paths = gen.write(out)
+    print(f"{recipe.name}: {len(paths)} files in {out} ({sum(len(t) for t in gen.files.values()) / 1024:.0f} KiB, "
+          f"{gen.seconds:.2f} s)")
+    return 0
+
+
+def _build(args: argparse.Namespace) -> int:
+    import shutil
+
+    from .build import build
+    from .recipe import REPO, load_recipe
+
+    recipe = load_recipe(args.variant)
+    res = build(recipe, log=print)
+    out = Path(args.out) if args.out else REPO / "generated" / recipe.name
+    out.mkdir(parents=True, exist_ok=True)
+    for src in sorted(res.sources.iterdir()):
+        dst = out / src.name
+        if not dst.exists() or dst.read_bytes() != src.read_bytes():
+            shutil.copyfile(src, dst)
+    state = "cache hit" if res.cache_hit else f"built (generate {res.generate_seconds:.2f} s, compile {res.compile_seconds:.2f} s)"
+    print(f"{recipe.name}: {state}; C in {out}; library in {res.directory}")
+    return 0
+
+
+def _cache(args: argparse.Namespace) -> int:
+    from .build import cache_root, clear_cache
+
+    if args.action == "clear":
+        print(f"removed {clear_cache()} cached builds from {cache_root()}")
+    else:
+        print(cache_root())
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from .bench import run
+
+    return run(args.variant, n_batch=args.n, repeats=args.repeats)
+
+
+def parser() -> argparse.ArgumentParser:
+    """The argument parser (exposed for tests and docs)."""
+    p = argparse.ArgumentParser(prog="dyncodegen", description="Generate, compile and run C for the direct "
+                                "dynamics of parallel manipulators.")
+    p.add_argument("--version", action="store_true", help="print the versions of dyncodegen, its dependencies "
+                   "and the C compiler")
+    sub = p.add_subparsers(dest="command", required=True)
+    s = sub.add_parser("list", help="list the recipes in gen/")
+    s.set_defaults(func=_list)
+    s = sub.add_parser("generate", help="generate C for a recipe into generated/VARIANT (or --out)")
+    s.add_argument("variant", help="recipe name in gen/ or path to a recipe TOML")
+    s.add_argument("--out", help="output folder (default: generated/<name>)")
+    s.set_defaults(func=_generate)
+    s = sub.add_parser("build", help="generate and compile a recipe (reuses the cache when nothing changed)")
+    s.add_argument("variant", help="recipe name in gen/ or path to a recipe TOML")
+    s.add_argument("--out", help="where to put the C (default: generated/<name>)")
+    s.set_defaults(func=_build)
+    s = sub.add_parser("bench", help="time forward dynamics against Pinocchio and CasADi")
+    s.add_argument("variant", nargs="?", default="fivebar")
+    s.add_argument("-n", type=int, default=10000, help="states in the batch (default 10000)")
+    s.add_argument("--repeats", type=int, default=7, help="repetitions; medians are reported (default 7)")
+    s.set_defaults(func=_bench)
+    s = sub.add_parser("cache", help="show or clear the build cache ($DYNCODEGEN_CACHE)")
+    s.add_argument("action", choices=["clear", "path"])
+    s.set_defaults(func=_cache)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: one-line reason and exit code 1 on a dyncodegen error."""
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["--version"]:
+        print(_versions())
+        return 0
+    args = parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (DyncodegenError, ValueError, FileNotFoundError) as exc:
+        # One line of reason; a build error keeps the compiler's own output below it.
+        print(f"dyncodegen {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,27 @@
+"""Mechanism descriptions and the registry of robot builders."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping
+
+from . import fivebar
+from .params import ParamSpec
+from .parts import Body, Chain, Joint, Mechanism, Platform
+
+
+@dataclass(frozen=True)
+class Builder:
+    """How to make one kind of robot: its parameters and a function from them to parts."""
+
+    kind: str
+    parameters: Callable[[bool], tuple[ParamSpec, ...]]
+    build: Callable[[Mapping[str, Any], bool, str], Mechanism]
+    doc: str
+
+
+BUILDERS: dict[str, Builder] = {
+    "fivebar": Builder("fivebar", fivebar.parameters, fivebar.build, "planar five-bar, point end effector"),
+}
+
+__all__ = ["BUILDERS", "Body", "Builder", "Chain", "Joint", "Mechanism", "ParamSpec", "Platform"]

@@ -1,0 +1,108 @@
+"""The planar FIVE-BAR: two RR chains from base joints at (-a, 0) and (a, 0) meeting at a
+point end effector; optionally a lateral elastic deflection at each elbow.
+
+Conventions (see docs/conventions.md): vertical xy-plane, gravity along -y; ``qa_i`` is the
+absolute angle of upper arm i from +x; ``qe_i`` the elbow's deflection along the arm's left
+normal; ``qp_i`` the lower arm's angle relative to the undeflected upper arm.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping, Sequence
+
+import casadi as ca
+
+from .params import ParamSpec
+from .parts import Body, Chain, Joint, Mechanism, Platform
+
+RIGID_PARAMS = (
+    ParamSpec("a", "m", "positive", "half distance between the base joints"),
+    ParamSpec("l1", "m", "positive", "upper arm length"),
+    ParamSpec("l2", "m", "positive", "lower arm length"),
+    ParamSpec("m1", "kg", "nonnegative", "upper arm mass"),
+    ParamSpec("m2", "kg", "nonnegative", "lower arm mass"),
+    ParamSpec("me", "kg", "positive", "end-effector point mass"),
+    ParamSpec("Jm", "kg m^2", "nonnegative", "rotor inertia on each drive"),
+    ParamSpec("mj", "kg", "nonnegative", "elbow point mass"),
+    ParamSpec("g", "m/s^2", "nonnegative", "gravity, along -y"),
+)
+ELASTIC_PARAMS = RIGID_PARAMS + (
+    ParamSpec("c", "N/m", "positive", "lateral stiffness of each upper arm at the elbow"),
+    ParamSpec("d", "N s/m", "nonnegative", "lateral damping of each upper arm at the elbow"),
+)
+
+
+def parameters(elastic: bool) -> tuple[ParamSpec, ...]:
+    """The parameters a five-bar recipe must give, all of them."""
+    return ELASTIC_PARAMS if elastic else RIGID_PARAMS
+
+
+def _rod(name: str, mass: Any, length: Any) -> Body:
+    """A slender rod along local +x from the joint, centre of mass at half length."""
+    i_t = mass * length**2 / 12.0
+    return Body(name, mass, (length / 2.0, 0.0, 0.0), ((0.0, 0.0, 0.0), (0.0, i_t, 0.0), (0.0, 0.0, i_t)))
+
+
+def _chain(i: int, side: float, p: Mapping[str, Any], elastic: bool) -> Chain:
+    rotor = Body(f"rotor_{i}", 0.0, (0.0, 0.0, 0.0), ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, p["Jm"])))
+    # The elbow mass sits at the upper arm's end; in the elastic chain it rides on the
+    # deflection joint, whose frame starts there.
+    elbow = Body(f"elbow_{i}", p["mj"], (0.0, 0.0, 0.0) if elastic else (p["l1"], 0.0, 0.0))
+    upper = Joint(f"qa_{i}", "revolute", "actuated", origin=(side * p["a"], 0.0, 0.0),
+                  bodies=(rotor, _rod(f"upper_{i}", p["m1"], p["l1"])) + (() if elastic else (elbow,)))
+    joints = [upper]
+    if elastic:
+        joints.append(Joint(f"qe_{i}", "prismatic", "elastic", axis=(0.0, 1.0, 0.0),
+                            origin=(p["l1"], 0.0, 0.0), bodies=(elbow,)))
+    joints.append(Joint(f"qp_{i}", "revolute", "passive", origin=(0.0 if elastic else p["l1"], 0.0, 0.0),
+                        bodies=(_rod(f"lower_{i}", p["m2"], p["l2"]),)))
+    k = ((p["c"],),) if elastic else ()
+    d = ((p["d"],),) if elastic else ()
+    return Chain(f"chain_{i}", tuple(joints), tip=(p["l2"], 0.0, 0.0), stiffness=k, damping=d)
+
+
+def build(p: Mapping[str, Any], elastic: bool, name: str = "fivebar") -> Mechanism:
+    """The five-bar's parts from its parameters (floats or CasADi symbols)."""
+    chains = (_chain(1, -1.0, p, elastic), _chain(2, 1.0, p, elastic))
+    independent = ("qa_1", "qe_1", "qa_2", "qe_2") if elastic else ("qa_1", "qa_2")
+    home = (2.1, 0.0, 1.0, 0.0) if elastic else (2.1, 1.0)
+
+    def closed_form(qi: Sequence[Any]) -> tuple[list[Any], list[Any]]:
+        return _assemble(p, elastic, qi)
+
+    return Mechanism(
+        name=name, dim=2, chains=chains, platform=Platform("point", p["me"]),
+        gravity=(0.0, -p["g"], 0.0), independent=independent, home=home,
+        assemble_closed_form=closed_form,
+        notes={"X": "the end effector point X is the tip of chain 1",
+               "assembly": "elbows outwards: the end effector lies to the left of the line "
+                           "from elbow 1 to elbow 2 (above it in the usual workspace)"},
+    )
+
+
+def _assemble(p: Mapping[str, Any], elastic: bool, qi: Sequence[Any]) -> tuple[list[Any], list[Any]]:
+    """Tree coordinates from the independent ones by circle intersection (elbows out).
+
+    Returns the tree coordinates and one margin, ``l2^2 - (d/2)^2`` scaled by ``1/l2^2``
+    (d: elbow distance), which is > 0 exactly when the two lower arms can meet.
+    """
+    if elastic:
+        qa1, qe1, qa2, qe2 = qi
+    else:
+        (qa1, qa2), qe1, qe2 = qi, 0.0, 0.0
+    u1 = ca.vertcat(ca.cos(qa1), ca.sin(qa1))
+    u2 = ca.vertcat(ca.cos(qa2), ca.sin(qa2))
+    n1 = ca.vertcat(-u1[1], u1[0])
+    n2 = ca.vertcat(-u2[1], u2[0])
+    e1 = ca.vertcat(-p["a"], 0.0) + p["l1"] * u1 + qe1 * n1
+    e2 = ca.vertcat(p["a"], 0.0) + p["l1"] * u2 + qe2 * n2
+    dv = e2 - e1
+    d2 = ca.dot(dv, dv)
+    h2 = p["l2"] ** 2 - d2 / 4.0
+    h = ca.sqrt(ca.fmax(h2, 0.0) / d2)
+    x = (e1 + e2) / 2.0 + h * ca.vertcat(-dv[1], dv[0])
+    v1, v2 = x - e1, x - e2
+    qp1 = ca.atan2(u1[0] * v1[1] - u1[1] * v1[0], ca.dot(u1, v1))
+    qp2 = ca.atan2(u2[0] * v2[1] - u2[1] * v2[0], ca.dot(u2, v2))
+    q = [qa1, qe1, qp1, qa2, qe2, qp2] if elastic else [qa1, qp1, qa2, qp2]
+    return q, [h2 / p["l2"] ** 2]

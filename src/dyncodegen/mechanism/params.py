@@ -1,0 +1,26 @@
+"""Parameter specifications: name, unit, the physical bound it must satisfy, meaning."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+Bound = Literal["positive", "nonnegative", "any"]
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One physical parameter a builder needs."""
+
+    name: str
+    unit: str
+    bound: Bound
+    doc: str
+
+    def violation(self, value: float) -> str | None:
+        """Why ``value`` is not physical for this parameter, or None if it is."""
+        if self.bound == "positive" and not value > 0:
+            return f"must be > 0 ({self.doc}, {self.unit}), got {value!r}"
+        if self.bound == "nonnegative" and not value >= 0:
+            return f"must be >= 0 ({self.doc}, {self.unit}), got {value!r}"
+        return None

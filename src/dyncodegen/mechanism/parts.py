@@ -1,0 +1,134 @@
+"""The mechanism description: joints, bodies, chains and a platform, as plain data.
+
+No dynamics lives here. A robot builder (e.g. ``mechanism/fivebar.py``) turns recipe
+parameters into these parts; ``chain.py`` and ``closure.py`` derive everything else.
+Numbers may be floats or CasADi SX symbols (parameters stay first-class).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Literal, Sequence
+
+Vec3 = tuple[Any, Any, Any]
+Mat3 = tuple[Vec3, Vec3, Vec3]
+IDENTITY: Mat3 = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+ZERO3: Vec3 = (0.0, 0.0, 0.0)
+
+Role = Literal["actuated", "elastic", "passive"]
+JointKind = Literal["revolute", "prismatic"]
+
+
+@dataclass(frozen=True)
+class Body:
+    """A rigid body fixed in the frame of the joint before it.
+
+    ``com`` is the centre of mass in that frame; ``inertia`` is the 3x3 inertia tensor
+    about the centre of mass, in that frame's axes.
+    """
+
+    name: str
+    mass: Any
+    com: Vec3 = ZERO3
+    inertia: Mat3 = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One degree of freedom: a fixed placement from the previous frame, then a motion.
+
+    The placement (``origin`` translation, then ``rotation``) is applied first; the joint
+    then rotates about, or translates along, ``axis`` (unit vector in the placed frame).
+    Bodies listed here move with the frame after the joint.
+    """
+
+    name: str
+    kind: JointKind
+    role: Role
+    axis: Vec3 = (0.0, 0.0, 1.0)
+    origin: Vec3 = ZERO3
+    rotation: Mat3 = IDENTITY
+    bodies: tuple[Body, ...] = ()
+
+
+@dataclass(frozen=True)
+class Chain:
+    """A serial chain from the base to its cut point on the end effector/platform.
+
+    ``tip`` is the cut point in the frame of the last joint. ``stiffness`` and
+    ``damping`` are square matrices over the chain's elastic coordinates, in the order
+    the elastic joints appear (generalized force ``-K q_e - D dq_e``).
+    """
+
+    name: str
+    joints: tuple[Joint, ...]
+    tip: Vec3 = ZERO3
+    stiffness: tuple[tuple[Any, ...], ...] = ()
+    damping: tuple[tuple[Any, ...], ...] = ()
+
+    @property
+    def n(self) -> int:
+        """Number of coordinates of the chain."""
+        return len(self.joints)
+
+    def indices(self, role: Role) -> list[int]:
+        """Positions (within the chain) of the coordinates with the given role."""
+        return [k for k, j in enumerate(self.joints) if j.role == role]
+
+
+PlatformKind = Literal["point"]
+
+
+@dataclass(frozen=True)
+class Platform:
+    """The end effector where the chains meet.
+
+    ``point``: a point mass with no coordinates of its own; its position X is the tip of
+    the first chain, and every other chain's tip is constrained to it.
+    """
+
+    kind: PlatformKind
+    mass: Any
+    name: str = "ee"
+
+
+@dataclass
+class Mechanism:
+    """A parallel mechanism: chains from a base, meeting at a platform.
+
+    ``dim`` is the task-space dimension m (2 planar, 3 spatial): the closure acts on the
+    first ``dim`` components of the cut points. ``independent`` names the tree
+    coordinates used as L-D'A coordinates and as input of ``assemble``.
+    ``assemble_closed_form`` optionally maps (symbolic) independent coordinates to
+    (tree coordinates, feasibility margins that must stay > 0).
+    """
+
+    name: str
+    dim: int
+    chains: tuple[Chain, ...]
+    platform: Platform
+    gravity: Vec3
+    independent: tuple[str, ...]
+    home: tuple[float, ...]
+    assemble_closed_form: Callable[[Sequence[Any]], tuple[list[Any], list[Any]]] | None = None
+    notes: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def coordinates(self) -> list[str]:
+        """Names of all tree coordinates, chain by chain."""
+        return [j.name for c in self.chains for j in c.joints]
+
+    @property
+    def actuated(self) -> list[str]:
+        """Names of the actuated coordinates, in input order of ``tau``."""
+        return [j.name for c in self.chains for j in c.joints if j.role == "actuated"]
+
+    @property
+    def elastic(self) -> list[str]:
+        """Names of the elastic coordinates."""
+        return [j.name for c in self.chains for j in c.joints if j.role == "elastic"]
+
+    @property
+    def n_ext(self) -> int:
+        """Length of the external force vector on the platform."""
+        return self.dim

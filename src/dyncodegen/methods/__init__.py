@@ -1,0 +1,18 @@
+"""Direct-dynamics methods. Each maps a ``Tree`` to the same outputs:
+``ddq`` (tree accelerations), ``f_cut`` (force each chain exerts on the platform, stacked)
+and ``cond`` (condition estimates of every matrix it inverts). Methods never name a robot.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from ..closure import Tree
+from . import lda, scdd
+
+Outputs = dict[str, object]
+METHODS: dict[str, Callable[[Tree], Outputs]] = {"lda": lda.forward, "scdd": scdd.forward}
+DOCS: dict[str, str] = {
+    "lda": "Lagrange-D'Alembert: projection onto the independent coordinates, one solve of size n_c",
+    "scdd": "exact SCDD: chain-wise solves, one solve on the platform, no lag",
+}

@@ -1,0 +1,24 @@
+"""Pieces every method shares."""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from .. import linalg
+from ..closure import Tree
+
+
+def cut_forces_from_chains(tree: Tree, ddq: ca.SX) -> tuple[ca.SX, list[ca.SX]]:
+    """f_i from each chain's actuated and passive rows: J_ap^T f_i = (tau - M ddq - h)_ap."""
+    forces, conds = [], []
+    for cm, sl in zip(tree.chains, tree.slices):
+        tau_i = ca.SX.zeros(cm.chain.n, 1)
+        for k, gk in enumerate(sl):
+            if gk in tree.actuated:
+                tau_i[k] = tree.tau[tree.actuated.index(gk)]
+        resid = tau_i - ca.mtimes(cm.M, ddq[sl]) - cm.h - cm.spring
+        rows = cm.chain.indices("actuated") + cm.chain.indices("passive")
+        inv, cond = linalg.small_inverse(cm.J[:, rows].T)
+        forces.append(ca.mtimes(inv, resid[rows]))
+        conds.append(cond)
+    return ca.vertcat(*forces), conds

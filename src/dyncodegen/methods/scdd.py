@@ -1,0 +1,58 @@
+"""Exact SCDD (method.md section 4): the chapter's split into small chain solves, with the
+loop closed exactly through the platform instead of lagged.
+
+Per chain: r''_i = b_i - A_i f_i with A_i = J M^-1 J', b_i = J M^-1 (tau - h) + J' dq.
+Platform: (M_X + sum G' L G) X'' = w - h_X + sum G' L (b - g), L = A^-1;
+then f_i = L_i (b_i - G_i X'' - g_i) and q''_i = M_i^-1 (tau - h - J' f_i).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from .. import linalg
+from ..closure import Tree
+
+
+def forward(tree: Tree) -> dict[str, object]:
+    """Tree accelerations, cut forces and condition estimates by exact SCDD."""
+    conds: list[ca.SX] = []
+    parts = []
+    m = tree.mech.dim
+    lhs = tree.M_X
+    rhs_x = tree.f_ext - tree.h_X
+    for cm, sl, G, g in zip(tree.chains, tree.slices, tree.G, tree.g_vp):
+        tau_i = ca.SX.zeros(cm.chain.n, 1)
+        for k, gk in enumerate(sl):
+            if gk in tree.actuated:
+                tau_i[k] = tree.tau[tree.actuated.index(gk)]
+        sol, c_m = linalg.ldl_solve(cm.M, ca.horzcat(tau_i - cm.h - cm.spring, cm.J.T))
+        a0, MiJt = sol[:, 0], sol[:, 1:]
+        A = _sym_jmj(cm.J, MiJt, m)
+        b = ca.mtimes(cm.J, a0) + cm.Jdot_dq
+        L, c_a = linalg.small_inverse(A)
+        GL = ca.mtimes(G.T, L)
+        lhs = lhs + ca.mtimes(GL, G)
+        rhs_x = rhs_x + ca.mtimes(GL, b - g)
+        parts.append((sl, a0, MiJt, b, L, G, g))
+        conds += [c_m, c_a]
+    ddX, c_x = linalg.ldl_solve(lhs, rhs_x)
+    conds.append(c_x)
+    ddq = ca.SX.zeros(tree.nq, 1)
+    forces = []
+    for sl, a0, MiJt, b, L, G, g in parts:
+        f = ca.mtimes(L, b - ca.mtimes(G, ddX) - g)
+        ddq[sl] = a0 - ca.mtimes(MiJt, f)
+        forces.append(f)
+    return {"ddq": ddq, "f_cut": ca.vertcat(*forces), "cond": ca.vertcat(*conds)}
+
+
+def _sym_jmj(J: ca.SX, MiJt: ca.SX, m: int) -> ca.SX:
+    """A = J M^-1 J' (symmetric), each entry once."""
+    A = ca.SX.zeros(m, m)
+    for i in range(m):
+        for j in range(i + 1):
+            e = ca.dot(J[i, :].T, MiJt[:, j])
+            A[i, j] = e
+            A[j, i] = e
+    return A

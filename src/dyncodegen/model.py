@@ -1,0 +1,163 @@
+"""A recipe's symbolic model: every CasADi function that will be emitted, with its docs.
+
+This is the one place that decides which functions exist and what they check, so the
+code generator, the op counter and the Python runtime read the same description.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+
+from . import linalg
+from .closure import Tree, build_tree
+from .mechanism.parts import Mechanism
+from .methods import DOCS, METHODS
+from .methods.lda import mass_matrix
+
+
+@dataclass(frozen=True)
+class Port:
+    """One input or output of a function: its name, length and meaning."""
+
+    name: str
+    size: int
+    doc: str
+
+
+@dataclass
+class FunctionSpec:
+    """A CasADi function to emit plus what the C wrapper checks on its outputs.
+
+    ``check`` maps an output name to a kind: ``cond`` (each entry must lie in
+    [0, COND_MAX]), ``margin`` (each entry must be > 0), ``closure`` (entry 0 must be
+    <= CLOSURE_TOL * entry 1).
+    """
+
+    name: str
+    function: ca.Function
+    inputs: list[Port]
+    outputs: list[Port]
+    doc: str
+    check: dict[str, str] = field(default_factory=dict)
+
+
+@dataclass
+class SymbolicModel:
+    """Everything generated for one recipe."""
+
+    mech: Mechanism
+    tree: Tree
+    functions: dict[str, FunctionSpec]
+    methods: list[str]
+
+
+def _function(name: str, inputs: list[tuple[Port, ca.SX]], outputs: list[tuple[Port, ca.SX]],
+              doc: str, check: dict[str, str] | None = None) -> FunctionSpec:
+    """A CasADi function over dense outputs after common-subexpression elimination."""
+    outs = ca.cse([ca.densify(e) for _, e in outputs])
+    fn = ca.Function(name, [e for _, e in inputs], outs,
+                     [p.name for p, _ in inputs], [p.name for p, _ in outputs])
+    return FunctionSpec(name, fn, [p for p, _ in inputs], [p for p, _ in outputs], doc, check or {})
+
+
+def build_model(mech: Mechanism, methods: list[str]) -> SymbolicModel:
+    """All functions of a mechanism: forward per method, inverse, assemble, closure, ..."""
+    t = build_tree(mech)
+    nq, nu, nf, nc = t.nq, len(mech.actuated), mech.n_ext, len(mech.independent)
+    n_cut = len(mech.chains) * mech.dim
+    p_q = Port("q", nq, "tree coordinates")
+    p_dq = Port("dq", nq, "tree coordinate rates")
+    p_tau = Port("tau", nu, "drive torques/forces on the actuated coordinates")
+    p_f = Port("f_ext", nf, "external force on the end effector/platform")
+    fns: dict[str, FunctionSpec] = {}
+    for meth in methods:
+        out = METHODS[meth](t)
+        cond = out["cond"]
+        fns[f"forward_{meth}"] = _function(
+            f"forward_{meth}", [(p_q, t.q), (p_dq, t.dq), (p_tau, t.tau), (p_f, t.f_ext)],
+            [(Port("ddq", nq, "tree accelerations"), out["ddq"]),
+             (Port("f_cut", n_cut, "force each chain exerts on the end effector, stacked"), out["f_cut"]),
+             (Port("cond", int(cond.numel()), "condition estimates of the inverted matrices"), cond)],
+            DOCS[meth], {"cond": "cond"})
+    fns["inverse"] = _inverse(t, p_q, p_dq, p_f)
+    fns["assemble"] = _assemble(t, nc)
+    fns["closure_error"] = _function(
+        "closure_error", [(p_q, t.q)],
+        [(Port("err", 1, "largest distance between a chain's cut point and its platform point"),
+          _closure_distance(t))], "closure error")
+    W, _, conds = t.projection()
+    fns["mass_matrix"] = _function(
+        "mass_matrix", [(p_q, t.q)],
+        [(Port("Mc", nc * nc, "projected mass matrix W' M W on the independent coordinates, "
+                              "column-major"), ca.vec(mass_matrix(t))),
+         (Port("cond", len(conds), "condition estimates"), ca.vertcat(*conds))],
+        "L-D'A mass matrix", {"cond": "cond"})
+    kin = sum(c.kinetic for c in t.chains) + 0.5 * ca.dot(ca.mtimes(t.P, t.dq), ca.mtimes(t.M_X, ca.mtimes(t.P, t.dq)))
+    pot = sum(c.potential for c in t.chains) - ca.dot(ca.mtimes(t.M_X, ca.vertcat(*mech.gravity[: mech.dim])), t.X)
+    fns["energy"] = _function(
+        "energy", [(p_q, t.q), (p_dq, t.dq)],
+        [(Port("energy", 2, "kinetic, potential (gravity and springs) energy"), ca.vertcat(kin, pot))],
+        "energy")
+    return SymbolicModel(mech, t, fns, list(methods))
+
+
+def _closure_distance(t: Tree) -> ca.SX:
+    m = t.mech.dim
+    d = [ca.norm_2(t.c[k * m:(k + 1) * m]) for k in range(t.c.numel() // m)]
+    out = d[0]
+    for e in d[1:]:
+        out = ca.fmax(out, e)
+    return out
+
+
+def _inverse(t: Tree, p_q: Port, p_dq: Port, p_f: Port) -> FunctionSpec:
+    """Drive torques (and the elastic rows' residual) that produce given accelerations.
+
+    Solves W' [S_a S_e] [tau; r_e] = W' (M_t ddq + h_t - P' f_ext); r_e is the generalized
+    force the elastic coordinates would need (zero when ddq came from ``forward``).
+    """
+    ddq = ca.SX.sym("ddq", t.nq)
+    W, _, _ = t.projection()
+    Mt, ht = t.tree_mass_bias()
+    sel = t.actuated + t.elastic
+    S = ca.SX.zeros(t.nq, len(sel))
+    for k, i in enumerate(sel):
+        S[i, k] = 1.0
+    E = ca.mtimes(W.T, S)
+    rhs = ca.mtimes(W.T, ca.mtimes(Mt, ddq) + ht - ca.mtimes(t.P.T, t.f_ext))
+    sol, conds = linalg.block_inverse_solve(E, rhs)
+    acc = ca.mtimes(t.C, ddq) + t.Cdot_dq
+    scale = 1.0 + ca.norm_inf(ca.fabs(t.C) @ ca.fabs(ddq)) + ca.norm_inf(t.Cdot_dq)
+    nu, ne = len(t.actuated), len(t.elastic)
+    return _function(
+        "inverse", [(p_q, t.q), (p_dq, t.dq), (Port("ddq", t.nq, "tree accelerations"), ddq), (p_f, t.f_ext)],
+        [(Port("tau", nu, "drive torques/forces"), sol[:nu]),
+         (Port("residual", ne, "generalized force the elastic rows would need"), sol[nu:]),
+         (Port("closure", 2, "acceleration-level closure residual and its scale"),
+          ca.vertcat(ca.norm_inf(acc), scale)),
+         (Port("cond", len(conds), "condition estimates"), ca.vertcat(*conds))],
+        "inverse dynamics of the closed mechanism", {"closure": "closure", "cond": "cond"})
+
+
+def _assemble(t: Tree, nc: int) -> FunctionSpec:
+    """Tree coordinates and rates from the independent ones (closed form, then W)."""
+    mech = t.mech
+    if mech.assemble_closed_form is None:
+        raise NotImplementedError(f"{mech.name}: assembly without a closed form")
+    qi = ca.SX.sym("q_ind", nc)
+    dqi = ca.SX.sym("dq_ind", nc)
+    q_list, margins = mech.assemble_closed_form([qi[k] for k in range(nc)])
+    q = ca.vertcat(*q_list)
+    W, _, conds = t.projection()
+    Wf = ca.Function("W", [t.q], [W, ca.vertcat(*conds)])
+    Wq, cq = Wf(q)
+    return _function(
+        "assemble", [(Port("q_ind", nc, "independent coordinates"), qi),
+                     (Port("dq_ind", nc, "independent coordinate rates"), dqi)],
+        [(Port("q", t.nq, "tree coordinates"), q), (Port("dq", t.nq, "tree coordinate rates"), ca.mtimes(Wq, dqi)),
+         (Port("margin", len(margins), "assembly margins, > 0 where the closure has a solution"),
+          ca.vertcat(*margins)),
+         (Port("cond", int(cq.numel()), "condition estimates"), cq)],
+        "position and velocity closure", {"margin": "margin", "cond": "cond"})

@@ -1,0 +1,203 @@
+"""The Python API: a ``Mechanism`` over one recipe's compiled library.
+
+Arguments are converted to contiguous float64 arrays and their shapes checked here, so C
+never reads or writes past a buffer; finiteness, conditioning and closure are checked in C
+and reported through its status codes, which become Python exceptions naming the argument
+or the reason.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from . import build as _build
+from .errors import AssemblyError, StatusError
+from .recipe import Recipe, load_recipe
+
+_STATUS_NONFINITE_INPUT = 2
+_STATUS_NO_ASSEMBLY = 4
+_STATUS_CLOSURE = 5
+
+
+def load(name: str | Path, params: Mapping[str, Any] | None = None, log: Any = None) -> "Mechanism":
+    """Load a recipe (name in gen/ or path), build or reuse its library, return a Mechanism."""
+    recipe = load_recipe(name, params)
+    res = _build.build(recipe, log=log)
+    return Mechanism(recipe, res)
+
+
+def _vec(x: Any, n: int, name: str) -> np.ndarray:
+    a = np.ascontiguousarray(x, dtype=np.float64)
+    if a.shape != (n,):
+        raise ValueError(f"{name}: expected a vector of length {n}, got shape {a.shape}")
+    return a
+
+
+def _mat(x: Any, n: int, name: str, rows: int | None = None) -> np.ndarray:
+    a = np.ascontiguousarray(x, dtype=np.float64)
+    if a.ndim != 2 or a.shape[1] != n or (rows is not None and a.shape[0] != rows):
+        want = f"({rows if rows is not None else 'N'}, {n})"
+        raise ValueError(f"{name}: expected an array of shape {want}, got shape {a.shape}")
+    return a
+
+
+class Mechanism:
+    """A compiled mechanism: forward and inverse dynamics, closure, mass matrix, energy."""
+
+    def __init__(self, recipe: Recipe, res: _build.BuildResult) -> None:
+        self.recipe = recipe
+        self.build_info = res
+        self.description: dict[str, Any] = json.loads((res.sources / f"{recipe.name}.json").read_text())
+        mod = _build.load_module(res)
+        self._ffi, self._lib = mod.ffi, mod.lib
+        d = self.description
+        self.name: str = recipe.name
+        self.coordinates: list[str] = d["coordinates"]
+        self.independent: list[str] = d["independent"]
+        self.actuated: list[str] = d["actuated"]
+        self.elastic: list[str] = d["elastic_coordinates"]
+        self.home = np.array(d["home"], dtype=float)
+        self.methods: list[str] = d["methods"]
+        self.params: dict[str, float] = dict(recipe.parameters)
+        self.nq, self.ni, self.nu, self.nf, self.ne = d["nq"], d["ni"], d["nu"], d["nf"], d["ne"]
+        self.ncut = d["ncut"]
+        self._work = np.zeros(d["work_size"])
+        self._pw = self._ffi.from_buffer("double[]", self._work)
+        self._fn = {f["name"]: getattr(self._lib, f"{self.name}_{f['name']}") for f in d["functions"]}
+        self._fn.update({f["name"] + "_batch": getattr(self._lib, f"{self.name}_{f['name']}_batch")
+                         for f in d["functions"]})
+        self._symbolic: Any = None
+
+    def __repr__(self) -> str:
+        return f"<Mechanism {self.name}: {self.nq} tree coordinates, methods {', '.join(self.methods)}>"
+
+    # -- helpers -------------------------------------------------------------------------------
+    def _p(self, a: np.ndarray | None) -> Any:
+        return self._ffi.NULL if a is None else self._ffi.from_buffer("double[]", a)
+
+    def _raise(self, fn: str, status: int, named: dict[str, np.ndarray], index: int | None = None) -> None:
+        msg = self._ffi.string(self._lib.__getattribute__(f"{self.name}_status_string")(status)).decode()
+        if status == _STATUS_NONFINITE_INPUT:
+            bad = [k for k, v in named.items() if v is not None and not np.all(np.isfinite(v))]
+            at = f" (state {index})" if index is not None else ""
+            raise ValueError(f"{fn}: {', '.join(bad) or 'an input'} contains NaN or inf{at}")
+        if status == _STATUS_NO_ASSEMBLY:
+            raise AssemblyError(f"{fn}: {msg}" + (f" (state {index})" if index is not None else ""))
+        if status == _STATUS_CLOSURE:
+            raise ValueError(f"{fn}: ddq {msg}" + (f" (state {index})" if index is not None else ""))
+        raise StatusError(fn, status, msg, index)
+
+    def _method(self, method: str) -> str:
+        if method not in self.methods:
+            raise ValueError(f"method: {method!r} is not generated for {self.name} (have: {', '.join(self.methods)})")
+        return f"forward_{method}"
+
+    def symbolic(self) -> Any:
+        """The CasADi model (built on first use), for ``backend='casadi'``."""
+        if self._symbolic is None:
+            from .model import build_model
+
+            self._symbolic = build_model(self.recipe.mechanism_parts(), self.recipe.methods)
+        return self._symbolic
+
+    # -- API ------------------------------------------------------------------------------------
+    def assemble(self, q_ind: Any, dq_ind: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Tree coordinates and rates consistent with the closure, from the independent ones."""
+        qi, dqi = _vec(q_ind, self.ni, "q_ind"), _vec(dq_ind, self.ni, "dq_ind")
+        q, dq = np.empty(self.nq), np.empty(self.nq)
+        st = self._fn["assemble"](self._p(qi), self._p(dqi), self._p(q), self._p(dq), self._pw)
+        if st:
+            self._raise("assemble", st, {"q_ind": qi, "dq_ind": dqi})
+        return q, dq
+
+    def forward(self, method: str, q: Any, dq: Any, tau: Any, f_ext: Any = None, backend: str = "c",
+                return_forces: bool = False) -> Any:
+        """Tree accelerations (and, with ``return_forces``, the cut forces) by ``method``."""
+        fn = self._method(method)
+        q, dq, tau = _vec(q, self.nq, "q"), _vec(dq, self.nq, "dq"), _vec(tau, self.nu, "tau")
+        fe = None if f_ext is None else _vec(f_ext, self.nf, "f_ext")
+        if backend == "casadi":
+            out = self.symbolic().functions[fn].function(q, dq, tau, np.zeros(self.nf) if fe is None else fe)
+            ddq, fc = np.array(out[0]).ravel(), np.array(out[1]).ravel()
+            return (ddq, fc) if return_forces else ddq
+        if backend != "c":
+            raise ValueError(f"backend: expected 'c' or 'casadi', got {backend!r}")
+        ddq = np.empty(self.nq)
+        fc = np.empty(self.ncut) if return_forces else None
+        ffi = self._ffi
+        st = self._fn[fn](ffi.from_buffer("double[]", q), ffi.from_buffer("double[]", dq),
+                          ffi.from_buffer("double[]", tau), self._p(fe), ffi.from_buffer("double[]", ddq),
+                          self._p(fc), self._pw)
+        if st:
+            self._raise(fn, st, {"q": q, "dq": dq, "tau": tau, "f_ext": fe})
+        return (ddq, fc) if return_forces else ddq
+
+    def forward_batch(self, method: str, Q: Any, dQ: Any, TAU: Any, F_EXT: Any = None,
+                      return_forces: bool = False) -> Any:
+        """Accelerations of N states in one C call; rows are states."""
+        fn = self._method(method)
+        Q = _mat(Q, self.nq, "Q")
+        n = Q.shape[0]
+        dQ, TAU = _mat(dQ, self.nq, "dQ", n), _mat(TAU, self.nu, "TAU", n)
+        FE = None if F_EXT is None else _mat(F_EXT, self.nf, "F_EXT", n)
+        ddq = np.empty((n, self.nq))
+        fc = np.empty((n, self.ncut)) if return_forces else None
+        failed = self._ffi.new("size_t *")
+        st = self._fn[fn + "_batch"](n, self._p(Q), self._p(dQ), self._p(TAU), self._p(FE), self._p(ddq),
+                                     self._p(fc), self._pw, failed)
+        if st:
+            k = int(failed[0])
+            self._raise(fn + "_batch", st, {"Q": Q[k], "dQ": dQ[k], "TAU": TAU[k],
+                                            "F_EXT": None if FE is None else FE[k]}, k)
+        return (ddq, fc) if return_forces else ddq
+
+    def inverse(self, q: Any, dq: Any, ddq: Any, f_ext: Any = None, return_residual: bool = False) -> Any:
+        """Drive torques producing the (closure-consistent) accelerations ``ddq``.
+
+        Elastic models: tau comes from the actuated rows; ``return_residual`` also returns the
+        generalized force the elastic rows would need (zero when ddq came from ``forward``).
+        """
+        q, dq, ddq = _vec(q, self.nq, "q"), _vec(dq, self.nq, "dq"), _vec(ddq, self.nq, "ddq")
+        fe = None if f_ext is None else _vec(f_ext, self.nf, "f_ext")
+        tau = np.empty(self.nu)
+        args = [self._p(q), self._p(dq), self._p(ddq), self._p(fe), self._p(tau)]
+        res = np.empty(self.ne) if self.ne else None
+        if self.ne:
+            args.append(self._p(res))
+        st = self._fn["inverse"](*args, self._pw)
+        if st:
+            self._raise("inverse", st, {"q": q, "dq": dq, "ddq": ddq, "f_ext": fe})
+        if return_residual:
+            return tau, (res if res is not None else np.empty(0))
+        return tau
+
+    def closure_error(self, q: Any) -> float:
+        """Largest distance between a chain's cut point and the end effector point."""
+        q = _vec(q, self.nq, "q")
+        out = np.empty(1)
+        st = self._fn["closure_error"](self._p(q), self._p(out), self._pw)
+        if st:
+            self._raise("closure_error", st, {"q": q})
+        return float(out[0])
+
+    def mass_matrix(self, q: Any) -> np.ndarray:
+        """The L-D'A mass matrix W' M W on the independent coordinates."""
+        q = _vec(q, self.nq, "q")
+        out = np.empty(self.ni * self.ni)
+        st = self._fn["mass_matrix"](self._p(q), self._p(out), self._pw)
+        if st:
+            self._raise("mass_matrix", st, {"q": q})
+        return out.reshape(self.ni, self.ni, order="F")
+
+    def energy(self, q: Any, dq: Any) -> tuple[float, float]:
+        """Kinetic and potential (gravity plus springs) energy."""
+        q, dq = _vec(q, self.nq, "q"), _vec(dq, self.nq, "dq")
+        out = np.empty(2)
+        st = self._fn["energy"](self._p(q), self._p(dq), self._p(out), self._pw)
+        if st:
+            self._raise("energy", st, {"q": q, "dq": dq})
+        return float(out[0]), float(out[1])
