@@ -65,7 +65,8 @@ def _build(args: argparse.Namespace) -> int:
         dst = out / src.name
         if not dst.exists() or dst.read_bytes() != src.read_bytes():
             shutil.copyfile(src, dst)
-    state = "cache hit" if res.cache_hit else f"built (generate {res.generate_seconds:.2f} s, compile {res.compile_seconds:.2f} s)"
+    state = ("cache hit" if res.cache_hit
+             else f"built (generate {res.generate_seconds:.2f} s, compile {res.compile_seconds:.2f} s)")
     print(f"{recipe.name}: {state}; C in {out}; library in {res.directory}")
     return 0
 

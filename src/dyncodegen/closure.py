@@ -52,7 +52,7 @@ class Tree:
         nq = self.nq
         Mt = ca.SX.zeros(nq, nq)
         ht = ca.SX.zeros(nq, 1)
-        for cm, sl in zip(self.chains, self.slices):
+        for cm, sl in zip(self.chains, self.slices, strict=True):
             Mt[sl, sl] = cm.M
             ht[sl] = cm.h + cm.spring
         Mt += linalg.sym_product(self.P, self.M_X)

@@ -98,7 +98,7 @@ def blocks(A: ca.SX) -> list[tuple[list[int], list[int]]]:
             x = parent[x]
         return x
 
-    for r, c in zip(*sp.get_triplet()):
+    for r, c in zip(*sp.get_triplet(), strict=True):
         if not A[r, c].is_zero():  # explicit constant zeros do not couple
             parent[find(r)] = find(n + c)
     groups: dict[int, tuple[list[int], list[int]]] = {}

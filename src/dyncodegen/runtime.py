@@ -9,8 +9,9 @@ or the reason.
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -80,7 +81,7 @@ class Mechanism:
         return self._ffi.NULL if a is None else self._ffi.from_buffer("double[]", a)
 
     def _raise(self, fn: str, status: int, named: dict[str, np.ndarray], index: int | None = None) -> None:
-        msg = self._ffi.string(self._lib.__getattribute__(f"{self.name}_status_string")(status)).decode()
+        msg = self._ffi.string(getattr(self._lib, f"{self.name}_status_string")(status)).decode()
         if status == _STATUS_NONFINITE_INPUT:
             bad = [k for k, v in named.items() if v is not None and not np.all(np.isfinite(v))]
             at = f" (state {index})" if index is not None else ""

@@ -8,7 +8,8 @@ normal; ``qp_i`` the lower arm's angle relative to the undeflected upper arm.
 
 from __future__ import annotations
 
-from typing import Any, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import casadi as ca
 

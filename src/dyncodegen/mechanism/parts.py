@@ -7,8 +7,9 @@ Numbers may be floats or CasADi SX symbols (parameters stay first-class).
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Callable, Literal, Sequence
+from typing import Any, Literal
 
 Vec3 = tuple[Any, Any, Any]
 Mat3 = tuple[Vec3, Vec3, Vec3]

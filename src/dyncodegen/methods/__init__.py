@@ -5,7 +5,7 @@ and ``cond`` (condition estimates of every matrix it inverts). Methods never nam
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 from ..closure import Tree
 from . import lda, scdd

@@ -11,7 +11,7 @@ from ..closure import Tree
 def cut_forces_from_chains(tree: Tree, ddq: ca.SX) -> tuple[ca.SX, list[ca.SX]]:
     """f_i from each chain's actuated and passive rows: J_ap^T f_i = (tau - M ddq - h)_ap."""
     forces, conds = [], []
-    for cm, sl in zip(tree.chains, tree.slices):
+    for cm, sl in zip(tree.chains, tree.slices, strict=True):
         tau_i = ca.SX.zeros(cm.chain.n, 1)
         for k, gk in enumerate(sl):
             if gk in tree.actuated:

@@ -21,7 +21,7 @@ def forward(tree: Tree) -> dict[str, object]:
     m = tree.mech.dim
     lhs = tree.M_X
     rhs_x = tree.f_ext - tree.h_X
-    for cm, sl, G, g in zip(tree.chains, tree.slices, tree.G, tree.g_vp):
+    for cm, sl, G, g in zip(tree.chains, tree.slices, tree.G, tree.g_vp, strict=True):
         tau_i = ca.SX.zeros(cm.chain.n, 1)
         for k, gk in enumerate(sl):
             if gk in tree.actuated:

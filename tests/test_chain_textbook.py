@@ -1,0 +1,407 @@
+"""Check ``chain.chain_model`` against references it did not produce.
+
+1. Planar arms built from parts (an RR arm and an RPR arm with an inclined prismatic
+   joint, a placement rotation and a revolute axis along -z) against a sympy Lagrangian
+   written in this file from the centre-of-mass positions and body angles: M is the
+   Hessian of the kinetic energy in dq, the Coriolis/centrifugal terms come from the
+   Christoffel symbols of M, gravity from the gradient of the potential (gravity along
+   -y). M, h, the tip r, J, J' dq and both energies must agree to 1e-12 relative.
+2. The two-link arm with geared motors of Sciavicco-Siciliano (data and eq. (17) of
+   shared seed 001), against the textbook's closed forms A11, A12, A22, H1, H2.
+3. Properties of M (symmetric, positive definite) and a finite-difference check that the
+   velocity part of h is Mdot dq - 1/2 d(dq^T M dq)/dq.
+
+Relative error of an array: max |ours - reference| / max |reference|, per state.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from math import cos, sin
+
+import casadi as ca
+import numpy as np
+import pytest
+import sympy as sp
+
+from dyncodegen.chain import chain_model
+from dyncodegen.mechanism.parts import Body, Chain, Joint
+
+N_STATES = 20
+RTOL = 1e-12
+G0 = 9.81
+GRAVITY = (0.0, -G0, 0.0)
+OUTPUTS = ("M", "h", "r", "J", "Jdot_dq", "kinetic", "potential")
+
+Arrays = dict[str, np.ndarray]
+
+
+def _rel(ours: np.ndarray, ref: np.ndarray) -> float:
+    """Norm-wise relative error max|ours - ref| / max|ref|."""
+    ours, ref = np.asarray(ours, float), np.asarray(ref, float)
+    scale = float(np.max(np.abs(ref)))
+    err = float(np.max(np.abs(ours - ref)))
+    return err / scale if scale > 0.0 else err
+
+
+def _inertia(ixx: float, iyy: float, izz: float, ixy: float, ixz: float, iyz: float) -> tuple:
+    """A full (symmetric) inertia tensor about the centre of mass."""
+    return ((ixx, ixy, ixz), (ixy, iyy, iyz), (ixz, iyz, izz))
+
+
+def _rot_z(angle: float) -> tuple:
+    """Rotation matrix about z as nested tuples (a joint placement)."""
+    c, s = cos(angle), sin(angle)
+    return ((c, -s, 0.0), (s, c, 0.0), (0.0, 0.0, 1.0))
+
+
+class OurModel:
+    """``chain_model`` of a chain, compiled to a numeric CasADi function."""
+
+    def __init__(self, chain: Chain, gravity: tuple = GRAVITY) -> None:
+        """Build the symbolic model and wrap all its outputs in one function."""
+        q = ca.SX.sym("q", chain.n)
+        dq = ca.SX.sym("dq", chain.n)
+        m = chain_model(chain, gravity, q, dq, 2)
+        self.n = chain.n
+        self._f = ca.Function("f", [q, dq], [getattr(m, k) for k in OUTPUTS])
+
+    def __call__(self, q: np.ndarray, dq: np.ndarray) -> Arrays:
+        """All outputs at one state, as numpy arrays (vectors flattened)."""
+        out = self._f(q, dq)
+        res = {k: np.array(v.full()) for k, v in zip(OUTPUTS, out, strict=True)}
+        for k in ("h", "r", "Jdot_dq"):
+            res[k] = res[k].ravel()
+        for k in ("kinetic", "potential"):
+            res[k] = res[k].reshape(())
+        return res
+
+    def mass(self, q: np.ndarray) -> np.ndarray:
+        """M(q)."""
+        return self(q, np.zeros(self.n))["M"]
+
+    def bias(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """h(q, dq)."""
+        return self(q, dq)["h"]
+
+
+# --------------------------------------------------------------------------- sympy side
+def _rot2(angle: sp.Expr) -> sp.Matrix:
+    """Planar rotation matrix."""
+    return sp.Matrix([[sp.cos(angle), -sp.sin(angle)], [sp.sin(angle), sp.cos(angle)]])
+
+
+@dataclass
+class PlanarBody:
+    """A planar body for the reference: mass, z-inertia, com position and angle."""
+
+    mass: float
+    izz: float
+    pos: sp.Matrix
+    angle: sp.Expr
+
+
+def lagrangian_reference(
+    q: list[sp.Symbol], dq: list[sp.Symbol], bodies: list[PlanarBody], tip: sp.Matrix, g: tuple[float, float]
+) -> Callable[[np.ndarray, np.ndarray], Arrays]:
+    """Euler-Lagrange dynamics of planar bodies, lambdified to numpy."""
+    qv, dqv = sp.Matrix(q), sp.Matrix(dq)
+    n = len(q)
+    gv = sp.Matrix(g)
+    kin = sp.Integer(0)
+    pot = sp.Integer(0)
+    for b in bodies:
+        v = b.pos.jacobian(qv) * dqv
+        w = (sp.Matrix([b.angle]).jacobian(qv) * dqv)[0]
+        kin += sp.Rational(1, 2) * (b.mass * (v.T * v)[0] + b.izz * w**2)
+        pot -= b.mass * (gv.T * b.pos)[0]
+    M = sp.hessian(kin, dqv).applyfunc(sp.simplify)
+    cor = sp.zeros(n, 1)
+    for i in range(n):
+        for j in range(n):
+            for k in range(n):
+                c_ijk = (sp.diff(M[i, j], q[k]) + sp.diff(M[i, k], q[j]) - sp.diff(M[j, k], q[i])) / 2
+                cor[i] += c_ijk * dq[j] * dq[k]
+    grav = sp.Matrix([sp.diff(pot, qi) for qi in q])
+    h = cor + grav
+    J = tip.jacobian(qv)
+    jdot_dq = (J * dqv).jacobian(qv) * dqv
+    exprs = [M, h, tip, J, jdot_dq, kin, pot]
+    f = sp.lambdify([q, dq], exprs, modules="numpy")
+
+    def ev(qn: np.ndarray, dqn: np.ndarray) -> Arrays:
+        out = f(list(qn), list(dqn))
+        res = {k: np.array(v, dtype=float) for k, v in zip(OUTPUTS, out, strict=True)}
+        for k in ("h", "r", "Jdot_dq"):
+            res[k] = res[k].ravel()
+        return res
+
+    return ev
+
+
+# --------------------------------------------------------------------------- test arms
+RR = {"a1": 0.9, "a2": 0.7, "m1": 3.2, "m2": 1.7, "c1": (0.41, 0.06, 0.03), "c2": (0.33, -0.04, -0.02),
+      "I1": _inertia(0.02, 0.21, 0.23, 0.004, -0.003, 0.002), "I2": _inertia(0.01, 0.08, 0.09, -0.002, 0.001, 0.003)}
+
+
+def rr_arm() -> tuple[Chain, Callable[[np.ndarray, np.ndarray], Arrays]]:
+    """An RR planar arm with offset centres of mass and full inertia tensors."""
+    p = RR
+    chain = Chain("rr", (
+        Joint("q1", "revolute", "actuated", bodies=(Body("link1", p["m1"], p["c1"], p["I1"]),)),
+        Joint("q2", "revolute", "passive", origin=(p["a1"], 0.0, 0.0),
+              bodies=(Body("link2", p["m2"], p["c2"], p["I2"]),)),
+    ), tip=(p["a2"], 0.0, 0.0))
+    q1, q2, dq1, dq2 = sp.symbols("q1 q2 dq1 dq2", real=True)
+    th1, th2 = q1, q1 + q2
+    elbow = _rot2(th1) * sp.Matrix([p["a1"], 0])
+    bodies = [
+        PlanarBody(p["m1"], p["I1"][2][2], _rot2(th1) * sp.Matrix(p["c1"][:2]), th1),
+        PlanarBody(p["m2"], p["I2"][2][2], elbow + _rot2(th2) * sp.Matrix(p["c2"][:2]), th2),
+    ]
+    tip = elbow + _rot2(th2) * sp.Matrix([p["a2"], 0])
+    return chain, lagrangian_reference([q1, q2], [dq1, dq2], bodies, tip, GRAVITY[:2])
+
+
+RPR = {"o1": (0.25, 0.05, 0.0), "beta": 0.3, "o2": (0.12, -0.08, 0.0), "gamma": 0.4,
+       "m1": 2.5, "m2": 1.3, "m3": 0.8, "c1": (0.2, 0.03, 0.0), "c2": (0.15, -0.05, 0.01),
+       "c3": (0.22, 0.04, -0.01), "tip": (0.45, 0.02, 0.0),
+       "I1": _inertia(0.01, 0.05, 0.06, 0.001, 0.002, -0.001),
+       "I2": _inertia(0.004, 0.02, 0.03, -0.001, 0.0005, 0.001),
+       "I3": _inertia(0.002, 0.015, 0.017, 0.0007, -0.0004, 0.0002)}
+
+
+def rpr_arm() -> tuple[Chain, Callable[[np.ndarray, np.ndarray], Arrays]]:
+    """An RPR planar arm: inclined slider, placement rotation, last axis along -z."""
+    p = RPR
+    u = (cos(p["beta"]), sin(p["beta"]), 0.0)
+    chain = Chain("rpr", (
+        Joint("q1", "revolute", "actuated", bodies=(Body("link1", p["m1"], p["c1"], p["I1"]),)),
+        Joint("q2", "prismatic", "passive", axis=u, origin=p["o1"],
+              bodies=(Body("slider", p["m2"], p["c2"], p["I2"]),)),
+        Joint("q3", "revolute", "passive", axis=(0.0, 0.0, -1.0), origin=p["o2"], rotation=_rot_z(p["gamma"]),
+              bodies=(Body("link3", p["m3"], p["c3"], p["I3"]),)),
+    ), tip=p["tip"])
+    q1, q2, q3, dq1, dq2, dq3 = sp.symbols("q1 q2 q3 dq1 dq2 dq3", real=True)
+    R1 = _rot2(q1)
+    slider = R1 * (sp.Matrix(p["o1"][:2]) + q2 * sp.Matrix(u[:2]))
+    wrist = slider + R1 * sp.Matrix(p["o2"][:2])
+    th3 = q1 + p["gamma"] - q3
+    bodies = [
+        PlanarBody(p["m1"], p["I1"][2][2], R1 * sp.Matrix(p["c1"][:2]), q1),
+        PlanarBody(p["m2"], p["I2"][2][2], slider + R1 * sp.Matrix(p["c2"][:2]), q1),
+        PlanarBody(p["m3"], p["I3"][2][2], wrist + _rot2(th3) * sp.Matrix(p["c3"][:2]), th3),
+    ]
+    tip = wrist + _rot2(th3) * sp.Matrix(p["tip"][:2])
+    return chain, lagrangian_reference([q1, q2, q3], [dq1, dq2, dq3], bodies, tip, GRAVITY[:2])
+
+
+def random_states(n: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """N_STATES random (q, dq); angles in [-pi, pi], slider positions in [-0.5, 0.5]."""
+    rng = np.random.default_rng(seed)
+    return [(rng.uniform(-np.pi, np.pi, n), rng.uniform(-2.0, 2.0, n)) for _ in range(N_STATES)]
+
+
+ARMS = {"rr": rr_arm, "rpr": rpr_arm}
+
+
+@pytest.fixture(scope="module", params=sorted(ARMS))
+def arm(request: pytest.FixtureRequest) -> tuple[str, OurModel, Callable[[np.ndarray, np.ndarray], Arrays]]:
+    """(name, our compiled model, sympy reference) of one planar test arm."""
+    chain, ref = ARMS[request.param]()
+    return request.param, OurModel(chain), ref
+
+
+def test_planar_arm_matches_sympy_lagrangian(arm: tuple) -> None:
+    """M, h, r, J, J' dq, kinetic and potential energy agree with the sympy Lagrangian."""
+    name, ours, ref = arm
+    states = random_states(ours.n, seed=1)
+    if name == "rpr":  # keep the slider near its nominal stroke
+        for q, _ in states:
+            q[1] = q[1] / np.pi * 0.5
+    worst = dict.fromkeys(OUTPUTS, 0.0)
+    for q, dq in states:
+        a, b = ours(q, dq), ref(q, dq)
+        for k in OUTPUTS:
+            worst[k] = max(worst[k], _rel(a[k], b[k]))
+    print(f"\n{name}: max relative errors " + ", ".join(f"{k}={v:.2e}" for k, v in worst.items()))
+    bad = {k: v for k, v in worst.items() if not v <= RTOL}
+    assert not bad, f"{name}: relative error above {RTOL}: {bad}"
+
+
+# --------------------------------------------------------------------------- textbook arm
+# Sciavicco-Siciliano two-link planar arm with geared motors (seed 001, data of its [14]).
+TB = {"a1": 1.0, "a2": 1.0, "l1": 0.5, "l2": 0.5, "m_l1": 50.0, "m_l2": 50.0, "I_l1": 10.0, "I_l2": 10.0,
+      "k_r1": 100.0, "k_r2": 100.0, "m_m1": 5.0, "m_m2": 5.0, "I_m1": 0.01, "I_m2": 0.01}
+
+
+def textbook(q: np.ndarray, dq: np.ndarray) -> Arrays:
+    """Closed forms of Sciavicco-Siciliano for the two-link arm with motors (seed eq. (17)).
+
+    A11 = I_l1 + m_l1 l1^2 + k_r1^2 I_m1 + I_l2 + m_l2 (a1^2 + l2^2 + 2 a1 l2 c2) + I_m2 + m_m2 a1^2
+    A12 = I_l2 + m_l2 (l2^2 + a1 l2 c2) + k_r2 I_m2
+    A22 = I_l2 + m_l2 l2^2 + k_r2^2 I_m2
+    H1 = -m_l2 a1 l2 (2 dq1 dq2 + dq2^2) s2 + (m_l1 l1 + m_m2 a1 + m_l2 a1) g c1 + m_l2 l2 g c12
+    H2 = m_l2 a1 l2 dq1^2 s2 + m_l2 l2 g c12
+    The potential is the integral of the gravity terms, zero on the x axis; r, J, J' dq are
+    the textbook's direct and differential kinematics of the tip.
+    """
+    p, g = TB, G0
+    c1, s1, c2, s2 = cos(q[0]), sin(q[0]), cos(q[1]), sin(q[1])
+    c12, s12 = cos(q[0] + q[1]), sin(q[0] + q[1])
+    a1, a2, l1, l2, ml1, ml2 = p["a1"], p["a2"], p["l1"], p["l2"], p["m_l1"], p["m_l2"]
+    a11 = (p["I_l1"] + ml1 * l1**2 + p["k_r1"] ** 2 * p["I_m1"] + p["I_l2"]
+           + ml2 * (a1**2 + l2**2 + 2 * a1 * l2 * c2) + p["I_m2"] + p["m_m2"] * a1**2)
+    a12 = p["I_l2"] + ml2 * (l2**2 + a1 * l2 * c2) + p["k_r2"] * p["I_m2"]
+    a22 = p["I_l2"] + ml2 * l2**2 + p["k_r2"] ** 2 * p["I_m2"]
+    h1 = (-ml2 * a1 * l2 * (2 * dq[0] * dq[1] + dq[1] ** 2) * s2
+          + (ml1 * l1 + p["m_m2"] * a1 + ml2 * a1) * g * c1 + ml2 * l2 * g * c12)
+    h2 = ml2 * a1 * l2 * dq[0] ** 2 * s2 + ml2 * l2 * g * c12
+    pot = (ml1 * l1 + p["m_m2"] * a1 + ml2 * a1) * g * s1 + ml2 * l2 * g * s12
+    A = np.array([[a11, a12], [a12, a22]])
+    w12 = dq[0] + dq[1]
+    return {
+        "M": A,
+        "h": np.array([h1, h2]),
+        "r": np.array([a1 * c1 + a2 * c12, a1 * s1 + a2 * s12]),
+        "J": np.array([[-a1 * s1 - a2 * s12, -a2 * s12], [a1 * c1 + a2 * c12, a2 * c12]]),
+        "Jdot_dq": np.array([-a1 * c1 * dq[0] ** 2 - a2 * c12 * w12**2, -a1 * s1 * dq[0] ** 2 - a2 * s12 * w12**2]),
+        "kinetic": np.array(0.5 * dq @ A @ dq),
+        "potential": np.array(pot),
+    }
+
+
+def _izz(value: float) -> tuple:
+    """Inertia tensor with only a z component."""
+    return ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, value))
+
+
+def textbook_chain(rotor2_on_link1: float, rotor2_on_link2: float) -> Chain:
+    """The seed's arm from our parts; rotor 2 as z-inertias on link 1 (Y) and link 2 (Z).
+
+    Rotor 1 sits on the fixed base and turns at k_r1 dq1: a body on joint 1 at the axis
+    with z-inertia k_r1^2 I_m1 (its mass m_m1 stays on the axis) is exact. Motor 2 is a
+    point mass m_m2 at the elbow on link 1. Rotor 2 turns at dq1 + k_r2 dq2; without
+    gears it can only be split into a z-inertia Y turning with link 1 and Z with link 2.
+    """
+    p = TB
+    link1 = Body("link1", p["m_l1"], (p["l1"], 0.0, 0.0), _izz(p["I_l1"]))
+    rotor1 = Body("rotor1", p["m_m1"], (0.0, 0.0, 0.0), _izz(p["k_r1"] ** 2 * p["I_m1"]))
+    motor2 = Body("motor2", p["m_m2"], (p["a1"], 0.0, 0.0), _izz(rotor2_on_link1))
+    link2 = Body("link2", p["m_l2"], (p["l2"], 0.0, 0.0), _izz(p["I_l2"]))
+    rotor2 = Body("rotor2", 0.0, (0.0, 0.0, 0.0), _izz(rotor2_on_link2))
+    return Chain("siciliano", (
+        Joint("q1", "revolute", "actuated", bodies=(link1, rotor1, motor2)),
+        Joint("q2", "revolute", "actuated", origin=(p["a1"], 0.0, 0.0), bodies=(link2, rotor2)),
+    ), tip=(p["a2"], 0.0, 0.0))
+
+
+_K, _IM = TB["k_r2"], TB["I_m2"]
+GAP = (_K**2 - _K) * _IM  # 99 kg m^2: the gyroscopic cross term no rigid split can give
+# (Y, Z, entries of M that must agree, ours - textbook on the others)
+ROTOR_SPLITS = {
+    "diagonal": ((1 - _K**2) * _IM, _K**2 * _IM, ((0, 0), (1, 1)), {(0, 1): GAP, (1, 0): GAP}),
+    "first_row": ((1 - _K) * _IM, _K * _IM, ((0, 0), (0, 1), (1, 0)), {(1, 1): -GAP}),
+}
+
+
+@pytest.mark.parametrize("split", sorted(ROTOR_SPLITS))
+def test_siciliano_arm_with_motors(split: str) -> None:
+    """Our parts against the textbook closed forms of the seed's geared two-link arm.
+
+    Comparable exactly (1e-12 relative): the whole configuration dependence of M, every
+    link and motor-mass term (m_m2 a1^2, k_r1^2 I_m1), H1 and H2 in full (Coriolis,
+    centrifugal, gravity with m_m2 at the elbow; the rotor inertias are constant and
+    all spin axes are parallel, so they add nothing to H), the potential energy, and the
+    tip r, J, J' dq.
+
+    Not comparable: the rotor of motor 2 contributes I_m2 (dq1 + k_r2 dq2)^2 / 2, i.e.
+    I_m2, k_r2 I_m2, k_r2^2 I_m2 to A11, A12, A22. A rigid body on link 1 (Y) and on
+    link 2 (Z) gives Y + Z, Z, Z: A12 and A22 always receive the same rotor term, so the
+    textbook's A22 - A12 = (k_r2^2 - k_r2) I_m2 + ... cannot be reproduced and one entry
+    is off by exactly GAP = (k_r2^2 - k_r2) I_m2 = 99 kg m^2 (Y < 0 is a correction, not
+    a physical body). The test asserts that offset exactly instead of widening any
+    tolerance; the kinetic energy is compared after adding that known offset.
+    """
+    y, z, equal, offset = ROTOR_SPLITS[split]
+    ours = OurModel(textbook_chain(y, z))
+    delta = np.zeros((2, 2))
+    for ij, v in offset.items():
+        delta[ij] = v
+    worst: dict[str, float] = {}
+    for q, dq in random_states(2, seed=2):
+        a, b = ours(q, dq), textbook(q, dq)
+        errs = {k: _rel(a[k], b[k]) for k in ("h", "r", "J", "Jdot_dq", "potential")}
+        errs.update({f"A{i + 1}{j + 1}": _rel(a["M"][i, j], b["M"][i, j]) for i, j in equal})
+        errs["M - offset"] = _rel(a["M"] - delta, b["M"])
+        errs["kinetic - offset"] = _rel(a["kinetic"] - 0.5 * dq @ delta @ dq, b["kinetic"])
+        for k, v in errs.items():
+            worst[k] = max(worst.get(k, 0.0), v)
+    print(f"\nsiciliano/{split}: max relative errors " + ", ".join(f"{k}={v:.2e}" for k, v in worst.items()))
+    bad = {k: v for k, v in worst.items() if not v <= RTOL}
+    assert not bad, f"{split}: relative error above {RTOL}: {bad}"
+
+
+# --------------------------------------------------------------------------- properties
+PROPERTY_MODELS: dict[str, Callable[[], Chain]] = {
+    "rr": lambda: rr_arm()[0],
+    "rpr": lambda: rpr_arm()[0],
+    "siciliano": lambda: textbook_chain(*ROTOR_SPLITS["diagonal"][:2]),
+}
+
+
+@pytest.fixture(scope="module", params=sorted(PROPERTY_MODELS))
+def model(request: pytest.FixtureRequest) -> tuple[str, OurModel]:
+    """(name, our compiled model) for the property checks."""
+    return request.param, OurModel(PROPERTY_MODELS[request.param]())
+
+
+def test_mass_matrix_symmetric_positive_definite(model: tuple[str, OurModel]) -> None:
+    """M(q) is symmetric to rounding and has positive eigenvalues at random states."""
+    name, ours = model
+    asym, min_eig = 0.0, np.inf
+    for q, _ in random_states(ours.n, seed=3):
+        M = ours.mass(q)
+        asym = max(asym, _rel(M, M.T))
+        eig = np.linalg.eigvalsh(0.5 * (M + M.T))
+        min_eig = min(min_eig, float(eig[0] / eig[-1]))
+    print(f"\n{name}: max asymmetry {asym:.2e}, min eig/max eig {min_eig:.3e}")
+    assert asym <= 1e-14
+    assert min_eig > 0.0
+
+
+# 4th-order central difference, step 1e-3: truncation ~1e-13 and rounding ~1e-13 relative
+# of the O(1) derivatives, so 1e-9 leaves margin without hiding a wrong term (>= 1e-3).
+_FD_H = 1e-3
+_FD_W = np.array([1.0, -8.0, 8.0, -1.0]) / (12.0 * _FD_H)
+_FD_S = np.array([-2.0, -1.0, 1.0, 2.0]) * _FD_H
+FD_RTOL = 1e-9
+
+
+def test_velocity_terms_match_lagrangian_identity(model: tuple[str, OurModel]) -> None:
+    """h(q,dq) - h(q,0) = Mdot dq - 1/2 d(dq^T M dq)/dq, by finite differences of M.
+
+    Also: the kinetic energy is dq^T M dq / 2 and h(q, 0) is the gradient of the
+    potential energy (finite differences).
+    """
+    name, ours = model
+    n = ours.n
+    worst = {"velocity": 0.0, "kinetic": 0.0, "gravity": 0.0}
+    for q, dq in random_states(n, seed=4):
+        out = ours(q, dq)
+        hv = out["h"] - ours.bias(q, np.zeros(n))
+        mdot = sum(w * ours.mass(q + s * dq) for w, s in zip(_FD_W, _FD_S, strict=True))
+        grad = np.zeros(n)
+        dV = np.zeros(n)
+        for i in range(n):
+            e = np.eye(n)[i]
+            grad[i] = sum(w * dq @ ours.mass(q + s * e) @ dq for w, s in zip(_FD_W, _FD_S, strict=True))
+            dV[i] = sum(w * ours(q + s * e, dq)["potential"] for w, s in zip(_FD_W, _FD_S, strict=True))
+        worst["velocity"] = max(worst["velocity"], _rel(hv, mdot @ dq - 0.5 * grad))
+        worst["kinetic"] = max(worst["kinetic"], _rel(out["kinetic"], 0.5 * dq @ out["M"] @ dq))
+        worst["gravity"] = max(worst["gravity"], _rel(ours.bias(q, np.zeros(n)), dV))
+    print(f"\n{name}: max relative errors " + ", ".join(f"{k}={v:.2e}" for k, v in worst.items()))
+    assert worst["velocity"] <= FD_RTOL
+    assert worst["gravity"] <= FD_RTOL
+    assert worst["kinetic"] <= RTOL

@@ -1,0 +1,79 @@
+"""Recipes: every refusal names the file, the key and the reason."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+import dyncodegen as dc
+from dyncodegen.errors import RecipeError
+from dyncodegen.recipe import load_recipe, recipe_dir
+
+GOOD = (recipe_dir() / "fivebar_elastic.toml").read_text()
+
+
+def write(tmp_path: Path, text: str) -> Path:
+    p = tmp_path / "r.toml"
+    p.write_text(text)
+    return p
+
+
+def refused(tmp_path: Path, text: str) -> RecipeError:
+    path = write(tmp_path, text)
+    with pytest.raises(RecipeError) as exc:
+        load_recipe(path)
+    assert str(path) in str(exc.value)
+    return exc.value
+
+
+def test_shipped_recipes_load() -> None:
+    for name in ("fivebar", "fivebar_elastic"):
+        r = load_recipe(name)
+        assert r.name == name and set(r.methods) == {"lda", "scdd"}
+
+
+@pytest.mark.parametrize("old,new,key,words", [
+    ('description =', 'colour = "red"\ndescription =', "colour", "unknown key"),
+    ("c = 5.464e6", "c = 5.464e6\nfoo = 1.0", "parameters.foo", "unknown parameter"),
+    ("m1 = 1.5 ", "", "parameters.m1", "missing"),
+    ("m1 = 1.5 ", 'm1 = "heavy" ', "parameters.m1", "must be a number"),
+    ("m1 = 1.5 ", "m1 = true ", "parameters.m1", "must be a number"),
+    ("m1 = 1.5 ", "m1 = -1.5 ", "parameters.m1", "must be >= 0"),
+    ("l1 = 0.3 ", "l1 = 0.0 ", "parameters.l1", "must be > 0"),
+    ("l1 = 0.3 ", "l1 = nan ", "parameters.l1", "finite"),
+    ('name = "fivebar_elastic"', 'name = "five-bar"', "name", "valid C identifier"),
+    ('name = "fivebar_elastic"', 'name = "double"', "name", "valid C identifier"),
+    ('name = "fivebar_elastic"', 'name = "2bar"', "name", "valid C identifier"),
+    ('mechanism = "fivebar"', 'mechanism = "sixbar"', "mechanism", "unknown mechanism"),
+    ("elastic = true", 'elastic = "yes"', "elastic", "true or false"),
+    ('methods = ["lda", "scdd"]', 'methods = ["lda", "euler"]', "methods", "unknown method"),
+    ('methods = ["lda", "scdd"]', "methods = []", "methods", "non-empty"),
+    ('methods = ["lda", "scdd"]', 'methods = ["lda", "lda"]', "methods", "twice"),
+])
+def test_refusals(tmp_path: Path, old: str, new: str, key: str, words: str) -> None:
+    assert old in GOOD
+    err = refused(tmp_path, GOOD.replace(old, new, 1))
+    assert err.key == key and words in err.reason, str(err)
+
+
+def test_missing_top_level_key(tmp_path: Path) -> None:
+    err = refused(tmp_path, GOOD.replace("elastic = true\n", ""))
+    assert err.key == "elastic" and "missing" in err.reason
+
+
+def test_not_toml(tmp_path: Path) -> None:
+    err = refused(tmp_path, "name = \n")
+    assert "not valid TOML" in err.reason
+
+
+def test_unknown_recipe_name() -> None:
+    with pytest.raises(RecipeError, match="no recipe of that name"):
+        load_recipe("no_such_robot")
+
+
+def test_params_override_checked() -> None:
+    with pytest.raises(RecipeError, match=r"params argument: key 'params.me': must be > 0"):
+        dc.load("fivebar", params={"me": 0.0})
+    with pytest.raises(RecipeError, match="unknown parameter"):
+        dc.load("fivebar", params={"c": 1.0})  # the rigid recipe has no stiffness
