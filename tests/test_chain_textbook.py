@@ -1,15 +1,19 @@
 """Check ``chain.chain_model`` against references it did not produce.
 
-1. Planar arms built from parts (an RR arm and an RPR arm with an inclined prismatic
-   joint, a placement rotation and a revolute axis along -z) against a sympy Lagrangian
-   written in this file from the centre-of-mass positions and body angles: M is the
-   Hessian of the kinetic energy in dq, the Coriolis/centrifugal terms come from the
-   Christoffel symbols of M, gravity from the gradient of the potential (gravity along
-   -y). M, h, the tip r, J, J' dq and both energies must agree to 1e-12 relative.
+1. Planar arms built from parts (an RR arm; an RPR arm with an inclined prismatic joint,
+   placement rotations and a revolute axis along -z) against a sympy Lagrangian written
+   in this file from the centre-of-mass positions and body angles: M is the Hessian of
+   the kinetic energy in dq, the Coriolis/centrifugal terms come from the Christoffel
+   symbols of M, gravity from the gradient of the potential (gravity along -y). M, h,
+   the tip r, J, J' dq and both energies must agree to 1e-12 relative.
 2. The two-link arm with geared motors of Sciavicco-Siciliano (data and eq. (17) of
-   shared seed 001), against the textbook's closed forms A11, A12, A22, H1, H2.
+   shared seed 001), against the textbook's closed forms A11, A12, A22, H1, H2. The
+   seed's OCR drops subscripts, exponents and minus signs; the formulas were read from
+   it with the book's well-known structure (Sciavicco-Siciliano, two-link planar arm
+   of the Lagrange formulation), which its garbled text matches term by term.
 3. Properties of M (symmetric, positive definite) and a finite-difference check that the
-   velocity part of h is Mdot dq - 1/2 d(dq^T M dq)/dq.
+   velocity part of h is Mdot dq - 1/2 d(dq^T M dq)/dq, also on a non-planar chain
+   (planar arms cannot exercise w x I w, dw/dt or the rotation of I into the world).
 
 Relative error of an array: max |ours - reference| / max |reference|, per state.
 """
@@ -116,7 +120,7 @@ def lagrangian_reference(
         w = (sp.Matrix([b.angle]).jacobian(qv) * dqv)[0]
         kin += sp.Rational(1, 2) * (b.mass * (v.T * v)[0] + b.izz * w**2)
         pot -= b.mass * (gv.T * b.pos)[0]
-    M = sp.hessian(kin, dqv).applyfunc(sp.simplify)
+    M = sp.hessian(kin, dqv)
     cor = sp.zeros(n, 1)
     for i in range(n):
         for j in range(n):
@@ -145,14 +149,19 @@ RR = {"a1": 0.9, "a2": 0.7, "m1": 3.2, "m2": 1.7, "c1": (0.41, 0.06, 0.03), "c2"
       "I1": _inertia(0.02, 0.21, 0.23, 0.004, -0.003, 0.002), "I2": _inertia(0.01, 0.08, 0.09, -0.002, 0.001, 0.003)}
 
 
-def rr_arm() -> tuple[Chain, Callable[[np.ndarray, np.ndarray], Arrays]]:
+def rr_chain() -> Chain:
     """An RR planar arm with offset centres of mass and full inertia tensors."""
     p = RR
-    chain = Chain("rr", (
+    return Chain("rr", (
         Joint("q1", "revolute", "actuated", bodies=(Body("link1", p["m1"], p["c1"], p["I1"]),)),
         Joint("q2", "revolute", "passive", origin=(p["a1"], 0.0, 0.0),
               bodies=(Body("link2", p["m2"], p["c2"], p["I2"]),)),
     ), tip=(p["a2"], 0.0, 0.0))
+
+
+def rr_reference() -> Callable[[np.ndarray, np.ndarray], Arrays]:
+    """Sympy Lagrangian of the RR arm of ``rr_chain``."""
+    p = RR
     q1, q2, dq1, dq2 = sp.symbols("q1 q2 dq1 dq2", real=True)
     th1, th2 = q1, q1 + q2
     elbow = _rot2(th1) * sp.Matrix([p["a1"], 0])
@@ -161,10 +170,10 @@ def rr_arm() -> tuple[Chain, Callable[[np.ndarray, np.ndarray], Arrays]]:
         PlanarBody(p["m2"], p["I2"][2][2], elbow + _rot2(th2) * sp.Matrix(p["c2"][:2]), th2),
     ]
     tip = elbow + _rot2(th2) * sp.Matrix([p["a2"], 0])
-    return chain, lagrangian_reference([q1, q2], [dq1, dq2], bodies, tip, GRAVITY[:2])
+    return lagrangian_reference([q1, q2], [dq1, dq2], bodies, tip, GRAVITY[:2])
 
 
-RPR = {"o1": (0.25, 0.05, 0.0), "beta": 0.3, "o2": (0.12, -0.08, 0.0), "gamma": 0.4,
+RPR = {"o1": (0.25, 0.05, 0.0), "delta": -0.2, "beta": 0.3, "o2": (0.12, -0.08, 0.0), "gamma": 0.4,
        "m1": 2.5, "m2": 1.3, "m3": 0.8, "c1": (0.2, 0.03, 0.0), "c2": (0.15, -0.05, 0.01),
        "c3": (0.22, 0.04, -0.01), "tip": (0.45, 0.02, 0.0),
        "I1": _inertia(0.01, 0.05, 0.06, 0.001, 0.002, -0.001),
@@ -172,56 +181,61 @@ RPR = {"o1": (0.25, 0.05, 0.0), "beta": 0.3, "o2": (0.12, -0.08, 0.0), "gamma": 
        "I3": _inertia(0.002, 0.015, 0.017, 0.0007, -0.0004, 0.0002)}
 
 
-def rpr_arm() -> tuple[Chain, Callable[[np.ndarray, np.ndarray], Arrays]]:
-    """An RPR planar arm: inclined slider, placement rotation, last axis along -z."""
+def rpr_chain() -> Chain:
+    """An RPR planar arm: inclined slider, placement rotations, last axis along -z."""
     p = RPR
     u = (cos(p["beta"]), sin(p["beta"]), 0.0)
-    chain = Chain("rpr", (
+    return Chain("rpr", (
         Joint("q1", "revolute", "actuated", bodies=(Body("link1", p["m1"], p["c1"], p["I1"]),)),
-        Joint("q2", "prismatic", "passive", axis=u, origin=p["o1"],
+        Joint("q2", "prismatic", "passive", axis=u, origin=p["o1"], rotation=_rot_z(p["delta"]),
               bodies=(Body("slider", p["m2"], p["c2"], p["I2"]),)),
         Joint("q3", "revolute", "passive", axis=(0.0, 0.0, -1.0), origin=p["o2"], rotation=_rot_z(p["gamma"]),
               bodies=(Body("link3", p["m3"], p["c3"], p["I3"]),)),
     ), tip=p["tip"])
+
+
+def rpr_reference() -> Callable[[np.ndarray, np.ndarray], Arrays]:
+    """Sympy Lagrangian of the RPR arm of ``rpr_chain``."""
+    p = RPR
+    u = (cos(p["beta"]), sin(p["beta"]), 0.0)
     q1, q2, q3, dq1, dq2, dq3 = sp.symbols("q1 q2 q3 dq1 dq2 dq3", real=True)
     R1 = _rot2(q1)
-    slider = R1 * (sp.Matrix(p["o1"][:2]) + q2 * sp.Matrix(u[:2]))
-    wrist = slider + R1 * sp.Matrix(p["o2"][:2])
-    th3 = q1 + p["gamma"] - q3
+    th2 = q1 + p["delta"]  # the slider's frame: placed, then translated (not turned) by q2
+    slider = R1 * sp.Matrix(p["o1"][:2]) + q2 * _rot2(th2) * sp.Matrix(u[:2])
+    wrist = slider + _rot2(th2) * sp.Matrix(p["o2"][:2])
+    th3 = th2 + p["gamma"] - q3
     bodies = [
         PlanarBody(p["m1"], p["I1"][2][2], R1 * sp.Matrix(p["c1"][:2]), q1),
-        PlanarBody(p["m2"], p["I2"][2][2], slider + R1 * sp.Matrix(p["c2"][:2]), q1),
+        PlanarBody(p["m2"], p["I2"][2][2], slider + _rot2(th2) * sp.Matrix(p["c2"][:2]), th2),
         PlanarBody(p["m3"], p["I3"][2][2], wrist + _rot2(th3) * sp.Matrix(p["c3"][:2]), th3),
     ]
     tip = wrist + _rot2(th3) * sp.Matrix(p["tip"][:2])
-    return chain, lagrangian_reference([q1, q2, q3], [dq1, dq2, dq3], bodies, tip, GRAVITY[:2])
+    return lagrangian_reference([q1, q2, q3], [dq1, dq2, dq3], bodies, tip, GRAVITY[:2])
 
 
-def random_states(n: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
-    """N_STATES random (q, dq); angles in [-pi, pi], slider positions in [-0.5, 0.5]."""
+def random_states(chain: Chain, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """N_STATES random (q, dq): angles in [-pi, pi], slider positions in [-0.5, 0.5] m."""
     rng = np.random.default_rng(seed)
-    return [(rng.uniform(-np.pi, np.pi, n), rng.uniform(-2.0, 2.0, n)) for _ in range(N_STATES)]
+    span = np.array([0.5 if j.kind == "prismatic" else np.pi for j in chain.joints])
+    return [(rng.uniform(-1.0, 1.0, chain.n) * span, rng.uniform(-2.0, 2.0, chain.n)) for _ in range(N_STATES)]
 
 
-ARMS = {"rr": rr_arm, "rpr": rpr_arm}
+ARMS = {"rr": (rr_chain, rr_reference), "rpr": (rpr_chain, rpr_reference)}
 
 
 @pytest.fixture(scope="module", params=sorted(ARMS))
-def arm(request: pytest.FixtureRequest) -> tuple[str, OurModel, Callable[[np.ndarray, np.ndarray], Arrays]]:
-    """(name, our compiled model, sympy reference) of one planar test arm."""
-    chain, ref = ARMS[request.param]()
-    return request.param, OurModel(chain), ref
+def arm(request: pytest.FixtureRequest) -> tuple[str, Chain, OurModel, Callable[[np.ndarray, np.ndarray], Arrays]]:
+    """(name, chain, our compiled model, sympy reference) of one planar test arm."""
+    make_chain, make_ref = ARMS[request.param]
+    chain = make_chain()
+    return request.param, chain, OurModel(chain), make_ref()
 
 
 def test_planar_arm_matches_sympy_lagrangian(arm: tuple) -> None:
     """M, h, r, J, J' dq, kinetic and potential energy agree with the sympy Lagrangian."""
-    name, ours, ref = arm
-    states = random_states(ours.n, seed=1)
-    if name == "rpr":  # keep the slider near its nominal stroke
-        for q, _ in states:
-            q[1] = q[1] / np.pi * 0.5
+    name, chain, ours, ref = arm
     worst = dict.fromkeys(OUTPUTS, 0.0)
-    for q, dq in states:
+    for q, dq in random_states(chain, seed=1):
         a, b = ours(q, dq), ref(q, dq)
         for k in OUTPUTS:
             worst[k] = max(worst[k], _rel(a[k], b[k]))
@@ -298,7 +312,7 @@ def textbook_chain(rotor2_on_link1: float, rotor2_on_link2: float) -> Chain:
 
 
 _K, _IM = TB["k_r2"], TB["I_m2"]
-GAP = (_K**2 - _K) * _IM  # 99 kg m^2: the gyroscopic cross term no rigid split can give
+GAP = (_K**2 - _K) * _IM  # 99 kg m^2: the rotor-2/link-1 coupling no rigid split can give
 # (Y, Z, entries of M that must agree, ours - textbook on the others)
 ROTOR_SPLITS = {
     "diagonal": ((1 - _K**2) * _IM, _K**2 * _IM, ((0, 0), (1, 1)), {(0, 1): GAP, (1, 0): GAP}),
@@ -319,18 +333,22 @@ def test_siciliano_arm_with_motors(split: str) -> None:
     Not comparable: the rotor of motor 2 contributes I_m2 (dq1 + k_r2 dq2)^2 / 2, i.e.
     I_m2, k_r2 I_m2, k_r2^2 I_m2 to A11, A12, A22. A rigid body on link 1 (Y) and on
     link 2 (Z) gives Y + Z, Z, Z: A12 and A22 always receive the same rotor term, so the
-    textbook's A22 - A12 = (k_r2^2 - k_r2) I_m2 + ... cannot be reproduced and one entry
-    is off by exactly GAP = (k_r2^2 - k_r2) I_m2 = 99 kg m^2 (Y < 0 is a correction, not
-    a physical body). The test asserts that offset exactly instead of widening any
-    tolerance; the kinetic energy is compared after adding that known offset.
+    textbook's A22 - A12 = -m_l2 a1 l2 c2 + (k_r2^2 - k_r2) I_m2 cannot be reproduced
+    (any rigid split gives -m_l2 a1 l2 c2) and one entry is off by exactly
+    GAP = (k_r2^2 - k_r2) I_m2 = 99 kg m^2. "diagonal" (Z = k_r2^2 I_m2, the reflected
+    inertia on the joint side) matches A11, A22 and misses A12; "first_row" matches A11,
+    A12 and misses A22. Both need Y < 0, a correction rather than a physical body. The
+    test asserts that offset exactly (M - offset and the kinetic energy minus its share
+    to 1e-12) instead of widening any tolerance.
     """
     y, z, equal, offset = ROTOR_SPLITS[split]
-    ours = OurModel(textbook_chain(y, z))
+    chain = textbook_chain(y, z)
+    ours = OurModel(chain)
     delta = np.zeros((2, 2))
     for ij, v in offset.items():
         delta[ij] = v
     worst: dict[str, float] = {}
-    for q, dq in random_states(2, seed=2):
+    for q, dq in random_states(chain, seed=2):
         a, b = ours(q, dq), textbook(q, dq)
         errs = {k: _rel(a[k], b[k]) for k in ("h", "r", "J", "Jdot_dq", "potential")}
         errs.update({f"A{i + 1}{j + 1}": _rel(a["M"][i, j], b["M"][i, j]) for i, j in equal})
@@ -344,24 +362,54 @@ def test_siciliano_arm_with_motors(split: str) -> None:
 
 
 # --------------------------------------------------------------------------- properties
+def _unit(v: tuple[float, float, float]) -> tuple[float, float, float]:
+    """v / |v|."""
+    n = float(np.linalg.norm(v))
+    return (v[0] / n, v[1] / n, v[2] / n)
+
+
+def _rot_x(angle: float) -> tuple:
+    """Rotation matrix about x as nested tuples."""
+    c, s = cos(angle), sin(angle)
+    return ((1.0, 0.0, 0.0), (0.0, c, -s), (0.0, s, c))
+
+
+def spatial_chain() -> Chain:
+    """A non-planar RRPR chain with skew axes, so w x I w and dw/dt are exercised."""
+    return Chain("spatial", (
+        Joint("q1", "revolute", "actuated",
+              bodies=(Body("b1", 2.0, (0.1, 0.05, 0.2), _inertia(0.05, 0.04, 0.03, 0.005, -0.004, 0.003)),)),
+        Joint("q2", "revolute", "passive", axis=_unit((0.3, 1.0, 0.2)), origin=(0.1, 0.2, 0.3),
+              rotation=_rot_x(0.5),
+              bodies=(Body("b2", 1.5, (0.3, -0.1, 0.05), _inertia(0.02, 0.06, 0.05, -0.003, 0.002, 0.004)),)),
+        Joint("q3", "prismatic", "passive", axis=_unit((0.2, 0.3, 1.0)), origin=(0.4, 0.0, -0.1),
+              rotation=_rot_z(0.7),
+              bodies=(Body("b3", 0.8, (0.02, 0.1, -0.05), _inertia(0.01, 0.012, 0.008, 0.001, 0.0015, -0.002)),)),
+        Joint("q4", "revolute", "passive", axis=(1.0, 0.0, 0.0), origin=(0.0, 0.15, 0.25),
+              bodies=(Body("b4", 0.6, (0.05, 0.12, 0.08), _inertia(0.006, 0.004, 0.005, 0.0008, -0.0006, 0.0004)),)),
+    ), tip=(0.1, 0.2, 0.05))
+
+
 PROPERTY_MODELS: dict[str, Callable[[], Chain]] = {
-    "rr": lambda: rr_arm()[0],
-    "rpr": lambda: rpr_arm()[0],
+    "rr": rr_chain,
+    "rpr": rpr_chain,
+    "spatial": spatial_chain,
     "siciliano": lambda: textbook_chain(*ROTOR_SPLITS["diagonal"][:2]),
 }
 
 
 @pytest.fixture(scope="module", params=sorted(PROPERTY_MODELS))
-def model(request: pytest.FixtureRequest) -> tuple[str, OurModel]:
-    """(name, our compiled model) for the property checks."""
-    return request.param, OurModel(PROPERTY_MODELS[request.param]())
+def model(request: pytest.FixtureRequest) -> tuple[str, Chain, OurModel]:
+    """(name, chain, our compiled model) for the property checks."""
+    chain = PROPERTY_MODELS[request.param]()
+    return request.param, chain, OurModel(chain)
 
 
-def test_mass_matrix_symmetric_positive_definite(model: tuple[str, OurModel]) -> None:
+def test_mass_matrix_symmetric_positive_definite(model: tuple[str, Chain, OurModel]) -> None:
     """M(q) is symmetric to rounding and has positive eigenvalues at random states."""
-    name, ours = model
+    name, chain, ours = model
     asym, min_eig = 0.0, np.inf
-    for q, _ in random_states(ours.n, seed=3):
+    for q, _ in random_states(chain, seed=3):
         M = ours.mass(q)
         asym = max(asym, _rel(M, M.T))
         eig = np.linalg.eigvalsh(0.5 * (M + M.T))
@@ -379,16 +427,16 @@ _FD_S = np.array([-2.0, -1.0, 1.0, 2.0]) * _FD_H
 FD_RTOL = 1e-9
 
 
-def test_velocity_terms_match_lagrangian_identity(model: tuple[str, OurModel]) -> None:
+def test_velocity_terms_match_lagrangian_identity(model: tuple[str, Chain, OurModel]) -> None:
     """h(q,dq) - h(q,0) = Mdot dq - 1/2 d(dq^T M dq)/dq, by finite differences of M.
 
     Also: the kinetic energy is dq^T M dq / 2 and h(q, 0) is the gradient of the
     potential energy (finite differences).
     """
-    name, ours = model
+    name, chain, ours = model
     n = ours.n
     worst = {"velocity": 0.0, "kinetic": 0.0, "gravity": 0.0}
-    for q, dq in random_states(n, seed=4):
+    for q, dq in random_states(chain, seed=4):
         out = ours(q, dq)
         hv = out["h"] - ours.bias(q, np.zeros(n))
         mdot = sum(w * ours.mass(q + s * dq) for w, s in zip(_FD_W, _FD_S, strict=True))

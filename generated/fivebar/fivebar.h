@@ -45,7 +45,7 @@ extern "C" {
 #define FIVEBAR_NF 2
 #define FIVEBAR_NE 0
 #define FIVEBAR_NCUT 4
-#define FIVEBAR_WORK_SIZE 84
+#define FIVEBAR_WORK_SIZE 67
 
 /* Largest accepted condition estimate of a matrix a function inverts. The relative error of a
  * solve grows like cond * 2.2e-16, so 1e8 keeps results accurate to about 1e-8 relative; beyond

@@ -57,10 +57,15 @@ int fivebar_forward_lda(const double *q, const double *dq, const double *tau, co
   arg[2] = tau;
   arg[3] = f_ext ? f_ext : fivebar_zero_f_ext;
   if (!fivebar_finite(arg[0], 4) || !fivebar_finite(arg[1], 4) || !fivebar_finite(arg[2], 2) || !fivebar_finite(arg[3], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
-  res[0] = work + 60;
-  res[1] = work + 64;
-  res[2] = work + 68;
-  fivebar_kernel_forward_lda(arg, res, work);
+  res[0] = work + 52;
+  res[1] = work + 56;
+  res[2] = work + 60;
+  if (f_cut) {
+    fivebar_kernel_forward_lda(arg, res, work);
+  } else {
+    fivebar_kernel_forward_lda_lean(arg, res, work);
+  }
+
   if (!fivebar_cond_ok(res[2], 4)) return FIVEBAR_ERR_SINGULAR;
   if (!fivebar_finite(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
   if (!fivebar_finite(res[1], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
@@ -90,10 +95,11 @@ int fivebar_forward_scdd(const double *q, const double *dq, const double *tau, c
   arg[2] = tau;
   arg[3] = f_ext ? f_ext : fivebar_zero_f_ext;
   if (!fivebar_finite(arg[0], 4) || !fivebar_finite(arg[1], 4) || !fivebar_finite(arg[2], 2) || !fivebar_finite(arg[3], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
-  res[0] = work + 71;
-  res[1] = work + 75;
-  res[2] = work + 79;
+  res[0] = work + 54;
+  res[1] = work + 58;
+  res[2] = work + 62;
   fivebar_kernel_forward_scdd(arg, res, work);
+
   if (!fivebar_cond_ok(res[2], 5)) return FIVEBAR_ERR_SINGULAR;
   if (!fivebar_finite(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
   if (!fivebar_finite(res[1], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
@@ -123,11 +129,12 @@ int fivebar_inverse(const double *q, const double *dq, const double *ddq, const 
   arg[2] = ddq;
   arg[3] = f_ext ? f_ext : fivebar_zero_f_ext;
   if (!fivebar_finite(arg[0], 4) || !fivebar_finite(arg[1], 4) || !fivebar_finite(arg[2], 4) || !fivebar_finite(arg[3], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
-  res[0] = work + 56;
-  res[1] = work + 58;
-  res[2] = work + 58;
-  res[3] = work + 60;
+  res[0] = work + 43;
+  res[1] = work + 45;
+  res[2] = work + 45;
+  res[3] = work + 47;
   fivebar_kernel_inverse(arg, res, work);
+
   if (!(res[2][0] <= FIVEBAR_CLOSURE_TOL * res[2][1])) return FIVEBAR_ERR_CLOSURE;
   if (!fivebar_cond_ok(res[3], 2)) return FIVEBAR_ERR_SINGULAR;
   if (!fivebar_finite(res[0], 2)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
@@ -154,11 +161,12 @@ int fivebar_assemble(const double *q_ind, const double *dq_ind, double *q, doubl
   arg[0] = q_ind;
   arg[1] = dq_ind;
   if (!fivebar_finite(arg[0], 2) || !fivebar_finite(arg[1], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
-  res[0] = work + 25;
-  res[1] = work + 29;
-  res[2] = work + 33;
-  res[3] = work + 34;
+  res[0] = work + 22;
+  res[1] = work + 26;
+  res[2] = work + 30;
+  res[3] = work + 31;
   fivebar_kernel_assemble(arg, res, work);
+
   if (!fivebar_margin_ok(res[2], 1)) return FIVEBAR_ERR_NO_ASSEMBLY;
   if (!fivebar_cond_ok(res[3], 1)) return FIVEBAR_ERR_SINGULAR;
   if (!fivebar_finite(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
@@ -188,6 +196,7 @@ int fivebar_closure_error(const double *q, double *err, double *work) {
   if (!fivebar_finite(arg[0], 4)) return FIVEBAR_ERR_NONFINITE_INPUT;
   res[0] = work + 14;
   fivebar_kernel_closure_error(arg, res, work);
+
   if (!fivebar_finite(res[0], 1)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
   memcpy(err, res[0], 1 * sizeof(double));
   return FIVEBAR_OK;
@@ -211,9 +220,10 @@ int fivebar_mass_matrix(const double *q, double *Mc, double *work) {
   if (!q || !Mc || !work) return FIVEBAR_ERR_NULL;
   arg[0] = q;
   if (!fivebar_finite(arg[0], 4)) return FIVEBAR_ERR_NONFINITE_INPUT;
-  res[0] = work + 33;
-  res[1] = work + 37;
+  res[0] = work + 28;
+  res[1] = work + 32;
   fivebar_kernel_mass_matrix(arg, res, work);
+
   if (!fivebar_cond_ok(res[1], 1)) return FIVEBAR_ERR_SINGULAR;
   if (!fivebar_finite(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
   memcpy(Mc, res[0], 4 * sizeof(double));
@@ -239,8 +249,9 @@ int fivebar_energy(const double *q, const double *dq, double *energy, double *wo
   arg[0] = q;
   arg[1] = dq;
   if (!fivebar_finite(arg[0], 4) || !fivebar_finite(arg[1], 4)) return FIVEBAR_ERR_NONFINITE_INPUT;
-  res[0] = work + 29;
+  res[0] = work + 24;
   fivebar_kernel_energy(arg, res, work);
+
   if (!fivebar_finite(res[0], 2)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
   memcpy(energy, res[0], 2 * sizeof(double));
   return FIVEBAR_OK;

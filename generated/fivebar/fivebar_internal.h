@@ -3,6 +3,7 @@
 #define FIVEBAR_INTERNAL_H
 
 void fivebar_kernel_forward_lda(const double *const *arg, double *const *res, double *w);
+void fivebar_kernel_forward_lda_lean(const double *const *arg, double *const *res, double *w);
 void fivebar_kernel_forward_scdd(const double *const *arg, double *const *res, double *w);
 void fivebar_kernel_inverse(const double *const *arg, double *const *res, double *w);
 void fivebar_kernel_assemble(const double *const *arg, double *const *res, double *w);

@@ -47,7 +47,7 @@ extern "C" {
 #define FIVEBAR_ELASTIC_NF 2
 #define FIVEBAR_ELASTIC_NE 2
 #define FIVEBAR_ELASTIC_NCUT 4
-#define FIVEBAR_ELASTIC_WORK_SIZE 131
+#define FIVEBAR_ELASTIC_WORK_SIZE 102
 
 /* Largest accepted condition estimate of a matrix a function inverts. The relative error of a
  * solve grows like cond * 2.2e-16, so 1e8 keeps results accurate to about 1e-8 relative; beyond

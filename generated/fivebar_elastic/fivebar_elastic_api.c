@@ -57,10 +57,15 @@ int fivebar_elastic_forward_lda(const double *q, const double *dq, const double 
   arg[2] = tau;
   arg[3] = f_ext ? f_ext : fivebar_elastic_zero_f_ext;
   if (!fivebar_elastic_finite(arg[0], 6) || !fivebar_elastic_finite(arg[1], 6) || !fivebar_elastic_finite(arg[2], 2) || !fivebar_elastic_finite(arg[3], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
-  res[0] = work + 117;
-  res[1] = work + 123;
-  res[2] = work + 127;
-  fivebar_elastic_kernel_forward_lda(arg, res, work);
+  res[0] = work + 88;
+  res[1] = work + 94;
+  res[2] = work + 98;
+  if (f_cut) {
+    fivebar_elastic_kernel_forward_lda(arg, res, work);
+  } else {
+    fivebar_elastic_kernel_forward_lda_lean(arg, res, work);
+  }
+
   if (!fivebar_elastic_cond_ok(res[2], 4)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
   if (!fivebar_elastic_finite(res[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
   if (!fivebar_elastic_finite(res[1], 4)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
@@ -90,10 +95,11 @@ int fivebar_elastic_forward_scdd(const double *q, const double *dq, const double
   arg[2] = tau;
   arg[3] = f_ext ? f_ext : fivebar_elastic_zero_f_ext;
   if (!fivebar_elastic_finite(arg[0], 6) || !fivebar_elastic_finite(arg[1], 6) || !fivebar_elastic_finite(arg[2], 2) || !fivebar_elastic_finite(arg[3], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
-  res[0] = work + 89;
-  res[1] = work + 95;
-  res[2] = work + 99;
+  res[0] = work + 72;
+  res[1] = work + 78;
+  res[2] = work + 82;
   fivebar_elastic_kernel_forward_scdd(arg, res, work);
+
   if (!fivebar_elastic_cond_ok(res[2], 5)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
   if (!fivebar_elastic_finite(res[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
   if (!fivebar_elastic_finite(res[1], 4)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
@@ -123,11 +129,12 @@ int fivebar_elastic_inverse(const double *q, const double *dq, const double *ddq
   arg[2] = ddq;
   arg[3] = f_ext ? f_ext : fivebar_elastic_zero_f_ext;
   if (!fivebar_elastic_finite(arg[0], 6) || !fivebar_elastic_finite(arg[1], 6) || !fivebar_elastic_finite(arg[2], 6) || !fivebar_elastic_finite(arg[3], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
-  res[0] = work + 105;
-  res[1] = work + 107;
-  res[2] = work + 109;
-  res[3] = work + 111;
+  res[0] = work + 65;
+  res[1] = work + 67;
+  res[2] = work + 69;
+  res[3] = work + 71;
   fivebar_elastic_kernel_inverse(arg, res, work);
+
   if (!(res[2][0] <= FIVEBAR_ELASTIC_CLOSURE_TOL * res[2][1])) return FIVEBAR_ELASTIC_ERR_CLOSURE;
   if (!fivebar_elastic_cond_ok(res[3], 4)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
   if (!fivebar_elastic_finite(res[0], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
@@ -156,11 +163,12 @@ int fivebar_elastic_assemble(const double *q_ind, const double *dq_ind, double *
   arg[0] = q_ind;
   arg[1] = dq_ind;
   if (!fivebar_elastic_finite(arg[0], 4) || !fivebar_elastic_finite(arg[1], 4)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
-  res[0] = work + 29;
-  res[1] = work + 35;
-  res[2] = work + 41;
-  res[3] = work + 42;
+  res[0] = work + 25;
+  res[1] = work + 31;
+  res[2] = work + 37;
+  res[3] = work + 38;
   fivebar_elastic_kernel_assemble(arg, res, work);
+
   if (!fivebar_elastic_margin_ok(res[2], 1)) return FIVEBAR_ELASTIC_ERR_NO_ASSEMBLY;
   if (!fivebar_elastic_cond_ok(res[3], 1)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
   if (!fivebar_elastic_finite(res[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
@@ -190,6 +198,7 @@ int fivebar_elastic_closure_error(const double *q, double *err, double *work) {
   if (!fivebar_elastic_finite(arg[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
   res[0] = work + 16;
   fivebar_elastic_kernel_closure_error(arg, res, work);
+
   if (!fivebar_elastic_finite(res[0], 1)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
   memcpy(err, res[0], 1 * sizeof(double));
   return FIVEBAR_ELASTIC_OK;
@@ -213,9 +222,10 @@ int fivebar_elastic_mass_matrix(const double *q, double *Mc, double *work) {
   if (!q || !Mc || !work) return FIVEBAR_ELASTIC_ERR_NULL;
   arg[0] = q;
   if (!fivebar_elastic_finite(arg[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
-  res[0] = work + 47;
-  res[1] = work + 63;
+  res[0] = work + 43;
+  res[1] = work + 59;
   fivebar_elastic_kernel_mass_matrix(arg, res, work);
+
   if (!fivebar_elastic_cond_ok(res[1], 1)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
   if (!fivebar_elastic_finite(res[0], 16)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
   memcpy(Mc, res[0], 16 * sizeof(double));
@@ -241,8 +251,9 @@ int fivebar_elastic_energy(const double *q, const double *dq, double *energy, do
   arg[0] = q;
   arg[1] = dq;
   if (!fivebar_elastic_finite(arg[0], 6) || !fivebar_elastic_finite(arg[1], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
-  res[0] = work + 36;
+  res[0] = work + 31;
   fivebar_elastic_kernel_energy(arg, res, work);
+
   if (!fivebar_elastic_finite(res[0], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
   memcpy(energy, res[0], 2 * sizeof(double));
   return FIVEBAR_ELASTIC_OK;

@@ -31,7 +31,7 @@ from . import __version__
 from .errors import BuildError
 from .recipe import Recipe
 
-FLAGS = ("-O3", "-march=native", "-std=c99", "-fPIC")
+FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-std=c99", "-fPIC")
 PACKAGE = Path(__file__).resolve().parent
 _loaded: dict[str, ModuleType] = {}
 

@@ -41,64 +41,103 @@ def _rotation(kind: str, axis: ca.SX, q: ca.SX) -> ca.SX:
     if kind != "revolute":
         return ca.SX.eye(3)
     c, s = ca.cos(q), ca.sin(q)
+    for i in range(3):  # an axis along a frame axis: the plain rotation, no 1 - (1 - c) terms
+        if all(axis[j].is_constant() and float(axis[j]) == (1.0 if j == i else 0.0) for j in range(3)):
+            a, b = (i + 1) % 3, (i + 2) % 3
+            R = ca.SX.eye(3)
+            R[a, a], R[a, b], R[b, a], R[b, b] = c, -s, s, c
+            return R
     k = ca.skew(axis)
     return ca.SX.eye(3) + s * k + (1 - c) * ca.mtimes(k, k)
 
 
 def chain_model(chain: Chain, gravity: tuple, q: ca.SX, dq: ca.SX, dim: int) -> ChainModel:
-    """Build the chain's dynamics by projecting each body's Newton-Euler terms.
+    """The chain's dynamics by a recursive Newton-Euler pass, never by differentiation.
 
-    Per body with centre-of-mass Jacobian Jv and angular Jacobian Jw (world frame):
-    M += m Jv' Jv + Jw' I Jw, h += m Jv' (Jv' dq)_dot + Jw' (I (Jw' dq)_dot + w x I w)
-    - m Jv' g.
+    Forward pass (world frame): each joint's origin p, axis z, angular velocity w and the
+    velocity-product accelerations (those at ddq = 0) of the origin and of the bodies.
+    Backward pass: the wrenches these accelerations and gravity need, projected on the axes,
+    give h. M comes from the geometric Jacobian columns, J and J' dq from the cut point's
+    velocity and velocity-product acceleration.
     """
     n = chain.n
+    g = ca.vertcat(*gravity)
     R = ca.SX.eye(3)
     p = ca.SX.zeros(3, 1)
-    g = ca.vertcat(*gravity)
-    M = ca.SX.zeros(n, n)
-    h = ca.SX.zeros(n, 1)
-    kinetic = ca.SX(0)
-    potential = ca.SX(0)
+    w = ca.SX.zeros(3, 1)  # angular velocity of the current frame
+    al = ca.SX.zeros(3, 1)  # its velocity-product angular acceleration
+    a = ca.SX.zeros(3, 1)  # velocity-product acceleration of its origin
+    frames = []  # per joint: origin, axis, w, alpha, a, bodies as (m, r from origin, I world)
     for k, joint in enumerate(chain.joints):
-        p = p + ca.mtimes(R, ca.vertcat(*joint.origin))
+        d = ca.mtimes(R, ca.vertcat(*joint.origin))
         R = ca.mtimes(R, _mat3(joint.rotation))
-        axis = ca.vertcat(*joint.axis)
+        z = ca.mtimes(R, ca.vertcat(*joint.axis))
+        a = a + ca.cross(al, d) + ca.cross(w, ca.cross(w, d))
+        p = p + d
         if joint.kind == "prismatic":
-            p = p + ca.mtimes(R, axis) * q[k]
-        R = ca.mtimes(R, _rotation(joint.kind, axis, q[k]))
+            # the slide moves the origin to p + z q, with z turning at w
+            zq = z * q[k]
+            a = a + ca.cross(al, zq) + ca.cross(w, ca.cross(w, zq)) + 2.0 * ca.cross(w, z) * dq[k]
+            p = p + zq
+        else:
+            al = al + ca.cross(w, z) * dq[k]
+            w = w + z * dq[k]
+        R = ca.mtimes(R, _rotation(joint.kind, ca.vertcat(*joint.axis), q[k]))
+        bodies = []
         for body in joint.bodies:
-            pc = p + ca.mtimes(R, ca.vertcat(*body.com))
-            Jv = ca.jacobian(pc, q)
-            v = ca.mtimes(Jv, dq)
-            av = ca.jtimes(v, q, dq)
-            w, Jw = _angular(chain, R, k, q, dq)
+            r = ca.mtimes(R, ca.vertcat(*body.com))
             Iw = ca.mtimes(ca.mtimes(R, _mat3(body.inertia)), R.T)
-            aw = ca.jtimes(w, q, dq)
-            M += body.mass * ca.mtimes(Jv.T, Jv) + ca.mtimes(ca.mtimes(Jw.T, Iw), Jw)
-            h += ca.mtimes(Jv.T, body.mass * (av - g)) + ca.mtimes(
-                Jw.T, ca.mtimes(Iw, aw) + ca.cross(w, ca.mtimes(Iw, w)))
-            kinetic += 0.5 * (body.mass * ca.dot(v, v) + ca.dot(w, ca.mtimes(Iw, w)))
-            potential -= body.mass * ca.dot(g, pc)
-    r = (p + ca.mtimes(R, ca.vertcat(*chain.tip)))[:dim]
-    J = ca.jacobian(r, q)
-    Jdot_dq = ca.jtimes(ca.mtimes(J, dq), q, dq)
+            bodies.append((body.mass, r, Iw))
+        frames.append((p, z, w, al, a, bodies))
+    tip_r = ca.mtimes(R, ca.vertcat(*chain.tip))
+    p_tip = p + tip_r
+
+    def column(j: int, x: ca.SX) -> tuple[ca.SX, ca.SX]:
+        """Linear and angular velocity of point x per unit rate of joint j."""
+        pj, zj = frames[j][0], frames[j][1]
+        if chain.joints[j].kind == "prismatic":
+            return zj, ca.SX.zeros(3, 1)
+        return ca.cross(zj, x - pj), zj
+
+    # Mass matrix from the geometric Jacobians of every body.
+    M = ca.SX.zeros(n, n)
+    potential = ca.SX(0)
+    for k, (pk, _z, _w, _al, _a, bodies) in enumerate(frames):
+        for m, r, Iw in bodies:
+            c = pk + r
+            cols = [column(j, c) for j in range(k + 1)]
+            for i in range(k + 1):
+                for j in range(i + 1):
+                    e = m * ca.dot(cols[i][0], cols[j][0]) + ca.dot(cols[i][1], ca.mtimes(Iw, cols[j][1]))
+                    M[i, j] += e
+                    if i != j:
+                        M[j, i] += e
+            potential -= m * ca.dot(g, c)
+    # Backward pass: wrench (force f, moment nm about the frame origin) of each subtree.
+    h = ca.SX.zeros(n, 1)
+    f = ca.SX.zeros(3, 1)
+    nm = ca.SX.zeros(3, 1)
+    p_next = None
+    for k in reversed(range(n)):
+        pk, z, wk, alk, ak, bodies = frames[k]
+        if p_next is not None:
+            nm = nm + ca.cross(p_next - pk, f)
+        for m, r, Iw in bodies:
+            acc = ak + ca.cross(alk, r) + ca.cross(wk, ca.cross(wk, r))
+            F = m * (acc - g)
+            N = ca.mtimes(Iw, alk) + ca.cross(wk, ca.mtimes(Iw, wk))
+            f = f + F
+            nm = nm + N + ca.cross(r, F)
+        h[k] = ca.dot(z, f) if chain.joints[k].kind == "prismatic" else ca.dot(z, nm)
+        p_next = pk
+    # Cut point: Jacobian and velocity-product acceleration.
+    J3 = ca.horzcat(*[column(j, p_tip)[0] for j in range(n)])
+    _pl, _zl, wl, all_, al_, _b = frames[-1]
+    acc_tip = al_ + ca.cross(all_, tip_r) + ca.cross(wl, ca.cross(wl, tip_r))
+    kinetic = 0.5 * ca.dot(dq, ca.mtimes(M, dq))
     spring, elastic_energy = _spring(chain, q, dq)
-    return ChainModel(chain, q, dq, M, h, spring, r, J, Jdot_dq, kinetic, potential + elastic_energy)
-
-
-def _angular(chain: Chain, R_k: ca.SX, k: int, q: ca.SX, dq: ca.SX) -> tuple[ca.SX, ca.SX]:
-    """World angular velocity of frame k and its Jacobian, from the revolute axes."""
-    n = chain.n
-    Jw = ca.SX.zeros(3, n)
-    R = ca.SX.eye(3)
-    for j, joint in enumerate(chain.joints[: k + 1]):
-        R = ca.mtimes(R, _mat3(joint.rotation))
-        axis = ca.vertcat(*joint.axis)
-        if joint.kind == "revolute":
-            Jw[:, j] = ca.mtimes(R, axis)
-        R = ca.mtimes(R, _rotation(joint.kind, axis, q[j]))
-    return ca.mtimes(Jw, dq), Jw
+    return ChainModel(chain, q, dq, M, h, spring, p_tip[:dim], J3[:dim, :], acc_tip[:dim], kinetic,
+                      potential + elastic_energy)
 
 
 def _spring(chain: Chain, q: ca.SX, dq: ca.SX) -> tuple[ca.SX, ca.SX]:

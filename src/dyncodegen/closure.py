@@ -101,22 +101,29 @@ def build_tree(mech: Mechanism) -> Tree:
         raise ValueError(f"{mech.name}: independent coordinates {missing} are not tree coordinates")
     ind = [names.index(n) for n in mech.independent]
     dep = [k for k in range(nq) if k not in ind]
-    tree = Tree(mech, q, dq, tau, f_ext, chains, slices, *_platform(mech, chains, q, dq),
+    tree = Tree(mech, q, dq, tau, f_ext, chains, slices, *_platform(mech, chains, slices, nq),
                 actuated=[k for k, r in enumerate(roles) if r == "actuated"],
                 elastic=[k for k, r in enumerate(roles) if r == "elastic"], ind=ind, dep=dep)
     _constraints(tree)
     return tree
 
 
-def _platform(mech: Mechanism, chains: list[ChainModel], q: ca.SX, dq: ca.SX) -> tuple:
+def _embed(t_cols: list[int], nq: int, J: ca.SX) -> ca.SX:
+    """A chain's Jacobian placed in the tree's columns."""
+    out = ca.SX(J.shape[0], nq)
+    out[:, t_cols] = J
+    return out
+
+
+def _platform(mech: Mechanism, chains: list[ChainModel], slices: list[list[int]], nq: int) -> tuple:
     """X(q), P = dX/dq, P' dq, M_X, h_X and each chain's G_i, g_i = G_i' dX."""
     pf = mech.platform
     m = mech.dim
     if pf.kind != "point":
         raise NotImplementedError(f"platform kind {pf.kind!r}")
     X = chains[0].r
-    P = ca.jacobian(X, q)
-    Pdot_dq = ca.jtimes(ca.mtimes(P, dq), q, dq)
+    P = _embed(slices[0], nq, chains[0].J)
+    Pdot_dq = chains[0].Jdot_dq
     M_X = pf.mass * ca.SX.eye(m)
     h_X = -pf.mass * ca.vertcat(*mech.gravity[:m])
     G = [ca.SX.eye(m) for _ in chains]
@@ -125,8 +132,14 @@ def _platform(mech: Mechanism, chains: list[ChainModel], q: ca.SX, dq: ca.SX) ->
 
 
 def _constraints(tree: Tree) -> None:
-    """c = r_i - a_i(X) for every chain whose cut is not X itself (point platform: i > 1)."""
-    parts = [cm.r - tree.X for cm in tree.chains[1:]]
+    """c = r_i - a_i(X) for every chain whose cut is not X itself (point platform: i > 1),
+    with its Jacobian and velocity-product term from the chains' own (no differentiation)."""
+    nq = tree.nq
+    parts, jac, vp = [], [], []
+    for cm, sl in zip(tree.chains[1:], tree.slices[1:], strict=True):
+        parts.append(cm.r - tree.X)
+        jac.append(_embed(sl, nq, cm.J) - tree.P)
+        vp.append(cm.Jdot_dq - tree.Pdot_dq)
     tree.c = ca.vertcat(*parts)
-    tree.C = ca.jacobian(tree.c, tree.q)
-    tree.Cdot_dq = ca.jtimes(ca.mtimes(tree.C, tree.dq), tree.q, tree.dq)
+    tree.C = ca.vertcat(*jac)
+    tree.Cdot_dq = ca.vertcat(*vp)

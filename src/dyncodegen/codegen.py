@@ -75,7 +75,8 @@ def _function_entry(prefix: str, spec: FunctionSpec) -> dict[str, Any]:
     """Template data for one function: C signature, ports, checks, offsets into work."""
     f = spec.function
     P = prefix.upper()
-    offset = f.sz_w()
+    # Output scratch lives after the kernels' own work slots (full and lean variants).
+    offset = max(f.sz_w(), spec.lean.sz_w() if spec.lean is not None else 0)
     outputs = []
     for port in spec.outputs:
         outputs.append({"name": port.name, "size": port.size, "offset": offset, "doc": port.doc,
@@ -98,9 +99,11 @@ def _function_entry(prefix: str, spec: FunctionSpec) -> dict[str, Any]:
                                               ("CLOSURE", "closure")) if kind in checks]
     errors.append(f"{P}_ERR_NONFINITE_OUTPUT")
     body = statements(f)
-    return {"name": spec.name, "doc": spec.doc, "inputs": inputs, "outputs": outputs, "args": args,
-            "c_args": c_args, "required": required, "errors": errors, "statements": body,
-            "n_statements": len(body), "sz_w": f.sz_w(), "work": offset}
+    lean = statements(spec.lean) if spec.lean is not None else None
+    lean_for = [p for p in sorted(OPTIONAL_OUTPUTS) if p in [o.name for o in spec.outputs]]
+    return {"lean": lean, "lean_for": lean_for, "name": spec.name, "doc": spec.doc, "inputs": inputs,
+            "outputs": outputs, "args": args, "c_args": c_args, "required": required, "errors": errors,
+            "statements": body, "n_statements": len(body), "sz_w": f.sz_w(), "work": offset}
 
 
 def _size_macro(P: str, name: str, size: int) -> str:

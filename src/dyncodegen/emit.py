@@ -2,7 +2,9 @@
 
 We emit the instruction list ourselves instead of using CasADi's CodeGenerator: the output
 then has no unused arguments, no unprefixed macros, no math constants such as M_PI, and
-one operation per line that matches the op counter exactly. Work slots are CasADi's own
+one operation per line that matches the op counter exactly. fmin/fmax become conditional
+expressions (libm's are not inlined without fast-math); they only feed condition estimates,
+whose NaNs also reach the outputs and are caught there. Work slots are CasADi's own
 (``sz_w``), so the caller-owned work array stays small.
 """
 
@@ -13,8 +15,8 @@ import math
 import casadi as ca
 
 _BINARY = {ca.OP_ADD: "{0} + {1}", ca.OP_SUB: "{0} - {1}", ca.OP_MUL: "{0} * {1}",
-           ca.OP_DIV: "{0} / {1}", ca.OP_ATAN2: "atan2({0}, {1})", ca.OP_FMIN: "fmin({0}, {1})",
-           ca.OP_FMAX: "fmax({0}, {1})", ca.OP_POW: "pow({0}, {1})", ca.OP_CONSTPOW: "pow({0}, {1})",
+           ca.OP_DIV: "{0} / {1}", ca.OP_ATAN2: "atan2({0}, {1})", ca.OP_FMIN: "{0} < {1} ? {0} : {1}",
+           ca.OP_FMAX: "{0} > {1} ? {0} : {1}", ca.OP_POW: "pow({0}, {1})", ca.OP_CONSTPOW: "pow({0}, {1})",
            ca.OP_LT: "(double)({0} < {1})", ca.OP_LE: "(double)({0} <= {1})",
            ca.OP_EQ: "(double)({0} == {1})", ca.OP_NE: "(double)({0} != {1})",
            ca.OP_AND: "(double)({0} && {1})", ca.OP_OR: "(double)({0} || {1})",

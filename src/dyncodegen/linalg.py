@@ -52,11 +52,12 @@ def ldl_solve(A: ca.SX, B: ca.SX) -> tuple[ca.SX, ca.SX]:
                 z[i] = z[i] - L[k][i] * z[k]
         for i in range(n):
             X[i, c] = z[i]
-    dmax, dmin = D[0], D[0]
-    for d in D[1:]:
-        dmax, dmin = ca.fmax(dmax, d), ca.fmin(dmin, d)
-    # Negative (not positive definite), infinite or NaN when A is not SPD.
-    return X, ca.fabs(dmax) / dmin
+    # max(D) * max(1/D) = max(D)/min(D) without another division; its sign is that of min(D),
+    # so it is negative (or infinite, or NaN) exactly when A is not positive definite.
+    dmax, dmin, imax = D[0], D[0], -nrec[0]
+    for d, r in zip(D[1:], nrec[1:], strict=True):
+        dmax, dmin, imax = ca.fmax(dmax, d), ca.fmin(dmin, d), ca.fmax(imax, -r)
+    return X, ca.copysign(ca.fabs(dmax) * ca.fabs(imax), dmin)
 
 
 def small_inverse(A: ca.SX) -> tuple[ca.SX, ca.SX]:
@@ -67,22 +68,22 @@ def small_inverse(A: ca.SX) -> tuple[ca.SX, ca.SX]:
         return ca.SX(inv), ca.fabs(A[0, 0]) * ca.fabs(inv)
     if n == 2:
         det = A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]
-        adj = ca.vertcat(ca.horzcat(A[1, 1], -A[0, 1]), ca.horzcat(-A[1, 0], A[0, 0]))
+        nadj = ca.vertcat(ca.horzcat(-A[1, 1], A[0, 1]), ca.horzcat(A[1, 0], -A[0, 0]))
     elif n == 3:
-        adj = ca.SX.zeros(3, 3)
+        nadj = ca.SX.zeros(3, 3)  # minus the adjugate
         for i in range(3):
             for j in range(3):
                 r = [k for k in range(3) if k != j]
                 c = [k for k in range(3) if k != i]
                 minor = A[r[0], c[0]] * A[r[1], c[1]] - A[r[0], c[1]] * A[r[1], c[0]]
-                adj[i, j] = minor if (i + j) % 2 == 0 else -minor
-        det = A[0, 0] * adj[0, 0] + A[0, 1] * adj[1, 0] + A[0, 2] * adj[2, 0]
+                nadj[i, j] = -minor if (i + j) % 2 == 0 else minor
+        det = -(A[0, 0] * nadj[0, 0] + A[0, 1] * nadj[1, 0] + A[0, 2] * nadj[2, 0])
     else:
         raise ValueError(f"small_inverse takes matrices up to 3x3, got {n}x{n}")
-    rdet = 1.0 / det
-    inv = adj * rdet
+    nr = _recip(det)
+    inv = nadj * nr  # (-adj) * (-1/det): one division, then multiplications
     # ||A^-1||_F = ||adj||_F / |det|, and ||adj||_F^2 is computed from the same entries.
-    cond = ca.sqrt(ca.sumsqr(A) * ca.sumsqr(adj)) * ca.fabs(rdet)
+    cond = ca.sqrt(ca.sumsqr(A) * ca.sumsqr(nadj)) * ca.fabs(nr)
     return inv, cond
 
 

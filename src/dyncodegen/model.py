@@ -41,6 +41,7 @@ class FunctionSpec:
     outputs: list[Port]
     doc: str
     check: dict[str, str] = field(default_factory=dict)
+    lean: ca.Function | None = None
 
 
 @dataclass
@@ -54,12 +55,23 @@ class SymbolicModel:
 
 
 def _function(name: str, inputs: list[tuple[Port, ca.SX]], outputs: list[tuple[Port, ca.SX]],
-              doc: str, check: dict[str, str] | None = None) -> FunctionSpec:
-    """A CasADi function over dense outputs after common-subexpression elimination."""
-    outs = ca.cse([ca.densify(e) for _, e in outputs])
-    fn = ca.Function(name, [e for _, e in inputs], outs,
-                     [p.name for p, _ in inputs], [p.name for p, _ in outputs])
-    return FunctionSpec(name, fn, [p for p, _ in inputs], [p for p, _ in outputs], doc, check or {})
+              doc: str, check: dict[str, str] | None = None, optional: tuple[str, ...] = ()) -> FunctionSpec:
+    """A CasADi function over dense outputs after common-subexpression elimination.
+
+    Outputs named in ``optional`` may be left out by the caller; when dropping them saves at
+    least 5 % of the operations, a ``lean`` variant that writes zeros there is made too.
+    """
+    def make(fname: str, exprs: list[ca.SX]) -> ca.Function:
+        return ca.Function(fname, [e for _, e in inputs], ca.cse([ca.densify(e) for e in exprs]),
+                           [p.name for p, _ in inputs], [p.name for p, _ in outputs])
+
+    fn = make(name, [e for _, e in outputs])
+    lean = None
+    if optional:
+        lean = make(name + "_lean", [ca.SX.zeros(e.shape) if p.name in optional else e for p, e in outputs])
+        if lean.n_instructions() > 0.95 * fn.n_instructions():
+            lean = None
+    return FunctionSpec(name, fn, [p for p, _ in inputs], [p for p, _ in outputs], doc, check or {}, lean)
 
 
 def build_model(mech: Mechanism, methods: list[str]) -> SymbolicModel:
@@ -80,7 +92,7 @@ def build_model(mech: Mechanism, methods: list[str]) -> SymbolicModel:
             [(Port("ddq", nq, "tree accelerations"), out["ddq"]),
              (Port("f_cut", n_cut, "force each chain exerts on the end effector, stacked"), out["f_cut"]),
              (Port("cond", int(cond.numel()), "condition estimates of the inverted matrices"), cond)],
-            DOCS[meth], {"cond": "cond"})
+            DOCS[meth], {"cond": "cond"}, optional=("f_cut",))
     fns["inverse"] = _inverse(t, p_q, p_dq, p_f)
     fns["assemble"] = _assemble(t, nc)
     fns["closure_error"] = _function(
