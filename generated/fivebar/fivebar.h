@@ -47,12 +47,15 @@ extern "C" {
 #define FIVEBAR_NCUT 4
 #define FIVEBAR_WORK_SIZE 67
 
-/* Largest accepted condition estimate of a matrix a function inverts. The relative error of a
- * solve grows like cond * 2.2e-16, so 1e8 keeps results accurate to about 1e-8 relative; beyond
- * it the function returns FIVEBAR_ERR_SINGULAR instead of inaccurate numbers. Override with
+/* Largest accepted condition estimate of a matrix a function inverts (estimates: ||A||_F ||A^-1||_F
+ * for the small geometric blocks, max(D)/min(D) of the LDL^T pivots for mass matrices). A solve's
+ * relative error is bounded by about cond * 2.2e-16; measured on the five-bar (tests/test_singular.py),
+ * results stayed within 1e-8 relative of Pinocchio's up to cond ~ 3e8 and reached 1e-7 near 3e10.
+ * Beyond this limit the function returns FIVEBAR_ERR_SINGULAR instead of inaccurate numbers, so a
+ * motion that passes close to a singular pose but stays accurate is not stopped. Override with
  * -DFIVEBAR_COND_MAX=... when compiling. */
 #ifndef FIVEBAR_COND_MAX
-#define FIVEBAR_COND_MAX 1e8
+#define FIVEBAR_COND_MAX 1e9
 #endif
 /* Relative tolerance of the acceleration-level closure check of fivebar_inverse. */
 #ifndef FIVEBAR_CLOSURE_TOL

@@ -1,0 +1,73 @@
+"""The dyncodegen command: each subcommand, its help, and one-line errors with exit code 1."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def run(*args: str, cache: Path | None = None) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ)
+    if cache is not None:
+        env["DYNCODEGEN_CACHE"] = str(cache)
+    return subprocess.run([sys.executable, "-m", "dyncodegen", *args], capture_output=True, text=True,
+                          env=env, timeout=600)
+
+
+def test_console_script_installed() -> None:
+    assert shutil.which("dyncodegen"), "`make setup` installs the dyncodegen command"
+
+
+def test_version() -> None:
+    out = run("--version")
+    assert out.returncode == 0 and "dyncodegen 0.1.0" in out.stdout and "casadi 3.8.2" in out.stdout
+    assert "cc:" in out.stdout
+
+
+@pytest.mark.parametrize("sub", ["list", "generate", "build", "bench", "cache"])
+def test_help(sub: str) -> None:
+    out = run(sub, "--help")
+    assert out.returncode == 0 and "usage: dyncodegen" in out.stdout
+
+
+def test_list() -> None:
+    out = run("list")
+    assert out.returncode == 0
+    assert "fivebar " in out.stdout and "fivebar_elastic" in out.stdout
+
+
+def test_generate_to_folder_matches_committed(tmp_path: Path) -> None:
+    out = run("generate", "fivebar", "--out", str(tmp_path / "fb"))
+    assert out.returncode == 0, out.stderr
+    for p in (REPO / "generated" / "fivebar").iterdir():
+        assert (tmp_path / "fb" / p.name).read_text() == p.read_text()
+
+
+def test_build_then_cache_hit(tmp_path: Path) -> None:
+    cache = tmp_path / "cache"
+    first = run("build", "fivebar", "--out", str(tmp_path / "c"), cache=cache)
+    assert first.returncode == 0, first.stderr
+    assert "built (generate" in first.stdout
+    second = run("build", "fivebar", "--out", str(tmp_path / "c"), cache=cache)
+    assert second.returncode == 0 and "cache hit" in second.stdout
+    clear = run("cache", "clear", cache=cache)
+    assert clear.returncode == 0 and "removed 1 cached builds" in clear.stdout
+
+
+def test_errors_are_one_line(tmp_path: Path) -> None:
+    out = run("build", "no_such_robot")
+    assert out.returncode == 1
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("dyncodegen build: error:") and "no_such_robot" in lines[0]
+    bad = tmp_path / "bad.toml"
+    bad.write_text((REPO / "gen" / "fivebar.toml").read_text().replace("m1 = 1.5 ", "m1 = -1.0 "))
+    out = run("generate", str(bad))
+    assert out.returncode == 1 and "parameters.m1" in out.stderr and "must be >= 0" in out.stderr
+    assert run("frobnicate").returncode == 2  # argparse's usage error
