@@ -120,3 +120,18 @@ def test_approach_never_silently_inaccurate(kind: str, fivebar: dc.runtime.Mecha
             else:
                 assert err < ACCURACY, f"{kind}, {method}, distance {e:.1e}: accepted with error {err:.1e}"
     assert refused["lda" if kind == "aligned" else "scdd"]
+
+
+@pytest.mark.parametrize("bad", [0, 3, 4, 6])
+def test_batch_reports_the_singular_state(bad: int, fivebar: dc.runtime.Mechanism) -> None:
+    """A batch (run two states at a time) stops at the refused state and names its index."""
+    m = fivebar
+    ref = pin_fb.PinFivebar(m.params)
+    good, gdq = stretched_state(m, ref, 1e-2)
+    sing, sdq = stretched_state(m, ref, 1e-9)
+    Q = np.tile(good, (7, 1))
+    dQ = np.tile(gdq, (7, 1))
+    Q[bad], dQ[bad] = sing, sdq
+    with pytest.raises(StatusError) as exc:
+        m.forward_batch("scdd", Q, dQ, np.zeros((7, 2)))
+    assert exc.value.status == SINGULAR and exc.value.index == bad

@@ -9,7 +9,7 @@ from helpers import rel_err, states
 
 pin_fb = pytest.importorskip("dyncodegen.peers.pinocchio_fivebar")
 
-N = 120
+N = 121  # odd: the batch runs pairs of states, then a single one
 
 
 @pytest.mark.parametrize("variant", ["fivebar", "fivebar_elastic"])

@@ -45,7 +45,7 @@ extern "C" {
 #define FIVEBAR_NF 2
 #define FIVEBAR_NE 0
 #define FIVEBAR_NCUT 4
-#define FIVEBAR_WORK_SIZE 67
+#define FIVEBAR_WORK_SIZE 134
 
 /* Largest accepted condition estimate of a matrix a function inverts (estimates: ||A||_F ||A^-1||_F
  * for the small geometric blocks, max(D)/min(D) of the LDL^T pivots for mass matrices). A solve's

@@ -22,12 +22,12 @@ const char *fivebar_status_string(int status) {
   }
 }
 
+/* 1 when every x[i] is finite: x * 0 is 0 for finite x and NaN for inf or NaN (branch-free). */
 static int fivebar_finite(const double *x, size_t n) {
+  double s = 0.0;
   size_t i;
-  for (i = 0; i < n; ++i) {
-    if (!isfinite(x[i])) return 0;
-  }
-  return 1;
+  for (i = 0; i < n; ++i) s += x[i] * 0.0;
+  return s == 0.0;
 }
 
 static int fivebar_cond_ok(const double *c, size_t n) {
@@ -48,6 +48,20 @@ static int fivebar_margin_ok(const double *c, size_t n) {
 
 static const double fivebar_zero_f_ext[2] = {0.0};
 
+
+
+
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int fivebar_forward_lda_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!fivebar_cond_ok(res[2], 4)) return FIVEBAR_ERR_SINGULAR;
+  if (!fivebar_finite(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !fivebar_finite(res[1], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 4 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 4 * sizeof(double));
+  return FIVEBAR_OK;
+}
+
 int fivebar_forward_lda(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work) {
   const double *arg[4];
   double *res[3];
@@ -57,32 +71,71 @@ int fivebar_forward_lda(const double *q, const double *dq, const double *tau, co
   arg[2] = tau;
   arg[3] = f_ext ? f_ext : fivebar_zero_f_ext;
   if (!fivebar_finite(arg[0], 4) || !fivebar_finite(arg[1], 4) || !fivebar_finite(arg[2], 2) || !fivebar_finite(arg[3], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
-  res[0] = work + 52;
-  res[1] = work + 56;
-  res[2] = work + 60;
+  res[0] = work + 104;
+  res[1] = work + 108;
+  res[2] = work + 112;
   if (f_cut) {
     fivebar_kernel_forward_lda(arg, res, work);
   } else {
     fivebar_kernel_forward_lda_lean(arg, res, work);
   }
-
-  if (!fivebar_cond_ok(res[2], 4)) return FIVEBAR_ERR_SINGULAR;
-  if (!fivebar_finite(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
-  if (!fivebar_finite(res[1], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
-  memcpy(ddq, res[0], 4 * sizeof(double));
-  if (f_cut) memcpy(f_cut, res[1], 4 * sizeof(double));
-  return FIVEBAR_OK;
+  return fivebar_forward_lda_finish(res, ddq, f_cut);
 }
 
 int fivebar_forward_lda_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed) {
-  size_t k;
-  for (k = 0; k < n; ++k) {
+  size_t k = 0;
+  /* Two states per kernel call while both inputs are finite and f_cut not wanted. */
+  if (q && dq && tau && ddq && work && !f_cut) {
+    const double *arg[4], *arg2[4];
+    double *res[3], *res2[3];
+    res[0] = work + 104;
+    res2[0] = work + 116;
+    res[1] = work + 108;
+    res2[1] = work + 120;
+    res[2] = work + 112;
+    res2[2] = work + 124;
+    for (; k + 1 < n; k += 2) {
+      int status;
+      arg[0] = q + k * 4;
+      arg[1] = dq + k * 4;
+      arg[2] = tau + k * 2;
+      arg[3] = f_ext ? f_ext + k * 2 : fivebar_zero_f_ext;
+      arg2[0] = q + (k + 1) * 4;
+      arg2[1] = dq + (k + 1) * 4;
+      arg2[2] = tau + (k + 1) * 2;
+      arg2[3] = f_ext ? f_ext + (k + 1) * 2 : fivebar_zero_f_ext;
+      if (!fivebar_finite(arg[0], 4) || !fivebar_finite(arg[1], 4) || !fivebar_finite(arg[2], 2) || !fivebar_finite(arg[3], 2) ||
+          !fivebar_finite(arg2[0], 4) || !fivebar_finite(arg2[1], 4) || !fivebar_finite(arg2[2], 2) || !fivebar_finite(arg2[3], 2)) break;
+      fivebar_kernel_forward_lda_pair(arg, res, arg2, res2, work);
+      status = fivebar_forward_lda_finish(res, ddq + k * 4, f_cut ? f_cut + k * 4 : NULL);
+      if (status != FIVEBAR_OK) {
+        if (failed) *failed = k;
+        return status;
+      }
+      status = fivebar_forward_lda_finish(res2, ddq + (k + 1) * 4, f_cut ? f_cut + (k + 1) * 4 : NULL);
+      if (status != FIVEBAR_OK) {
+        if (failed) *failed = k + 1;
+        return status;
+      }
+    }
+  }
+  for (; k < n; ++k) {
     int status = fivebar_forward_lda(q + k * 4, dq + k * 4, tau + k * 2, f_ext ? f_ext + k * 2 : NULL, ddq + k * 4, f_cut ? f_cut + k * 4 : NULL, work);
     if (status != FIVEBAR_OK) {
       if (failed) *failed = k;
       return status;
     }
   }
+  return FIVEBAR_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int fivebar_forward_scdd_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!fivebar_cond_ok(res[2], 5)) return FIVEBAR_ERR_SINGULAR;
+  if (!fivebar_finite(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !fivebar_finite(res[1], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 4 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 4 * sizeof(double));
   return FIVEBAR_OK;
 }
 
@@ -95,28 +148,66 @@ int fivebar_forward_scdd(const double *q, const double *dq, const double *tau, c
   arg[2] = tau;
   arg[3] = f_ext ? f_ext : fivebar_zero_f_ext;
   if (!fivebar_finite(arg[0], 4) || !fivebar_finite(arg[1], 4) || !fivebar_finite(arg[2], 2) || !fivebar_finite(arg[3], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
-  res[0] = work + 54;
-  res[1] = work + 58;
-  res[2] = work + 62;
+  res[0] = work + 108;
+  res[1] = work + 112;
+  res[2] = work + 116;
   fivebar_kernel_forward_scdd(arg, res, work);
-
-  if (!fivebar_cond_ok(res[2], 5)) return FIVEBAR_ERR_SINGULAR;
-  if (!fivebar_finite(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
-  if (!fivebar_finite(res[1], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
-  memcpy(ddq, res[0], 4 * sizeof(double));
-  if (f_cut) memcpy(f_cut, res[1], 4 * sizeof(double));
-  return FIVEBAR_OK;
+  return fivebar_forward_scdd_finish(res, ddq, f_cut);
 }
 
 int fivebar_forward_scdd_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed) {
-  size_t k;
-  for (k = 0; k < n; ++k) {
+  size_t k = 0;
+  /* Two states per kernel call while both inputs are finite. */
+  if (q && dq && tau && ddq && work) {
+    const double *arg[4], *arg2[4];
+    double *res[3], *res2[3];
+    res[0] = work + 108;
+    res2[0] = work + 121;
+    res[1] = work + 112;
+    res2[1] = work + 125;
+    res[2] = work + 116;
+    res2[2] = work + 129;
+    for (; k + 1 < n; k += 2) {
+      int status;
+      arg[0] = q + k * 4;
+      arg[1] = dq + k * 4;
+      arg[2] = tau + k * 2;
+      arg[3] = f_ext ? f_ext + k * 2 : fivebar_zero_f_ext;
+      arg2[0] = q + (k + 1) * 4;
+      arg2[1] = dq + (k + 1) * 4;
+      arg2[2] = tau + (k + 1) * 2;
+      arg2[3] = f_ext ? f_ext + (k + 1) * 2 : fivebar_zero_f_ext;
+      if (!fivebar_finite(arg[0], 4) || !fivebar_finite(arg[1], 4) || !fivebar_finite(arg[2], 2) || !fivebar_finite(arg[3], 2) ||
+          !fivebar_finite(arg2[0], 4) || !fivebar_finite(arg2[1], 4) || !fivebar_finite(arg2[2], 2) || !fivebar_finite(arg2[3], 2)) break;
+      fivebar_kernel_forward_scdd_pair(arg, res, arg2, res2, work);
+      status = fivebar_forward_scdd_finish(res, ddq + k * 4, f_cut ? f_cut + k * 4 : NULL);
+      if (status != FIVEBAR_OK) {
+        if (failed) *failed = k;
+        return status;
+      }
+      status = fivebar_forward_scdd_finish(res2, ddq + (k + 1) * 4, f_cut ? f_cut + (k + 1) * 4 : NULL);
+      if (status != FIVEBAR_OK) {
+        if (failed) *failed = k + 1;
+        return status;
+      }
+    }
+  }
+  for (; k < n; ++k) {
     int status = fivebar_forward_scdd(q + k * 4, dq + k * 4, tau + k * 2, f_ext ? f_ext + k * 2 : NULL, ddq + k * 4, f_cut ? f_cut + k * 4 : NULL, work);
     if (status != FIVEBAR_OK) {
       if (failed) *failed = k;
       return status;
     }
   }
+  return FIVEBAR_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int fivebar_inverse_finish(double *const *res, double *tau) {
+  if (!(res[2][0] <= FIVEBAR_CLOSURE_TOL * res[2][1])) return FIVEBAR_ERR_CLOSURE;
+  if (!fivebar_cond_ok(res[3], 2)) return FIVEBAR_ERR_SINGULAR;
+  if (!fivebar_finite(res[0], 2)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  memcpy(tau, res[0], 2 * sizeof(double));
   return FIVEBAR_OK;
 }
 
@@ -134,23 +225,29 @@ int fivebar_inverse(const double *q, const double *dq, const double *ddq, const 
   res[2] = work + 45;
   res[3] = work + 47;
   fivebar_kernel_inverse(arg, res, work);
-
-  if (!(res[2][0] <= FIVEBAR_CLOSURE_TOL * res[2][1])) return FIVEBAR_ERR_CLOSURE;
-  if (!fivebar_cond_ok(res[3], 2)) return FIVEBAR_ERR_SINGULAR;
-  if (!fivebar_finite(res[0], 2)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
-  memcpy(tau, res[0], 2 * sizeof(double));
-  return FIVEBAR_OK;
+  return fivebar_inverse_finish(res, tau);
 }
 
 int fivebar_inverse_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *tau, double *work, size_t *failed) {
-  size_t k;
-  for (k = 0; k < n; ++k) {
+  size_t k = 0;
+  for (; k < n; ++k) {
     int status = fivebar_inverse(q + k * 4, dq + k * 4, ddq + k * 4, f_ext ? f_ext + k * 2 : NULL, tau + k * 2, work);
     if (status != FIVEBAR_OK) {
       if (failed) *failed = k;
       return status;
     }
   }
+  return FIVEBAR_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int fivebar_assemble_finish(double *const *res, double *q, double *dq) {
+  if (!fivebar_margin_ok(res[2], 1)) return FIVEBAR_ERR_NO_ASSEMBLY;
+  if (!fivebar_cond_ok(res[3], 1)) return FIVEBAR_ERR_SINGULAR;
+  if (!fivebar_finite(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_finite(res[1], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  memcpy(q, res[0], 4 * sizeof(double));
+  memcpy(dq, res[1], 4 * sizeof(double));
   return FIVEBAR_OK;
 }
 
@@ -166,25 +263,25 @@ int fivebar_assemble(const double *q_ind, const double *dq_ind, double *q, doubl
   res[2] = work + 30;
   res[3] = work + 31;
   fivebar_kernel_assemble(arg, res, work);
-
-  if (!fivebar_margin_ok(res[2], 1)) return FIVEBAR_ERR_NO_ASSEMBLY;
-  if (!fivebar_cond_ok(res[3], 1)) return FIVEBAR_ERR_SINGULAR;
-  if (!fivebar_finite(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
-  if (!fivebar_finite(res[1], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
-  memcpy(q, res[0], 4 * sizeof(double));
-  memcpy(dq, res[1], 4 * sizeof(double));
-  return FIVEBAR_OK;
+  return fivebar_assemble_finish(res, q, dq);
 }
 
 int fivebar_assemble_batch(size_t n, const double *q_ind, const double *dq_ind, double *q, double *dq, double *work, size_t *failed) {
-  size_t k;
-  for (k = 0; k < n; ++k) {
+  size_t k = 0;
+  for (; k < n; ++k) {
     int status = fivebar_assemble(q_ind + k * 2, dq_ind + k * 2, q + k * 4, dq + k * 4, work);
     if (status != FIVEBAR_OK) {
       if (failed) *failed = k;
       return status;
     }
   }
+  return FIVEBAR_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int fivebar_closure_error_finish(double *const *res, double *err) {
+  if (!fivebar_finite(res[0], 1)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  memcpy(err, res[0], 1 * sizeof(double));
   return FIVEBAR_OK;
 }
 
@@ -196,21 +293,26 @@ int fivebar_closure_error(const double *q, double *err, double *work) {
   if (!fivebar_finite(arg[0], 4)) return FIVEBAR_ERR_NONFINITE_INPUT;
   res[0] = work + 14;
   fivebar_kernel_closure_error(arg, res, work);
-
-  if (!fivebar_finite(res[0], 1)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
-  memcpy(err, res[0], 1 * sizeof(double));
-  return FIVEBAR_OK;
+  return fivebar_closure_error_finish(res, err);
 }
 
 int fivebar_closure_error_batch(size_t n, const double *q, double *err, double *work, size_t *failed) {
-  size_t k;
-  for (k = 0; k < n; ++k) {
+  size_t k = 0;
+  for (; k < n; ++k) {
     int status = fivebar_closure_error(q + k * 4, err + k * 1, work);
     if (status != FIVEBAR_OK) {
       if (failed) *failed = k;
       return status;
     }
   }
+  return FIVEBAR_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int fivebar_mass_matrix_finish(double *const *res, double *Mc) {
+  if (!fivebar_cond_ok(res[1], 1)) return FIVEBAR_ERR_SINGULAR;
+  if (!fivebar_finite(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  memcpy(Mc, res[0], 4 * sizeof(double));
   return FIVEBAR_OK;
 }
 
@@ -223,22 +325,25 @@ int fivebar_mass_matrix(const double *q, double *Mc, double *work) {
   res[0] = work + 28;
   res[1] = work + 32;
   fivebar_kernel_mass_matrix(arg, res, work);
-
-  if (!fivebar_cond_ok(res[1], 1)) return FIVEBAR_ERR_SINGULAR;
-  if (!fivebar_finite(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
-  memcpy(Mc, res[0], 4 * sizeof(double));
-  return FIVEBAR_OK;
+  return fivebar_mass_matrix_finish(res, Mc);
 }
 
 int fivebar_mass_matrix_batch(size_t n, const double *q, double *Mc, double *work, size_t *failed) {
-  size_t k;
-  for (k = 0; k < n; ++k) {
+  size_t k = 0;
+  for (; k < n; ++k) {
     int status = fivebar_mass_matrix(q + k * 4, Mc + k * 4, work);
     if (status != FIVEBAR_OK) {
       if (failed) *failed = k;
       return status;
     }
   }
+  return FIVEBAR_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int fivebar_energy_finish(double *const *res, double *energy) {
+  if (!fivebar_finite(res[0], 2)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  memcpy(energy, res[0], 2 * sizeof(double));
   return FIVEBAR_OK;
 }
 
@@ -251,15 +356,12 @@ int fivebar_energy(const double *q, const double *dq, double *energy, double *wo
   if (!fivebar_finite(arg[0], 4) || !fivebar_finite(arg[1], 4)) return FIVEBAR_ERR_NONFINITE_INPUT;
   res[0] = work + 24;
   fivebar_kernel_energy(arg, res, work);
-
-  if (!fivebar_finite(res[0], 2)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
-  memcpy(energy, res[0], 2 * sizeof(double));
-  return FIVEBAR_OK;
+  return fivebar_energy_finish(res, energy);
 }
 
 int fivebar_energy_batch(size_t n, const double *q, const double *dq, double *energy, double *work, size_t *failed) {
-  size_t k;
-  for (k = 0; k < n; ++k) {
+  size_t k = 0;
+  for (; k < n; ++k) {
     int status = fivebar_energy(q + k * 4, dq + k * 4, energy + k * 2, work);
     if (status != FIVEBAR_OK) {
       if (failed) *failed = k;
@@ -268,4 +370,3 @@ int fivebar_energy_batch(size_t n, const double *q, const double *dq, double *en
   }
   return FIVEBAR_OK;
 }
-

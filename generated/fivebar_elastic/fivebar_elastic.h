@@ -47,7 +47,7 @@ extern "C" {
 #define FIVEBAR_ELASTIC_NF 2
 #define FIVEBAR_ELASTIC_NE 2
 #define FIVEBAR_ELASTIC_NCUT 4
-#define FIVEBAR_ELASTIC_WORK_SIZE 102
+#define FIVEBAR_ELASTIC_WORK_SIZE 204
 
 /* Largest accepted condition estimate of a matrix a function inverts (estimates: ||A||_F ||A^-1||_F
  * for the small geometric blocks, max(D)/min(D) of the LDL^T pivots for mass matrices). A solve's

@@ -22,12 +22,12 @@ const char *fivebar_elastic_status_string(int status) {
   }
 }
 
+/* 1 when every x[i] is finite: x * 0 is 0 for finite x and NaN for inf or NaN (branch-free). */
 static int fivebar_elastic_finite(const double *x, size_t n) {
+  double s = 0.0;
   size_t i;
-  for (i = 0; i < n; ++i) {
-    if (!isfinite(x[i])) return 0;
-  }
-  return 1;
+  for (i = 0; i < n; ++i) s += x[i] * 0.0;
+  return s == 0.0;
 }
 
 static int fivebar_elastic_cond_ok(const double *c, size_t n) {
@@ -48,6 +48,20 @@ static int fivebar_elastic_margin_ok(const double *c, size_t n) {
 
 static const double fivebar_elastic_zero_f_ext[2] = {0.0};
 
+
+
+
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int fivebar_elastic_forward_lda_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!fivebar_elastic_cond_ok(res[2], 4)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
+  if (!fivebar_elastic_finite(res[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !fivebar_elastic_finite(res[1], 4)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 6 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 4 * sizeof(double));
+  return FIVEBAR_ELASTIC_OK;
+}
+
 int fivebar_elastic_forward_lda(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work) {
   const double *arg[4];
   double *res[3];
@@ -57,32 +71,71 @@ int fivebar_elastic_forward_lda(const double *q, const double *dq, const double 
   arg[2] = tau;
   arg[3] = f_ext ? f_ext : fivebar_elastic_zero_f_ext;
   if (!fivebar_elastic_finite(arg[0], 6) || !fivebar_elastic_finite(arg[1], 6) || !fivebar_elastic_finite(arg[2], 2) || !fivebar_elastic_finite(arg[3], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
-  res[0] = work + 88;
-  res[1] = work + 94;
-  res[2] = work + 98;
+  res[0] = work + 176;
+  res[1] = work + 182;
+  res[2] = work + 186;
   if (f_cut) {
     fivebar_elastic_kernel_forward_lda(arg, res, work);
   } else {
     fivebar_elastic_kernel_forward_lda_lean(arg, res, work);
   }
-
-  if (!fivebar_elastic_cond_ok(res[2], 4)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
-  if (!fivebar_elastic_finite(res[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
-  if (!fivebar_elastic_finite(res[1], 4)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
-  memcpy(ddq, res[0], 6 * sizeof(double));
-  if (f_cut) memcpy(f_cut, res[1], 4 * sizeof(double));
-  return FIVEBAR_ELASTIC_OK;
+  return fivebar_elastic_forward_lda_finish(res, ddq, f_cut);
 }
 
 int fivebar_elastic_forward_lda_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed) {
-  size_t k;
-  for (k = 0; k < n; ++k) {
+  size_t k = 0;
+  /* Two states per kernel call while both inputs are finite and f_cut not wanted. */
+  if (q && dq && tau && ddq && work && !f_cut) {
+    const double *arg[4], *arg2[4];
+    double *res[3], *res2[3];
+    res[0] = work + 176;
+    res2[0] = work + 190;
+    res[1] = work + 182;
+    res2[1] = work + 196;
+    res[2] = work + 186;
+    res2[2] = work + 200;
+    for (; k + 1 < n; k += 2) {
+      int status;
+      arg[0] = q + k * 6;
+      arg[1] = dq + k * 6;
+      arg[2] = tau + k * 2;
+      arg[3] = f_ext ? f_ext + k * 2 : fivebar_elastic_zero_f_ext;
+      arg2[0] = q + (k + 1) * 6;
+      arg2[1] = dq + (k + 1) * 6;
+      arg2[2] = tau + (k + 1) * 2;
+      arg2[3] = f_ext ? f_ext + (k + 1) * 2 : fivebar_elastic_zero_f_ext;
+      if (!fivebar_elastic_finite(arg[0], 6) || !fivebar_elastic_finite(arg[1], 6) || !fivebar_elastic_finite(arg[2], 2) || !fivebar_elastic_finite(arg[3], 2) ||
+          !fivebar_elastic_finite(arg2[0], 6) || !fivebar_elastic_finite(arg2[1], 6) || !fivebar_elastic_finite(arg2[2], 2) || !fivebar_elastic_finite(arg2[3], 2)) break;
+      fivebar_elastic_kernel_forward_lda_pair(arg, res, arg2, res2, work);
+      status = fivebar_elastic_forward_lda_finish(res, ddq + k * 6, f_cut ? f_cut + k * 4 : NULL);
+      if (status != FIVEBAR_ELASTIC_OK) {
+        if (failed) *failed = k;
+        return status;
+      }
+      status = fivebar_elastic_forward_lda_finish(res2, ddq + (k + 1) * 6, f_cut ? f_cut + (k + 1) * 4 : NULL);
+      if (status != FIVEBAR_ELASTIC_OK) {
+        if (failed) *failed = k + 1;
+        return status;
+      }
+    }
+  }
+  for (; k < n; ++k) {
     int status = fivebar_elastic_forward_lda(q + k * 6, dq + k * 6, tau + k * 2, f_ext ? f_ext + k * 2 : NULL, ddq + k * 6, f_cut ? f_cut + k * 4 : NULL, work);
     if (status != FIVEBAR_ELASTIC_OK) {
       if (failed) *failed = k;
       return status;
     }
   }
+  return FIVEBAR_ELASTIC_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int fivebar_elastic_forward_scdd_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!fivebar_elastic_cond_ok(res[2], 5)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
+  if (!fivebar_elastic_finite(res[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !fivebar_elastic_finite(res[1], 4)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 6 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 4 * sizeof(double));
   return FIVEBAR_ELASTIC_OK;
 }
 
@@ -95,28 +148,68 @@ int fivebar_elastic_forward_scdd(const double *q, const double *dq, const double
   arg[2] = tau;
   arg[3] = f_ext ? f_ext : fivebar_elastic_zero_f_ext;
   if (!fivebar_elastic_finite(arg[0], 6) || !fivebar_elastic_finite(arg[1], 6) || !fivebar_elastic_finite(arg[2], 2) || !fivebar_elastic_finite(arg[3], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
-  res[0] = work + 72;
-  res[1] = work + 78;
-  res[2] = work + 82;
+  res[0] = work + 144;
+  res[1] = work + 150;
+  res[2] = work + 154;
   fivebar_elastic_kernel_forward_scdd(arg, res, work);
-
-  if (!fivebar_elastic_cond_ok(res[2], 5)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
-  if (!fivebar_elastic_finite(res[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
-  if (!fivebar_elastic_finite(res[1], 4)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
-  memcpy(ddq, res[0], 6 * sizeof(double));
-  if (f_cut) memcpy(f_cut, res[1], 4 * sizeof(double));
-  return FIVEBAR_ELASTIC_OK;
+  return fivebar_elastic_forward_scdd_finish(res, ddq, f_cut);
 }
 
 int fivebar_elastic_forward_scdd_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed) {
-  size_t k;
-  for (k = 0; k < n; ++k) {
+  size_t k = 0;
+  /* Two states per kernel call while both inputs are finite. */
+  if (q && dq && tau && ddq && work) {
+    const double *arg[4], *arg2[4];
+    double *res[3], *res2[3];
+    res[0] = work + 144;
+    res2[0] = work + 159;
+    res[1] = work + 150;
+    res2[1] = work + 165;
+    res[2] = work + 154;
+    res2[2] = work + 169;
+    for (; k + 1 < n; k += 2) {
+      int status;
+      arg[0] = q + k * 6;
+      arg[1] = dq + k * 6;
+      arg[2] = tau + k * 2;
+      arg[3] = f_ext ? f_ext + k * 2 : fivebar_elastic_zero_f_ext;
+      arg2[0] = q + (k + 1) * 6;
+      arg2[1] = dq + (k + 1) * 6;
+      arg2[2] = tau + (k + 1) * 2;
+      arg2[3] = f_ext ? f_ext + (k + 1) * 2 : fivebar_elastic_zero_f_ext;
+      if (!fivebar_elastic_finite(arg[0], 6) || !fivebar_elastic_finite(arg[1], 6) || !fivebar_elastic_finite(arg[2], 2) || !fivebar_elastic_finite(arg[3], 2) ||
+          !fivebar_elastic_finite(arg2[0], 6) || !fivebar_elastic_finite(arg2[1], 6) || !fivebar_elastic_finite(arg2[2], 2) || !fivebar_elastic_finite(arg2[3], 2)) break;
+      fivebar_elastic_kernel_forward_scdd_pair(arg, res, arg2, res2, work);
+      status = fivebar_elastic_forward_scdd_finish(res, ddq + k * 6, f_cut ? f_cut + k * 4 : NULL);
+      if (status != FIVEBAR_ELASTIC_OK) {
+        if (failed) *failed = k;
+        return status;
+      }
+      status = fivebar_elastic_forward_scdd_finish(res2, ddq + (k + 1) * 6, f_cut ? f_cut + (k + 1) * 4 : NULL);
+      if (status != FIVEBAR_ELASTIC_OK) {
+        if (failed) *failed = k + 1;
+        return status;
+      }
+    }
+  }
+  for (; k < n; ++k) {
     int status = fivebar_elastic_forward_scdd(q + k * 6, dq + k * 6, tau + k * 2, f_ext ? f_ext + k * 2 : NULL, ddq + k * 6, f_cut ? f_cut + k * 4 : NULL, work);
     if (status != FIVEBAR_ELASTIC_OK) {
       if (failed) *failed = k;
       return status;
     }
   }
+  return FIVEBAR_ELASTIC_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int fivebar_elastic_inverse_finish(double *const *res, double *tau, double *residual) {
+  if (!(res[2][0] <= FIVEBAR_ELASTIC_CLOSURE_TOL * res[2][1])) return FIVEBAR_ELASTIC_ERR_CLOSURE;
+  if (!fivebar_elastic_cond_ok(res[3], 4)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
+  if (!fivebar_elastic_finite(res[0], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (residual && !fivebar_elastic_finite(res[1], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  memcpy(tau, res[0], 2 * sizeof(double));
+  if (residual) memcpy(residual, res[1], 2 * sizeof(double));
   return FIVEBAR_ELASTIC_OK;
 }
 
@@ -134,25 +227,29 @@ int fivebar_elastic_inverse(const double *q, const double *dq, const double *ddq
   res[2] = work + 69;
   res[3] = work + 71;
   fivebar_elastic_kernel_inverse(arg, res, work);
-
-  if (!(res[2][0] <= FIVEBAR_ELASTIC_CLOSURE_TOL * res[2][1])) return FIVEBAR_ELASTIC_ERR_CLOSURE;
-  if (!fivebar_elastic_cond_ok(res[3], 4)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
-  if (!fivebar_elastic_finite(res[0], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
-  if (!fivebar_elastic_finite(res[1], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
-  memcpy(tau, res[0], 2 * sizeof(double));
-  if (residual) memcpy(residual, res[1], 2 * sizeof(double));
-  return FIVEBAR_ELASTIC_OK;
+  return fivebar_elastic_inverse_finish(res, tau, residual);
 }
 
 int fivebar_elastic_inverse_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *tau, double *residual, double *work, size_t *failed) {
-  size_t k;
-  for (k = 0; k < n; ++k) {
+  size_t k = 0;
+  for (; k < n; ++k) {
     int status = fivebar_elastic_inverse(q + k * 6, dq + k * 6, ddq + k * 6, f_ext ? f_ext + k * 2 : NULL, tau + k * 2, residual ? residual + k * 2 : NULL, work);
     if (status != FIVEBAR_ELASTIC_OK) {
       if (failed) *failed = k;
       return status;
     }
   }
+  return FIVEBAR_ELASTIC_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int fivebar_elastic_assemble_finish(double *const *res, double *q, double *dq) {
+  if (!fivebar_elastic_margin_ok(res[2], 1)) return FIVEBAR_ELASTIC_ERR_NO_ASSEMBLY;
+  if (!fivebar_elastic_cond_ok(res[3], 1)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
+  if (!fivebar_elastic_finite(res[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_elastic_finite(res[1], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  memcpy(q, res[0], 6 * sizeof(double));
+  memcpy(dq, res[1], 6 * sizeof(double));
   return FIVEBAR_ELASTIC_OK;
 }
 
@@ -168,25 +265,25 @@ int fivebar_elastic_assemble(const double *q_ind, const double *dq_ind, double *
   res[2] = work + 37;
   res[3] = work + 38;
   fivebar_elastic_kernel_assemble(arg, res, work);
-
-  if (!fivebar_elastic_margin_ok(res[2], 1)) return FIVEBAR_ELASTIC_ERR_NO_ASSEMBLY;
-  if (!fivebar_elastic_cond_ok(res[3], 1)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
-  if (!fivebar_elastic_finite(res[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
-  if (!fivebar_elastic_finite(res[1], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
-  memcpy(q, res[0], 6 * sizeof(double));
-  memcpy(dq, res[1], 6 * sizeof(double));
-  return FIVEBAR_ELASTIC_OK;
+  return fivebar_elastic_assemble_finish(res, q, dq);
 }
 
 int fivebar_elastic_assemble_batch(size_t n, const double *q_ind, const double *dq_ind, double *q, double *dq, double *work, size_t *failed) {
-  size_t k;
-  for (k = 0; k < n; ++k) {
+  size_t k = 0;
+  for (; k < n; ++k) {
     int status = fivebar_elastic_assemble(q_ind + k * 4, dq_ind + k * 4, q + k * 6, dq + k * 6, work);
     if (status != FIVEBAR_ELASTIC_OK) {
       if (failed) *failed = k;
       return status;
     }
   }
+  return FIVEBAR_ELASTIC_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int fivebar_elastic_closure_error_finish(double *const *res, double *err) {
+  if (!fivebar_elastic_finite(res[0], 1)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  memcpy(err, res[0], 1 * sizeof(double));
   return FIVEBAR_ELASTIC_OK;
 }
 
@@ -198,21 +295,26 @@ int fivebar_elastic_closure_error(const double *q, double *err, double *work) {
   if (!fivebar_elastic_finite(arg[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
   res[0] = work + 16;
   fivebar_elastic_kernel_closure_error(arg, res, work);
-
-  if (!fivebar_elastic_finite(res[0], 1)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
-  memcpy(err, res[0], 1 * sizeof(double));
-  return FIVEBAR_ELASTIC_OK;
+  return fivebar_elastic_closure_error_finish(res, err);
 }
 
 int fivebar_elastic_closure_error_batch(size_t n, const double *q, double *err, double *work, size_t *failed) {
-  size_t k;
-  for (k = 0; k < n; ++k) {
+  size_t k = 0;
+  for (; k < n; ++k) {
     int status = fivebar_elastic_closure_error(q + k * 6, err + k * 1, work);
     if (status != FIVEBAR_ELASTIC_OK) {
       if (failed) *failed = k;
       return status;
     }
   }
+  return FIVEBAR_ELASTIC_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int fivebar_elastic_mass_matrix_finish(double *const *res, double *Mc) {
+  if (!fivebar_elastic_cond_ok(res[1], 1)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
+  if (!fivebar_elastic_finite(res[0], 16)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  memcpy(Mc, res[0], 16 * sizeof(double));
   return FIVEBAR_ELASTIC_OK;
 }
 
@@ -225,22 +327,25 @@ int fivebar_elastic_mass_matrix(const double *q, double *Mc, double *work) {
   res[0] = work + 43;
   res[1] = work + 59;
   fivebar_elastic_kernel_mass_matrix(arg, res, work);
-
-  if (!fivebar_elastic_cond_ok(res[1], 1)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
-  if (!fivebar_elastic_finite(res[0], 16)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
-  memcpy(Mc, res[0], 16 * sizeof(double));
-  return FIVEBAR_ELASTIC_OK;
+  return fivebar_elastic_mass_matrix_finish(res, Mc);
 }
 
 int fivebar_elastic_mass_matrix_batch(size_t n, const double *q, double *Mc, double *work, size_t *failed) {
-  size_t k;
-  for (k = 0; k < n; ++k) {
+  size_t k = 0;
+  for (; k < n; ++k) {
     int status = fivebar_elastic_mass_matrix(q + k * 6, Mc + k * 16, work);
     if (status != FIVEBAR_ELASTIC_OK) {
       if (failed) *failed = k;
       return status;
     }
   }
+  return FIVEBAR_ELASTIC_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int fivebar_elastic_energy_finish(double *const *res, double *energy) {
+  if (!fivebar_elastic_finite(res[0], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  memcpy(energy, res[0], 2 * sizeof(double));
   return FIVEBAR_ELASTIC_OK;
 }
 
@@ -253,15 +358,12 @@ int fivebar_elastic_energy(const double *q, const double *dq, double *energy, do
   if (!fivebar_elastic_finite(arg[0], 6) || !fivebar_elastic_finite(arg[1], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
   res[0] = work + 31;
   fivebar_elastic_kernel_energy(arg, res, work);
-
-  if (!fivebar_elastic_finite(res[0], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
-  memcpy(energy, res[0], 2 * sizeof(double));
-  return FIVEBAR_ELASTIC_OK;
+  return fivebar_elastic_energy_finish(res, energy);
 }
 
 int fivebar_elastic_energy_batch(size_t n, const double *q, const double *dq, double *energy, double *work, size_t *failed) {
-  size_t k;
-  for (k = 0; k < n; ++k) {
+  size_t k = 0;
+  for (; k < n; ++k) {
     int status = fivebar_elastic_energy(q + k * 6, dq + k * 6, energy + k * 2, work);
     if (status != FIVEBAR_ELASTIC_OK) {
       if (failed) *failed = k;
@@ -270,4 +372,3 @@ int fivebar_elastic_energy_batch(size_t n, const double *q, const double *dq, do
   }
   return FIVEBAR_ELASTIC_OK;
 }
-

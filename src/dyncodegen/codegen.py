@@ -10,6 +10,7 @@ One plain dictionary (``description``) feeds every template and is written next 
 from __future__ import annotations
 
 import json
+import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -72,38 +73,78 @@ class Generated:
 
 
 def _function_entry(prefix: str, spec: FunctionSpec) -> dict[str, Any]:
-    """Template data for one function: C signature, ports, checks, offsets into work."""
+    """Template data for one function: C signature, ports, checks, kernels, work layout.
+
+    Work layout: the kernels' intermediates (when kept in work), then each output's scratch,
+    then (for the pair kernel) the second state's scratch.
+    """
     f = spec.function
     P = prefix.upper()
-    # Output scratch lives after the kernels' own work slots (full and lean variants).
-    offset = max(f.sz_w(), spec.lean.sz_w() if spec.lean is not None else 0)
+    lean_for = [o.name for o in spec.outputs if o.name in OPTIONAL_OUTPUTS]
+    # Forward functions get a pair kernel for batches: two states interleaved statement by
+    # statement, so the processor overlaps their dependency chains (measured ~15 % per state).
+    pair_src = (spec.lean if spec.lean is not None else f) if spec.name.startswith("forward_") else None
+    base = max(f.sz_w(), spec.lean.sz_w() if spec.lean is not None else 0)
+    offset = 2 * base if pair_src is not None else base
     outputs = []
     for port in spec.outputs:
         outputs.append({"name": port.name, "size": port.size, "offset": offset, "doc": port.doc,
-                        "check": spec.check.get(port.name, ""),
-                        "optional": port.name in OPTIONAL_OUTPUTS})
+                        "check": spec.check.get(port.name, ""), "optional": port.name in OPTIONAL_OUTPUTS})
         offset += port.size
     inputs = [{"name": p.name, "size": p.size, "doc": p.doc, "optional": p.name in OPTIONAL_INPUTS,
                "default": f"{prefix}_zero_{p.name}"} for p in spec.inputs]
-    args = [{"name": x["name"], "size": x["size"], "doc": x["doc"], "input": True, "optional": x["optional"],
-             "null": "none, zeros" if x["optional"] else "", "size_macro": _size_macro(P, x["name"], x["size"])}
-            for x in inputs]
-    args += [{"name": y["name"], "size": y["size"], "doc": y["doc"], "input": False, "optional": y["optional"],
-              "null": "not wanted" if y["optional"] else "", "size_macro": _size_macro(P, y["name"], y["size"])}
-             for y in outputs if not y["check"] and y["size"]]
-    c_args = ", ".join(f"{'const ' if a['input'] else ''}double *{a['name']}" for a in args) + ", double *work"
-    required = [a["name"] for a in args if not a["optional"]] + ["work"]
+    args = [_arg(P, x, True) for x in inputs] + [_arg(P, y, False) for y in outputs if not y["check"] and y["size"]]
     checks = set(spec.check.values())
     errors = [f"{P}_ERR_NULL", f"{P}_ERR_NONFINITE_INPUT"]
     errors += [f"{P}_ERR_{k}" for k, kind in (("SINGULAR", "cond"), ("NO_ASSEMBLY", "margin"),
                                               ("CLOSURE", "closure")) if kind in checks]
     errors.append(f"{P}_ERR_NONFINITE_OUTPUT")
     body = statements(f)
-    lean = statements(spec.lean) if spec.lean is not None else None
-    lean_for = [p for p in sorted(OPTIONAL_OUTPUTS) if p in [o.name for o in spec.outputs]]
-    return {"lean": lean, "lean_for": lean_for, "name": spec.name, "doc": spec.doc, "inputs": inputs,
-            "outputs": outputs, "args": args, "c_args": c_args, "required": required, "errors": errors,
-            "statements": body, "n_statements": len(body), "sz_w": f.sz_w(), "work": offset}
+    kernels = [_kernel(spec.name, spec.doc, body, f.sz_w())]
+    if spec.lean is not None:
+        kernels.append(_kernel(spec.name + "_lean", f"the same without {', '.join(lean_for)} (written as zeros)",
+                               statements(spec.lean), spec.lean.sz_w()))
+    pair = None
+    if pair_src is not None:
+        pair = {"scratch": offset - 2 * base}
+        kernels.append(_kernel(spec.name + "_pair", "two states at once, interleaved",
+                               _interleave(statements(pair_src)), pair_src.sz_w(), pair=base))
+        offset += pair["scratch"]
+    return {"name": spec.name, "doc": spec.doc, "inputs": inputs, "outputs": outputs, "args": args,
+            "c_args": ", ".join(f"{'const ' if a['input'] else ''}double *{a['name']}" for a in args)
+            + ", double *work",
+            "required": [a["name"] for a in args if not a["optional"]] + ["work"], "errors": errors,
+            "kernels": kernels, "lean": spec.lean is not None, "lean_for": lean_for, "pair": pair,
+            "pair_lean": spec.lean is not None, "statements": body, "n_statements": len(body),
+            "sz_w": f.sz_w(), "work": offset}
+
+
+def _arg(P: str, port: dict[str, Any], is_input: bool) -> dict[str, Any]:
+    """One C parameter of a public function."""
+    null = ("none, zeros" if is_input else "not wanted") if port["optional"] else ""
+    return {"name": port["name"], "size": port["size"], "doc": port["doc"], "input": is_input,
+            "optional": port["optional"], "null": null, "size_macro": _size_macro(P, port["name"], port["size"])}
+
+
+def _kernel(name: str, doc: str, body: list[str], sz_w: int, pair: int = 0) -> dict[str, Any]:
+    """One kernel of a kernel file; ``pair`` is the slot offset of the second state's intermediates."""
+    decls = _decls(sz_w) + (_decls(sz_w, "v") if pair else [])
+    return {"name": name, "doc": doc, "statements": body, "decls": decls, "pair": bool(pair), "sz": pair}
+
+
+def _interleave(stmts: list[str]) -> list[str]:
+    """Each statement for state 1 (W, arg, res) followed by its copy for state 2 (V, arg2, res2)."""
+    out = []
+    for st in stmts:
+        out.append(st)
+        out.append(re.sub(r"\bW\(", "V(", st).replace("arg[", "arg2[").replace("res[", "res2["))
+    return out
+
+
+def _decls(n: int, letter: str = "w", per_line: int = 12) -> list[str]:
+    """Declarations of the local intermediates w_0 .. w_{n-1}, a few per line."""
+    names = [f"{letter}_{k}" for k in range(n)]
+    return [", ".join(names[i:i + per_line]) for i in range(0, n, per_line)]
 
 
 def _size_macro(P: str, name: str, size: int) -> str:
@@ -148,7 +189,9 @@ def render(desc: dict[str, Any]) -> dict[str, str]:
     for f in desc["functions"]:
         files[f"{name}_{f['name']}.c"] = kernel.render(f=f, **desc)
     slim = {k: v for k, v in desc.items() if k != "functions"}
-    slim["functions"] = [{k: v for k, v in f.items() if k != "statements"} for f in desc["functions"]]
+    # The JSON is the model's description for the runtime; the C bodies live in the .c files.
+    slim["functions"] = [{k: v for k, v in f.items() if k not in ("statements", "kernels")}
+                         for f in desc["functions"]]
     files[f"{name}.json"] = json.dumps(slim, indent=1, sort_keys=True) + "\n"
     return files
 
