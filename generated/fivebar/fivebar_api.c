@@ -84,8 +84,12 @@ int fivebar_forward_lda(const double *q, const double *dq, const double *tau, co
 
 int fivebar_forward_lda_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed) {
   size_t k = 0;
+  if (!q || !dq || !tau || !ddq || !work) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ERR_NULL;
+  }
   /* Two states per kernel call while both inputs are finite and f_cut not wanted. */
-  if (q && dq && tau && ddq && work && !f_cut) {
+  if (!f_cut) {
     const double *arg[4], *arg2[4];
     double *res[3], *res2[3];
     res[0] = work + 104;
@@ -157,8 +161,12 @@ int fivebar_forward_scdd(const double *q, const double *dq, const double *tau, c
 
 int fivebar_forward_scdd_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed) {
   size_t k = 0;
+  if (!q || !dq || !tau || !ddq || !work) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ERR_NULL;
+  }
   /* Two states per kernel call while both inputs are finite. */
-  if (q && dq && tau && ddq && work) {
+  {
     const double *arg[4], *arg2[4];
     double *res[3], *res2[3];
     res[0] = work + 108;
@@ -205,7 +213,7 @@ int fivebar_forward_scdd_batch(size_t n, const double *q, const double *dq, cons
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int fivebar_inverse_finish(double *const *res, double *tau) {
   if (!(res[2][0] <= FIVEBAR_CLOSURE_TOL * res[2][1])) return FIVEBAR_ERR_CLOSURE;
-  if (!fivebar_cond_ok(res[3], 2)) return FIVEBAR_ERR_SINGULAR;
+  if (!fivebar_cond_ok(res[3], 3)) return FIVEBAR_ERR_SINGULAR;
   if (!fivebar_finite(res[0], 2)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
   memcpy(tau, res[0], 2 * sizeof(double));
   return FIVEBAR_OK;
@@ -220,16 +228,20 @@ int fivebar_inverse(const double *q, const double *dq, const double *ddq, const 
   arg[2] = ddq;
   arg[3] = f_ext ? f_ext : fivebar_zero_f_ext;
   if (!fivebar_finite(arg[0], 4) || !fivebar_finite(arg[1], 4) || !fivebar_finite(arg[2], 4) || !fivebar_finite(arg[3], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
-  res[0] = work + 43;
-  res[1] = work + 45;
-  res[2] = work + 45;
-  res[3] = work + 47;
+  res[0] = work + 44;
+  res[1] = work + 46;
+  res[2] = work + 46;
+  res[3] = work + 48;
   fivebar_kernel_inverse(arg, res, work);
   return fivebar_inverse_finish(res, tau);
 }
 
 int fivebar_inverse_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *tau, double *work, size_t *failed) {
   size_t k = 0;
+  if (!q || !dq || !ddq || !tau || !work) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ERR_NULL;
+  }
   for (; k < n; ++k) {
     int status = fivebar_inverse(q + k * 4, dq + k * 4, ddq + k * 4, f_ext ? f_ext + k * 2 : NULL, tau + k * 2, work);
     if (status != FIVEBAR_OK) {
@@ -268,6 +280,10 @@ int fivebar_assemble(const double *q_ind, const double *dq_ind, double *q, doubl
 
 int fivebar_assemble_batch(size_t n, const double *q_ind, const double *dq_ind, double *q, double *dq, double *work, size_t *failed) {
   size_t k = 0;
+  if (!q_ind || !dq_ind || !q || !dq || !work) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ERR_NULL;
+  }
   for (; k < n; ++k) {
     int status = fivebar_assemble(q_ind + k * 2, dq_ind + k * 2, q + k * 4, dq + k * 4, work);
     if (status != FIVEBAR_OK) {
@@ -298,6 +314,10 @@ int fivebar_closure_error(const double *q, double *err, double *work) {
 
 int fivebar_closure_error_batch(size_t n, const double *q, double *err, double *work, size_t *failed) {
   size_t k = 0;
+  if (!q || !err || !work) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ERR_NULL;
+  }
   for (; k < n; ++k) {
     int status = fivebar_closure_error(q + k * 4, err + k * 1, work);
     if (status != FIVEBAR_OK) {
@@ -330,6 +350,10 @@ int fivebar_mass_matrix(const double *q, double *Mc, double *work) {
 
 int fivebar_mass_matrix_batch(size_t n, const double *q, double *Mc, double *work, size_t *failed) {
   size_t k = 0;
+  if (!q || !Mc || !work) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ERR_NULL;
+  }
   for (; k < n; ++k) {
     int status = fivebar_mass_matrix(q + k * 4, Mc + k * 4, work);
     if (status != FIVEBAR_OK) {
@@ -361,6 +385,10 @@ int fivebar_energy(const double *q, const double *dq, double *energy, double *wo
 
 int fivebar_energy_batch(size_t n, const double *q, const double *dq, double *energy, double *work, size_t *failed) {
   size_t k = 0;
+  if (!q || !dq || !energy || !work) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ERR_NULL;
+  }
   for (; k < n; ++k) {
     int status = fivebar_energy(q + k * 4, dq + k * 4, energy + k * 2, work);
     if (status != FIVEBAR_OK) {

@@ -29,7 +29,8 @@
  * nothing is allocated and there is no global state, so calls are reentrant and thread safe as long
  * as concurrent calls use different work arrays. Inputs are const; outputs are written only when
  * the function returns FIVEBAR_ELASTIC_OK. Batch variants take n states stored one after another (row-major)
- * and stop at the first state that fails, storing its index in *failed (if failed is not NULL).
+ * and stop at the first state that fails, storing its index in *failed (if failed is not NULL): the
+ * states before it are written, the failing one and those after it are not.
  */
 #ifndef FIVEBAR_ELASTIC_H
 #define FIVEBAR_ELASTIC_H

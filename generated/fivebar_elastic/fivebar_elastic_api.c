@@ -84,8 +84,12 @@ int fivebar_elastic_forward_lda(const double *q, const double *dq, const double 
 
 int fivebar_elastic_forward_lda_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed) {
   size_t k = 0;
+  if (!q || !dq || !tau || !ddq || !work) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_ERR_NULL;
+  }
   /* Two states per kernel call while both inputs are finite and f_cut not wanted. */
-  if (q && dq && tau && ddq && work && !f_cut) {
+  if (!f_cut) {
     const double *arg[4], *arg2[4];
     double *res[3], *res2[3];
     res[0] = work + 176;
@@ -157,8 +161,12 @@ int fivebar_elastic_forward_scdd(const double *q, const double *dq, const double
 
 int fivebar_elastic_forward_scdd_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed) {
   size_t k = 0;
+  if (!q || !dq || !tau || !ddq || !work) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_ERR_NULL;
+  }
   /* Two states per kernel call while both inputs are finite. */
-  if (q && dq && tau && ddq && work) {
+  {
     const double *arg[4], *arg2[4];
     double *res[3], *res2[3];
     res[0] = work + 144;
@@ -205,7 +213,7 @@ int fivebar_elastic_forward_scdd_batch(size_t n, const double *q, const double *
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int fivebar_elastic_inverse_finish(double *const *res, double *tau, double *residual) {
   if (!(res[2][0] <= FIVEBAR_ELASTIC_CLOSURE_TOL * res[2][1])) return FIVEBAR_ELASTIC_ERR_CLOSURE;
-  if (!fivebar_elastic_cond_ok(res[3], 4)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
+  if (!fivebar_elastic_cond_ok(res[3], 5)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
   if (!fivebar_elastic_finite(res[0], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
   if (residual && !fivebar_elastic_finite(res[1], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
   memcpy(tau, res[0], 2 * sizeof(double));
@@ -222,16 +230,20 @@ int fivebar_elastic_inverse(const double *q, const double *dq, const double *ddq
   arg[2] = ddq;
   arg[3] = f_ext ? f_ext : fivebar_elastic_zero_f_ext;
   if (!fivebar_elastic_finite(arg[0], 6) || !fivebar_elastic_finite(arg[1], 6) || !fivebar_elastic_finite(arg[2], 6) || !fivebar_elastic_finite(arg[3], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
-  res[0] = work + 65;
-  res[1] = work + 67;
-  res[2] = work + 69;
-  res[3] = work + 71;
+  res[0] = work + 66;
+  res[1] = work + 68;
+  res[2] = work + 70;
+  res[3] = work + 72;
   fivebar_elastic_kernel_inverse(arg, res, work);
   return fivebar_elastic_inverse_finish(res, tau, residual);
 }
 
 int fivebar_elastic_inverse_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *tau, double *residual, double *work, size_t *failed) {
   size_t k = 0;
+  if (!q || !dq || !ddq || !tau || !work) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_ERR_NULL;
+  }
   for (; k < n; ++k) {
     int status = fivebar_elastic_inverse(q + k * 6, dq + k * 6, ddq + k * 6, f_ext ? f_ext + k * 2 : NULL, tau + k * 2, residual ? residual + k * 2 : NULL, work);
     if (status != FIVEBAR_ELASTIC_OK) {
@@ -270,6 +282,10 @@ int fivebar_elastic_assemble(const double *q_ind, const double *dq_ind, double *
 
 int fivebar_elastic_assemble_batch(size_t n, const double *q_ind, const double *dq_ind, double *q, double *dq, double *work, size_t *failed) {
   size_t k = 0;
+  if (!q_ind || !dq_ind || !q || !dq || !work) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_ERR_NULL;
+  }
   for (; k < n; ++k) {
     int status = fivebar_elastic_assemble(q_ind + k * 4, dq_ind + k * 4, q + k * 6, dq + k * 6, work);
     if (status != FIVEBAR_ELASTIC_OK) {
@@ -300,6 +316,10 @@ int fivebar_elastic_closure_error(const double *q, double *err, double *work) {
 
 int fivebar_elastic_closure_error_batch(size_t n, const double *q, double *err, double *work, size_t *failed) {
   size_t k = 0;
+  if (!q || !err || !work) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_ERR_NULL;
+  }
   for (; k < n; ++k) {
     int status = fivebar_elastic_closure_error(q + k * 6, err + k * 1, work);
     if (status != FIVEBAR_ELASTIC_OK) {
@@ -332,6 +352,10 @@ int fivebar_elastic_mass_matrix(const double *q, double *Mc, double *work) {
 
 int fivebar_elastic_mass_matrix_batch(size_t n, const double *q, double *Mc, double *work, size_t *failed) {
   size_t k = 0;
+  if (!q || !Mc || !work) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_ERR_NULL;
+  }
   for (; k < n; ++k) {
     int status = fivebar_elastic_mass_matrix(q + k * 6, Mc + k * 16, work);
     if (status != FIVEBAR_ELASTIC_OK) {
@@ -363,6 +387,10 @@ int fivebar_elastic_energy(const double *q, const double *dq, double *energy, do
 
 int fivebar_elastic_energy_batch(size_t n, const double *q, const double *dq, double *energy, double *work, size_t *failed) {
   size_t k = 0;
+  if (!q || !dq || !energy || !work) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_ERR_NULL;
+  }
   for (; k < n; ++k) {
     int status = fivebar_elastic_energy(q + k * 6, dq + k * 6, energy + k * 2, work);
     if (status != FIVEBAR_ELASTIC_OK) {

@@ -8,7 +8,7 @@ J' dq. Robot-agnostic: it reads only the parts of ``mechanism.parts``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 
@@ -30,6 +30,23 @@ class ChainModel:
     Jdot_dq: ca.SX
     kinetic: ca.SX
     potential: ca.SX
+    frames: list = field(default_factory=list, repr=False)
+    R_last: ca.SX = None  # type: ignore[assignment]
+
+    def point(self, local: tuple, dim: int = 3) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """Position, Jacobian and velocity-product acceleration of a point fixed in the last
+        joint's frame (given in that frame)."""
+        rr = ca.mtimes(self.R_last, ca.vertcat(*local))
+        p, _z, w, al, a, _b = self.frames[-1]
+        J = ca.horzcat(*[_column(self.chain, self.frames, j, p + rr)[0] for j in range(self.chain.n)])
+        acc = a + ca.cross(al, rr) + ca.cross(w, ca.cross(w, rr))
+        return (p + rr)[:dim], J[:dim, :], acc[:dim]
+
+    def twist_jacobian(self) -> ca.SX:
+        """6 x n: linear velocity of the last frame's origin, then its angular velocity."""
+        p = self.frames[-1][0]
+        cols = [_column(self.chain, self.frames, j, p) for j in range(self.chain.n)]
+        return ca.vertcat(ca.horzcat(*[c[0] for c in cols]), ca.horzcat(*[c[1] for c in cols]))
 
 
 def _mat3(m: object) -> ca.SX:
@@ -93,11 +110,7 @@ def chain_model(chain: Chain, gravity: tuple, q: ca.SX, dq: ca.SX, dim: int) -> 
     p_tip = p + tip_r
 
     def column(j: int, x: ca.SX) -> tuple[ca.SX, ca.SX]:
-        """Linear and angular velocity of point x per unit rate of joint j."""
-        pj, zj = frames[j][0], frames[j][1]
-        if chain.joints[j].kind == "prismatic":
-            return zj, ca.SX.zeros(3, 1)
-        return ca.cross(zj, x - pj), zj
+        return _column(chain, frames, j, x)
 
     # Mass matrix from the geometric Jacobians of every body.
     M = ca.SX.zeros(n, n)
@@ -137,7 +150,15 @@ def chain_model(chain: Chain, gravity: tuple, q: ca.SX, dq: ca.SX, dim: int) -> 
     kinetic = 0.5 * ca.dot(dq, ca.mtimes(M, dq))
     spring, elastic_energy = _spring(chain, q, dq)
     return ChainModel(chain, q, dq, M, h, spring, p_tip[:dim], J3[:dim, :], acc_tip[:dim], kinetic,
-                      potential + elastic_energy)
+                      potential + elastic_energy, frames, R)
+
+
+def _column(chain: Chain, frames: list, j: int, x: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """Linear and angular velocity of point x (moving with the last frame) per unit rate of joint j."""
+    pj, zj = frames[j][0], frames[j][1]
+    if chain.joints[j].kind == "prismatic":
+        return zj, ca.SX.zeros(3, 1)
+    return ca.cross(zj, x - pj), zj
 
 
 def _spring(chain: Chain, q: ca.SX, dq: ca.SX) -> tuple[ca.SX, ca.SX]:

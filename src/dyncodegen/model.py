@@ -131,7 +131,7 @@ def _inverse(t: Tree, p_q: Port, p_dq: Port, p_f: Port) -> FunctionSpec:
     force the elastic coordinates would need (zero when ddq came from ``forward``).
     """
     ddq = ca.SX.sym("ddq", t.nq)
-    W, _, _ = t.projection()
+    W, _, w_conds = t.projection()
     Mt, ht = t.tree_mass_bias()
     sel = t.actuated + t.elastic
     S = ca.SX.zeros(t.nq, len(sel))
@@ -140,6 +140,7 @@ def _inverse(t: Tree, p_q: Port, p_dq: Port, p_f: Port) -> FunctionSpec:
     E = ca.mtimes(W.T, S)
     rhs = ca.mtimes(W.T, ca.mtimes(Mt, ddq) + ht - ca.mtimes(t.P.T, t.f_ext))
     sol, conds = linalg.block_inverse_solve(E, rhs)
+    conds = w_conds + conds  # W itself comes from a solve that degenerates at singular poses
     acc = ca.mtimes(t.C, ddq) + t.Cdot_dq
     scale = 1.0 + ca.norm_inf(ca.fabs(t.C) @ ca.fabs(ddq)) + ca.norm_inf(t.Cdot_dq)
     nu, ne = len(t.actuated), len(t.elastic)

@@ -16,7 +16,7 @@ Mat3 = tuple[Vec3, Vec3, Vec3]
 IDENTITY: Mat3 = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
 
-Role = Literal["actuated", "elastic", "passive"]
+Role = Literal["actuated", "elastic", "passive", "platform"]
 JointKind = Literal["revolute", "prismatic"]
 
 
@@ -77,20 +77,60 @@ class Chain:
         return [k for k, j in enumerate(self.joints) if j.role == role]
 
 
-PlatformKind = Literal["point"]
+PlatformKind = Literal["point", "translational", "planar", "spatial"]
+# Platform coordinates by kind, in tree order (after the chains' coordinates).
+PLATFORM_COORDINATES: dict[str, tuple[str, ...]] = {
+    "point": (), "translational": ("x", "y", "z"), "planar": ("x", "y", "phi"),
+    "spatial": ("x", "y", "z", "rx", "ry", "rz"),
+}
+# What f_ext holds, by kind (world frame; moments about the platform frame's origin).
+PLATFORM_LOADS: dict[str, tuple[str, ...]] = {
+    "point": ("fx", "fy"), "translational": ("fx", "fy", "fz"), "planar": ("fx", "fy", "mz"),
+    "spatial": ("fx", "fy", "fz", "mx", "my", "mz"),
+}
 
 
 @dataclass(frozen=True)
 class Platform:
     """The end effector where the chains meet.
 
-    ``point``: a point mass with no coordinates of its own; its position X is the tip of
-    the first chain, and every other chain's tip is constrained to it.
+    ``point``: a point mass with no coordinates of its own; its position X is the tip of the
+    first chain, and every other chain's tip is constrained to it (planar or spatial).
+    ``translational`` (x, y, z), ``planar`` (x, y, phi about +z) and ``spatial``
+    (x, y, z, then Cardan angles rx, ry, rz: R = Rx(rx) Ry(ry) Rz(rz), singular only at
+    ry = +-90 deg): a rigid body with its own coordinates, modelled as a chain of prismatic and
+    revolute joints from the world origin. ``attachments`` are the points (platform frame)
+    where chain i's cut point is held; ``com`` and ``inertia`` (about the com, platform axes)
+    describe the body.
     """
 
     kind: PlatformKind
     mass: Any
-    name: str = "ee"
+    name: str = "platform"
+    com: Vec3 = ZERO3
+    inertia: Mat3 = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    attachments: tuple[Vec3, ...] = ()
+
+    @property
+    def coordinates(self) -> tuple[str, ...]:
+        """Names of the platform's own coordinates (none for a point)."""
+        return PLATFORM_COORDINATES[self.kind]
+
+    def as_chain(self) -> Chain:
+        """The platform's coordinates as a serial chain from the world origin; the body
+        rides on the last joint."""
+        axes = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
+        names = self.coordinates
+        joints = []
+        for k, n in enumerate(names):
+            last = k == len(names) - 1
+            body = (Body(self.name, self.mass, self.com, self.inertia),) if last else ()
+            if n in axes:
+                joints.append(Joint(n, "prismatic", "platform", axis=axes[n], bodies=body))
+            else:
+                axis = axes[{"phi": "z", "rx": "x", "ry": "y", "rz": "z"}[n]]
+                joints.append(Joint(n, "revolute", "platform", axis=axis, bodies=body))
+        return Chain(self.name, tuple(joints))
 
 
 @dataclass
@@ -98,7 +138,8 @@ class Mechanism:
     """A parallel mechanism: chains from a base, meeting at a platform.
 
     ``dim`` is the task-space dimension m (2 planar, 3 spatial): the closure acts on the
-    first ``dim`` components of the cut points. ``independent`` names the tree
+    first ``dim`` components of the cut points. ``home_guess`` (tree coordinates near the
+    home pose) seeds the Newton assembly where there is no closed form. ``independent`` names the tree
     coordinates used as L-D'A coordinates and as input of ``assemble``.
     ``assemble_closed_form`` optionally maps (symbolic) independent coordinates to
     (tree coordinates, feasibility margins that must stay > 0).
@@ -112,12 +153,13 @@ class Mechanism:
     independent: tuple[str, ...]
     home: tuple[float, ...]
     assemble_closed_form: Callable[[Sequence[Any]], tuple[list[Any], list[Any]]] | None = None
+    home_guess: tuple[float, ...] = ()
     notes: dict[str, str] = field(default_factory=dict)
 
     @property
     def coordinates(self) -> list[str]:
-        """Names of all tree coordinates, chain by chain."""
-        return [j.name for c in self.chains for j in c.joints]
+        """Names of all tree coordinates: chain by chain, then the platform's own."""
+        return [j.name for c in self.chains for j in c.joints] + list(self.platform.coordinates)
 
     @property
     def actuated(self) -> list[str]:
@@ -130,6 +172,13 @@ class Mechanism:
         return [j.name for c in self.chains for j in c.joints if j.role == "elastic"]
 
     @property
+    def loads(self) -> tuple[str, ...]:
+        """Names of the entries of f_ext."""
+        if self.platform.kind == "point":
+            return PLATFORM_LOADS["point"] + (("fz",) if self.dim == 3 else ())
+        return PLATFORM_LOADS[self.platform.kind]
+
+    @property
     def n_ext(self) -> int:
         """Length of the external force vector on the platform."""
-        return self.dim
+        return len(self.loads)
