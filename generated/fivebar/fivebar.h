@@ -7,7 +7,7 @@
  * Tree coordinates q (FIVEBAR_NQ = 4): qa_1, qp_1, qa_2, qp_2
  * Independent coordinates (FIVEBAR_NI = 2): qa_1, qa_2
  * Actuated coordinates, order of tau (FIVEBAR_NU = 2): qa_1, qa_2
- * External force f_ext (FIVEBAR_NF = 2): force (x, y) in N on the end effector point
+ * External force f_ext (FIVEBAR_NF = 2): (fx, fy): force in N on the end effector point, world axes
  * Cut forces f_cut (FIVEBAR_NCUT = 4): force each chain exerts on the end effector, chain by chain.
  * X: the end effector point X is the tip of chain 1
  * assembly: elbows outwards: the end effector lies to the left of the line from elbow 1 to elbow 2 (above it in the usual workspace)

@@ -253,9 +253,9 @@ void fivebar_elastic_kernel_energy(const double *const *arg, double *const *res,
   W(21) = W(21) + W(11);
   W(0) = W(0) - W(21);
   W(12) = W(12) + W(0);
-  W(0) = -4.905;
+  W(0) = 4.905;
   W(0) = W(0) * W(10);
-  W(12) = W(12) - W(0);
+  W(12) = W(12) + W(0);
   res[0][1] = W(12);
 }
 

@@ -1,8 +1,13 @@
 """The tree (all chains, cut at the platform) and its closure constraints.
 
-``build_tree`` gathers the chain models, the platform's position X(q) and dynamics, the
-closure constraints c(q) = r_i(q_i) - a_i(X) = 0, and the L-D'A projection
+``build_tree`` gathers the chain models, the platform's coordinates X(q) and dynamics, the
+closure constraints c(q) = r_i(q_i) - a_i(X) = 0 with their Jacobian and velocity-product
+term (from the chains' own, never by differentiation), and the L-D'A projection
 dq = W dq_c, ddq = W ddq_c + w0 onto the independent coordinates.
+
+Platforms: a ``point`` has no coordinates (X is chain 1's cut point, every other chain's cut
+point is held to it); other kinds are a body with coordinates of their own at the end of the
+tree, modelled by ``chain.py`` as a chain of prismatic and revolute joints.
 """
 
 from __future__ import annotations
@@ -15,10 +20,19 @@ from . import linalg
 from .chain import ChainModel, chain_model
 from .mechanism.parts import Mechanism
 
+# Rows of the platform origin's 6-row twist Jacobian (linear, then angular) that f_ext acts on.
+_LOAD_ROWS = {"fx": 0, "fy": 1, "fz": 2, "mx": 3, "my": 4, "mz": 5}
+
 
 @dataclass
 class Tree:
-    """Symbolic tree quantities shared by every method (all SX)."""
+    """Symbolic tree quantities shared by every method (all SX).
+
+    X (nX) are the platform coordinates, P = dX/dq (nX x nq), Pdot_dq = P' dq; M_X, h_X the
+    platform's mass matrix and bias (gravity included) in X; E_X (nf x nX) maps f_ext to
+    generalized forces E_X' f_ext on X. Per chain i: a_i(X) the point its cut point is held
+    to, G_i = da_i/dX and g_i = G_i' dX.
+    """
 
     mech: Mechanism
     q: ca.SX
@@ -27,17 +41,22 @@ class Tree:
     f_ext: ca.SX
     chains: list[ChainModel]
     slices: list[list[int]]
+    x_slice: list[int]
     X: ca.SX
     P: ca.SX
     Pdot_dq: ca.SX
     M_X: ca.SX
     h_X: ca.SX
+    E_X: ca.SX
+    a: list[ca.SX]
     G: list[ca.SX]
     g_vp: list[ca.SX]
+    potential_X: ca.SX
     actuated: list[int]
     elastic: list[int]
     ind: list[int]
     dep: list[int]
+    constrained: list[int] = field(default_factory=list)
     c: ca.SX = field(default=None)  # type: ignore[assignment]
     C: ca.SX = field(default=None)  # type: ignore[assignment]
     Cdot_dq: ca.SX = field(default=None)  # type: ignore[assignment]
@@ -46,6 +65,11 @@ class Tree:
     def nq(self) -> int:
         """Number of tree coordinates."""
         return int(self.q.numel())
+
+    @property
+    def E(self) -> ca.SX:
+        """f_ext's map to generalized forces on the tree: Q = E' f_ext."""
+        return ca.mtimes(self.E_X, self.P)
 
     def tree_mass_bias(self) -> tuple[ca.SX, ca.SX]:
         """M_t and h_t of the whole tree, platform included; h_t holds springs too."""
@@ -60,10 +84,10 @@ class Tree:
         return Mt, ht
 
     def applied(self) -> ca.SX:
-        """Generalized applied forces on the tree: drive torques and the external force."""
+        """Generalized applied forces on the tree: drive torques and the external load."""
         Q = ca.SX.zeros(self.nq, 1)
         Q[self.actuated] = self.tau
-        return Q + ca.mtimes(self.P.T, self.f_ext)
+        return Q + ca.mtimes(self.E.T, self.f_ext)
 
     def projection(self) -> tuple[ca.SX, ca.SX, list[ca.SX]]:
         """W (nq x nc), w0 (the ddq offset from velocity products) and the conditions."""
@@ -83,7 +107,9 @@ class Tree:
 
 def build_tree(mech: Mechanism) -> Tree:
     """Symbols and chain models for a mechanism, with its closure constraints."""
-    nq = sum(c.n for c in mech.chains)
+    n_chain = sum(c.n for c in mech.chains)
+    nx = len(mech.platform.coordinates)
+    nq = n_chain + nx
     q = ca.SX.sym("q", nq)
     dq = ca.SX.sym("dq", nq)
     tau = ca.SX.sym("tau", len(mech.actuated))
@@ -95,13 +121,15 @@ def build_tree(mech: Mechanism) -> Tree:
         slices.append(sl)
         start += ch.n
     names = mech.coordinates
-    roles = [j.role for c in mech.chains for j in c.joints]
+    roles = [j.role for c in mech.chains for j in c.joints] + ["platform"] * nx
     missing = [n for n in mech.independent if n not in names]
     if missing:
         raise ValueError(f"{mech.name}: independent coordinates {missing} are not tree coordinates")
     ind = [names.index(n) for n in mech.independent]
     dep = [k for k in range(nq) if k not in ind]
-    tree = Tree(mech, q, dq, tau, f_ext, chains, slices, *_platform(mech, chains, slices, nq),
+    x_slice = list(range(n_chain, nq))
+    pf = _platform(mech, chains, slices, x_slice, q, dq)
+    tree = Tree(mech, q, dq, tau, f_ext, chains, slices, x_slice, *pf,
                 actuated=[k for k, r in enumerate(roles) if r == "actuated"],
                 elastic=[k for k, r in enumerate(roles) if r == "elastic"], ind=ind, dep=dep)
     _constraints(tree)
@@ -109,37 +137,56 @@ def build_tree(mech: Mechanism) -> Tree:
 
 
 def _embed(t_cols: list[int], nq: int, J: ca.SX) -> ca.SX:
-    """A chain's Jacobian placed in the tree's columns."""
+    """A Jacobian over some tree coordinates placed in the tree's columns."""
     out = ca.SX(J.shape[0], nq)
     out[:, t_cols] = J
     return out
 
 
-def _platform(mech: Mechanism, chains: list[ChainModel], slices: list[list[int]], nq: int) -> tuple:
-    """X(q), P = dX/dq, P' dq, M_X, h_X and each chain's G_i, g_i = G_i' dX."""
+def _platform(mech: Mechanism, chains: list[ChainModel], slices: list[list[int]], x_slice: list[int],
+              q: ca.SX, dq: ca.SX) -> tuple:
+    """X, P, P' dq, M_X, h_X, E_X, then per chain a_i, G_i, g_i, and the platform's potential."""
     pf = mech.platform
     m = mech.dim
-    if pf.kind != "point":
-        raise NotImplementedError(f"platform kind {pf.kind!r}")
-    X = chains[0].r
-    P = _embed(slices[0], nq, chains[0].J)
-    Pdot_dq = chains[0].Jdot_dq
-    M_X = pf.mass * ca.SX.eye(m)
-    h_X = -pf.mass * ca.vertcat(*mech.gravity[:m])
-    G = [ca.SX.eye(m) for _ in chains]
-    g_vp = [ca.SX.zeros(m, 1) for _ in chains]
-    return X, P, Pdot_dq, M_X, h_X, G, g_vp
+    nq = int(q.numel())
+    grav = ca.vertcat(*mech.gravity)
+    if pf.kind == "point":
+        X = chains[0].r
+        P = _embed(slices[0], nq, chains[0].J)
+        M_X = pf.mass * ca.SX.eye(m)
+        h_X = -pf.mass * grav[:m]
+        n = len(chains)
+        return (X, P, chains[0].Jdot_dq, M_X, h_X, ca.SX.eye(m), [X] * n, [ca.SX.eye(m)] * n,
+                [ca.SX.zeros(m, 1)] * n, -pf.mass * ca.dot(grav[:m], X))
+    if len(pf.attachments) != len(chains):
+        raise ValueError(f"{mech.name}: the platform has {len(pf.attachments)} attachment points "
+                         f"for {len(chains)} chains")
+    body = chain_model(pf.as_chain(), mech.gravity, q[x_slice], dq[x_slice], 3)
+    P = _embed(x_slice, nq, ca.SX.eye(len(x_slice)))
+    twist = body.twist_jacobian()
+    E_X = ca.vertcat(*[twist[_LOAD_ROWS[name], :] for name in mech.loads])
+    a, G, g = [], [], []
+    for att in pf.attachments:
+        r, J, acc = body.point(att, m)
+        a.append(r)
+        G.append(J)
+        g.append(acc)
+    return (q[x_slice], P, ca.SX.zeros(len(x_slice), 1), body.M, body.h, E_X, a, G, g, body.potential)
 
 
 def _constraints(tree: Tree) -> None:
-    """c = r_i - a_i(X) for every chain whose cut is not X itself (point platform: i > 1),
-    with its Jacobian and velocity-product term from the chains' own (no differentiation)."""
+    """c_i = r_i - a_i(X), C_i = J_i - G_i P, C_i' dq = J_i' dq_i - (G_i P' dq + g_i), for every
+    chain whose cut point is not X itself (a point platform skips chain 1)."""
     nq = tree.nq
+    skip_first = tree.mech.platform.kind == "point"
     parts, jac, vp = [], [], []
-    for cm, sl in zip(tree.chains[1:], tree.slices[1:], strict=True):
-        parts.append(cm.r - tree.X)
-        jac.append(_embed(sl, nq, cm.J) - tree.P)
-        vp.append(cm.Jdot_dq - tree.Pdot_dq)
+    for i, (cm, sl) in enumerate(zip(tree.chains, tree.slices, strict=True)):
+        if skip_first and i == 0:
+            continue
+        tree.constrained.append(i)
+        parts.append(cm.r - tree.a[i])
+        jac.append(_embed(sl, nq, cm.J) - ca.mtimes(tree.G[i], tree.P))
+        vp.append(cm.Jdot_dq - ca.mtimes(tree.G[i], tree.Pdot_dq) - tree.g_vp[i])
     tree.c = ca.vertcat(*parts)
     tree.C = ca.vertcat(*jac)
     tree.Cdot_dq = ca.vertcat(*vp)

@@ -164,15 +164,25 @@ def describe(recipe: Recipe, sm: SymbolicModel) -> dict[str, Any]:
         "mechanism": recipe.mechanism, "elastic": recipe.elastic, "methods": sm.methods,
         "coordinates": mech.coordinates, "independent": list(mech.independent), "actuated": mech.actuated,
         "elastic_coordinates": mech.elastic, "home": list(mech.home),
+        "workspace": [list(r) for r in mech.workspace], "loads": list(mech.loads),
         "nq": sm.tree.nq, "ni": len(mech.independent), "nu": len(mech.actuated), "nf": mech.n_ext,
         "ne": len(mech.elastic), "ncut": len(mech.chains) * mech.dim, "dim": mech.dim,
-        "f_ext_doc": "force (x, y) in N on the end effector point" if mech.dim == 2 else "force on the platform",
+        "f_ext_doc": _load_doc(mech),
         "notes": [f"{k}: {v}" for k, v in sorted(mech.notes.items())],
         "parameters": [{"name": s.name, "value": recipe.parameters[s.name], "unit": s.unit, "doc": s.doc}
                        for s in recipe.specs],
         "statuses": [{"name": n, "code": c, "doc": d} for n, c, d in STATUSES],
         "functions": functions, "work_size": max(f["work"] for f in functions),
     }
+
+
+def _load_doc(mech: Any) -> str:
+    """What f_ext holds, in words."""
+    names = ", ".join(mech.loads)
+    if mech.platform.kind == "point":
+        return f"({names}): force in N on the end effector point, world axes"
+    return (f"({names}): forces in N along world axes and moments in N m about world axes, acting at "
+            "the platform frame's origin")
 
 
 def render(desc: dict[str, Any]) -> dict[str, str]:

@@ -8,8 +8,10 @@ like cond * machine epsilon, so a large estimate means the result has lost accur
   estimate is max(D)/min(D) (negative or infinite when A is not positive definite).
 - ``small_inverse``: adjugate inverse of 1x1, 2x2 or 3x3 matrices; the estimate is
   ||A||_F ||A^-1||_F, an upper bound of the 2-norm condition number.
+- ``qr_solve``: Householder QR for general square matrices (stable without pivoting); the
+  estimate is max|R_ii| / min|R_ii|, a lower bound of the condition number.
 - ``block_inverse_solve``: splits a matrix into independent square blocks from its
-  sparsity and inverts each block with ``small_inverse``.
+  sparsity; each block goes to ``small_inverse`` (up to 3x3) or ``qr_solve``.
 """
 
 from __future__ import annotations
@@ -118,10 +120,51 @@ def block_inverse_solve(A: ca.SX, B: ca.SX) -> tuple[ca.SX, list[ca.SX]]:
     X = ca.SX.zeros(A.shape[1], B.shape[1])
     conds = []
     for rows, cols in blocks(A):
-        inv, cond = small_inverse(A[rows, cols])
-        X[cols, :] = ca.mtimes(inv, B[rows, :])
+        if len(rows) <= 3:
+            inv, cond = small_inverse(A[rows, cols])
+            X[cols, :] = ca.mtimes(inv, B[rows, :])
+        else:
+            X[cols, :], cond = qr_solve(A[rows, cols], B[rows, :])
         conds.append(cond)
     return X, conds
+
+
+def qr_solve(A: ca.SX, B: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """Solve A X = B by Householder QR; returns X and max|R_ii| / min|R_ii|."""
+    n = A.shape[0]
+    R = [[A[i, j] for j in range(n)] for i in range(n)]
+    Y = [[B[i, c] for c in range(B.shape[1])] for i in range(n)]
+    for k in range(n - 1):
+        col = [R[i][k] for i in range(k, n)]
+        norm = ca.sqrt(sum(x * x for x in col[1:]) + col[0] * col[0])
+        alpha = -ca.copysign(norm, col[0])  # reflect x onto alpha e1, away from x (no cancellation)
+        v = [col[0] - alpha] + col[1:]
+        vv = sum(x * x for x in v)
+        nbeta = -2.0 / vv
+        for rows in (R, Y):
+            for j in range(len(rows[0])):
+                if rows is R and j < k:
+                    continue
+                dot = sum(v[i - k] * rows[i][j] for i in range(k, n))
+                f = dot * nbeta
+                for i in range(k, n):
+                    rows[i][j] = rows[i][j] + f * v[i - k]
+    X = ca.SX.zeros(n, B.shape[1])
+    nrec = [_recip(R[i][i]) for i in range(n)]
+    for c in range(B.shape[1]):
+        x = [ca.SX(0)] * n
+        for i in reversed(range(n)):
+            s = Y[i][c]
+            for j in range(i + 1, n):
+                s = s - R[i][j] * x[j]
+            x[i] = -(s * nrec[i])
+        for i in range(n):
+            X[i, c] = x[i]
+    dmax = ca.fabs(R[0][0])
+    imax = ca.fabs(nrec[0])
+    for i in range(1, n):
+        dmax, imax = ca.fmax(dmax, ca.fabs(R[i][i])), ca.fmax(imax, ca.fabs(nrec[i]))
+    return X, dmax * imax
 
 
 def sym_product(W: ca.SX, M: ca.SX) -> ca.SX:

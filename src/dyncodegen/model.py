@@ -106,8 +106,9 @@ def build_model(mech: Mechanism, methods: list[str]) -> SymbolicModel:
                               "column-major"), ca.vec(mass_matrix(t))),
          (Port("cond", len(conds), "condition estimates"), ca.vertcat(*conds))],
         "L-D'A mass matrix", {"cond": "cond"})
-    kin = sum(c.kinetic for c in t.chains) + 0.5 * ca.dot(ca.mtimes(t.P, t.dq), ca.mtimes(t.M_X, ca.mtimes(t.P, t.dq)))
-    pot = sum(c.potential for c in t.chains) - ca.dot(ca.mtimes(t.M_X, ca.vertcat(*mech.gravity[: mech.dim])), t.X)
+    dX = ca.mtimes(t.P, t.dq)
+    kin = sum(c.kinetic for c in t.chains) + 0.5 * ca.dot(dX, ca.mtimes(t.M_X, dX))
+    pot = sum(c.potential for c in t.chains) + t.potential_X
     fns["energy"] = _function(
         "energy", [(p_q, t.q), (p_dq, t.dq)],
         [(Port("energy", 2, "kinetic, potential (gravity and springs) energy"), ca.vertcat(kin, pot))],
@@ -138,7 +139,7 @@ def _inverse(t: Tree, p_q: Port, p_dq: Port, p_f: Port) -> FunctionSpec:
     for k, i in enumerate(sel):
         S[i, k] = 1.0
     E = ca.mtimes(W.T, S)
-    rhs = ca.mtimes(W.T, ca.mtimes(Mt, ddq) + ht - ca.mtimes(t.P.T, t.f_ext))
+    rhs = ca.mtimes(W.T, ca.mtimes(Mt, ddq) + ht - ca.mtimes(t.E.T, t.f_ext))
     sol, conds = linalg.block_inverse_solve(E, rhs)
     conds = w_conds + conds  # W itself comes from a solve that degenerates at singular poses
     acc = ca.mtimes(t.C, ddq) + t.Cdot_dq
@@ -154,15 +155,26 @@ def _inverse(t: Tree, p_q: Port, p_dq: Port, p_f: Port) -> FunctionSpec:
         "inverse dynamics of the closed mechanism", {"closure": "closure", "cond": "cond"})
 
 
+NEWTON_ITERATIONS = 8  # from the home pose; quadratic convergence reaches rounding well before
+NEWTON_TOL = 1e-10  # largest closure residual (m) an assembled state may keep
+
+
 def _assemble(t: Tree, nc: int) -> FunctionSpec:
-    """Tree coordinates and rates from the independent ones (closed form, then W)."""
+    """Tree coordinates and rates from the independent ones, then dq = W dq_ind.
+
+    Position: the builder's closed form where it has one; otherwise Newton's method on the
+    dependent coordinates, unrolled for a fixed number of steps from the home pose, with the
+    final residual checked (margin = 1 - |c| / NEWTON_TOL must stay > 0).
+    """
     mech = t.mech
-    if mech.assemble_closed_form is None:
-        raise NotImplementedError(f"{mech.name}: assembly without a closed form")
     qi = ca.SX.sym("q_ind", nc)
     dqi = ca.SX.sym("dq_ind", nc)
-    q_list, margins = mech.assemble_closed_form([qi[k] for k in range(nc)])
-    q = ca.vertcat(*q_list)
+    if mech.assemble_closed_form is not None:
+        q_list, margins = mech.assemble_closed_form([qi[k] for k in range(nc)])
+        q = ca.vertcat(*q_list)
+        margin = ca.vertcat(*margins)
+    else:
+        q, margin = _newton(t, qi)
     W, _, conds = t.projection()
     Wf = ca.Function("W", [t.q], [W, ca.vertcat(*conds)])
     Wq, cq = Wf(q)
@@ -170,7 +182,39 @@ def _assemble(t: Tree, nc: int) -> FunctionSpec:
         "assemble", [(Port("q_ind", nc, "independent coordinates"), qi),
                      (Port("dq_ind", nc, "independent coordinate rates"), dqi)],
         [(Port("q", t.nq, "tree coordinates"), q), (Port("dq", t.nq, "tree coordinate rates"), ca.mtimes(Wq, dqi)),
-         (Port("margin", len(margins), "assembly margins, > 0 where the closure has a solution"),
-          ca.vertcat(*margins)),
+         (Port("margin", int(margin.numel()), "assembly margins, > 0 where the closure has a solution"), margin),
          (Port("cond", int(cq.numel()), "condition estimates"), cq)],
         "position and velocity closure", {"margin": "margin", "cond": "cond"})
+
+
+def home_pose(t: Tree) -> list[float]:
+    """The exact tree coordinates of the home pose, by Newton from the builder's guess."""
+    mech = t.mech
+    if len(mech.home_guess) != t.nq:
+        raise ValueError(f"{mech.name}: home_guess has {len(mech.home_guess)} entries for {t.nq} tree coordinates")
+    step = _newton_step_function(t)
+    q = ca.DM(list(mech.home_guess))
+    q[t.ind] = ca.DM(list(mech.home))
+    for _ in range(50):
+        q, err = step(q)
+        if float(err) < 1e-14:
+            return [float(v) for v in ca.vertsplit(step(q)[0])]
+    raise ValueError(f"{mech.name}: the home pose does not assemble from home_guess (residual {float(err):.1e})")
+
+
+def _newton_step_function(t: Tree) -> ca.Function:
+    """q -> (q after one Newton step on the dependent coordinates, |c(q)|_inf)."""
+    sol, _ = linalg.block_inverse_solve(t.C[:, t.dep], t.c)
+    q_new = ca.SX(t.q)
+    q_new[t.dep] = t.q[t.dep] - sol
+    return ca.Function("newton_step", [t.q], [q_new, ca.norm_inf(t.c)])
+
+
+def _newton(t: Tree, qi: ca.SX) -> tuple[ca.SX, ca.SX]:
+    step = _newton_step_function(t)
+    q = ca.SX(ca.DM(home_pose(t)))
+    q[t.ind] = qi
+    for _ in range(NEWTON_ITERATIONS):
+        q, _err = step(q)
+    _, err = step(q)
+    return q, 1.0 - err / NEWTON_TOL

@@ -62,6 +62,8 @@ class Mechanism:
         self.actuated: list[str] = d["actuated"]
         self.elastic: list[str] = d["elastic_coordinates"]
         self.home = np.array(d["home"], dtype=float)
+        self.workspace = np.array(d["workspace"], dtype=float).reshape(-1, 2)
+        self.loads: list[str] = d["loads"]
         self.methods: list[str] = d["methods"]
         self.params: dict[str, float] = dict(recipe.parameters)
         self.nq, self.ni, self.nu, self.nf, self.ne = d["nq"], d["ni"], d["nu"], d["nf"], d["ne"]
@@ -96,6 +98,12 @@ class Mechanism:
         if method not in self.methods:
             raise ValueError(f"method: {method!r} is not generated for {self.name} (have: {', '.join(self.methods)})")
         return f"forward_{method}"
+
+    def to_pinocchio(self) -> Any:
+        """The same mechanism as a Pinocchio model with its closure constraints (needs ``pin``)."""
+        from .pinocchio_export import export
+
+        return export(self.recipe.mechanism_parts())
 
     def symbolic(self) -> Any:
         """The CasADi model (built on first use), for ``backend='casadi'``."""

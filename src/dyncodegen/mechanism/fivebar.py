@@ -74,6 +74,7 @@ def build(p: Mapping[str, Any], elastic: bool, name: str = "fivebar") -> Mechani
     return Mechanism(
         name=name, dim=2, chains=chains, platform=Platform("point", p["me"]),
         gravity=(0.0, -p["g"], 0.0), independent=independent, home=home,
+        workspace=((1.8, 2.4), (-5e-5, 5e-5), (0.7, 1.3), (-5e-5, 5e-5)) if elastic else ((1.8, 2.4), (0.7, 1.3)),
         assemble_closed_form=closed_form,
         notes={"X": "the end effector point X is the tip of chain 1",
                "assembly": "elbows outwards: the end effector lies to the left of the line "

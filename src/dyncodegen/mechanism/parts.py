@@ -139,7 +139,8 @@ class Mechanism:
 
     ``dim`` is the task-space dimension m (2 planar, 3 spatial): the closure acts on the
     first ``dim`` components of the cut points. ``home_guess`` (tree coordinates near the
-    home pose) seeds the Newton assembly where there is no closed form. ``independent`` names the tree
+    home pose) seeds the Newton assembly where there is no closed form. ``workspace`` gives
+    a (low, high) range per independent coordinate: the box tests and benchmarks sample. ``independent`` names the tree
     coordinates used as L-D'A coordinates and as input of ``assemble``.
     ``assemble_closed_form`` optionally maps (symbolic) independent coordinates to
     (tree coordinates, feasibility margins that must stay > 0).
@@ -154,6 +155,7 @@ class Mechanism:
     home: tuple[float, ...]
     assemble_closed_form: Callable[[Sequence[Any]], tuple[list[Any], list[Any]]] | None = None
     home_guess: tuple[float, ...] = ()
+    workspace: tuple[tuple[float, float], ...] = ()
     notes: dict[str, str] = field(default_factory=dict)
 
     @property

@@ -20,7 +20,7 @@ def forward(tree: Tree) -> dict[str, object]:
     parts = []
     m = tree.mech.dim
     lhs = tree.M_X
-    rhs_x = tree.f_ext - tree.h_X
+    rhs_x = ca.mtimes(tree.E_X.T, tree.f_ext) - tree.h_X
     for cm, sl, G, g in zip(tree.chains, tree.slices, tree.G, tree.g_vp, strict=True):
         tau_i = ca.SX.zeros(cm.chain.n, 1)
         for k, gk in enumerate(sl):
@@ -39,6 +39,8 @@ def forward(tree: Tree) -> dict[str, object]:
     ddX, c_x = linalg.ldl_solve(lhs, rhs_x)
     conds.append(c_x)
     ddq = ca.SX.zeros(tree.nq, 1)
+    if tree.x_slice:
+        ddq[tree.x_slice] = ddX
     forces = []
     for sl, a0, MiJt, b, L, G, g in parts:
         f = ca.mtimes(L, b - ca.mtimes(G, ddX) - g)

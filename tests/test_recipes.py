@@ -1,0 +1,101 @@
+"""Every recipe: the methods agree, inverse(forward) = tau, the accelerations satisfy the
+closure, the projected mass matrix is SPD, C equals CasADi, and (elastic) energy is conserved."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import dyncodegen as dc
+from dyncodegen.recipe import load_recipe, recipe_names
+from helpers import rel_err, states
+
+RECIPES = recipe_names()
+ELASTIC = [r for r in RECIPES if load_recipe(r).elastic]
+_cache: dict[str, dc.runtime.Mechanism] = {}
+
+
+def mech(name: str) -> dc.runtime.Mechanism:
+    if name not in _cache:
+        _cache[name] = dc.load(name)
+    return _cache[name]
+
+
+@pytest.mark.parametrize("name", RECIPES)
+def test_methods_agree_and_inverse(name: str) -> None:
+    m = mech(name)
+    Q, dQ, TAU, FE = states(m, 60, seed=11)
+    a, fa = m.forward_batch("lda", Q, dQ, TAU, FE, return_forces=True)
+    b, fb = m.forward_batch("scdd", Q, dQ, TAU, FE, return_forces=True)
+    assert rel_err(a, b) < 1e-9 and rel_err(fa, fb) < 1e-9
+    for k in range(60):
+        tau, res = m.inverse(Q[k], dQ[k], a[k], FE[k], return_residual=True)
+        assert np.abs(tau - TAU[k]).max() < 1e-8 * max(1.0, np.abs(TAU[k]).max())
+        if m.ne:  # elastic rows balance spring forces of order c * 5e-5
+            assert np.abs(res).max() < 1e-8 * max(1.0, m.params["c"] * 5e-5)
+
+
+@pytest.mark.parametrize("name", RECIPES)
+def test_accelerations_satisfy_closure(name: str) -> None:
+    """Along q(t) = q + t dq + t^2/2 ddq the closure error grows like t^3, not t^2."""
+    m = mech(name)
+    Q, dQ, TAU, FE = states(m, 10, seed=12)
+    for k in range(10):
+        ddq = m.forward("scdd", Q[k], dQ[k], TAU[k], FE[k])
+        t1, t2 = 5e-5, 1e-4
+        errs = [m.closure_error(Q[k] + t * dQ[k] + 0.5 * t * t * ddq) for t in (t1, t2)]
+        bump = 0.01 * max(1.0, np.abs(ddq).max())
+        wrong = m.closure_error(Q[k] + t2 * dQ[k] + 0.5 * t2 * t2 * (ddq + bump))
+        assert errs[1] / max(errs[0], 1e-300) > 5.0 or errs[1] < 1e-13  # cubic: ~8; quadratic would be 4
+        assert wrong > 10 * errs[1]  # a wrong acceleration shows up at second order
+
+
+@pytest.mark.parametrize("name", RECIPES)
+def test_mass_matrix_spd(name: str) -> None:
+    m = mech(name)
+    Q, _, _, _ = states(m, 30, seed=13)
+    for q in Q:
+        Mc = m.mass_matrix(q)
+        assert np.allclose(Mc, Mc.T, rtol=0, atol=1e-13 * np.abs(Mc).max())
+        assert np.linalg.eigvalsh(Mc).min() > 0
+
+
+@pytest.mark.parametrize("name", RECIPES)
+def test_c_equals_casadi(name: str) -> None:
+    m = mech(name)
+    Q, dQ, TAU, FE = states(m, 5, seed=14)
+    for method in m.methods:
+        for k in range(5):
+            c = m.forward(method, Q[k], dQ[k], TAU[k], FE[k])
+            s = m.forward(method, Q[k], dQ[k], TAU[k], FE[k], backend="casadi")
+            assert rel_err(c, s) < 1e-12
+
+
+@pytest.mark.parametrize("name", ELASTIC)
+def test_energy_conserved(name: str) -> None:
+    """d = 0, no drive torque, no load: RK4 (dt = 2e-6) over 4 ms on the independent
+    coordinates (lda, assembled each stage) keeps the total energy to 1e-6 relative."""
+    m = dc.load(name, params={"d": 0.0})
+    ia = [m.coordinates.index(n) for n in m.independent]
+    tau = np.zeros(m.nu)
+    rng = np.random.default_rng(15)
+    lo, hi = m.workspace[:, 0], m.workspace[:, 1]
+    y = np.concatenate([lo + (hi - lo) * rng.uniform(0.3, 0.7, m.ni), 0.1 * rng.normal(size=m.ni)])
+
+    def rhs(y: np.ndarray) -> np.ndarray:
+        q, dq = m.assemble(y[: m.ni], y[m.ni:])
+        return np.concatenate([y[m.ni:], m.forward("lda", q, dq, tau)[ia]])
+
+    def energy(y: np.ndarray) -> float:
+        return sum(m.energy(*m.assemble(y[: m.ni], y[m.ni:])))
+
+    e0, dt = energy(y), 2e-6
+    for _ in range(2000):
+        k1 = rhs(y)
+        k2 = rhs(y + 0.5 * dt * k1)
+        k3 = rhs(y + 0.5 * dt * k2)
+        k4 = rhs(y + dt * k3)
+        y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    e1 = energy(y)
+    scale = max(abs(e0), 1e-3)
+    assert abs(e1 - e0) < 1e-6 * scale, f"{name}: energy drift {abs(e1 - e0) / scale:.2e}"
