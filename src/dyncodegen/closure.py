@@ -18,7 +18,7 @@ import casadi as ca
 
 from . import linalg
 from .chain import ChainModel, chain_model
-from .mechanism.parts import Mechanism
+from .mechanism.parts import Mechanism, validate
 
 # Rows of the platform origin's 6-row twist Jacobian (linear, then angular) that f_ext acts on.
 _LOAD_ROWS = {"fx": 0, "fy": 1, "fz": 2, "mx": 3, "my": 4, "mz": 5}
@@ -107,6 +107,7 @@ class Tree:
 
 def build_tree(mech: Mechanism) -> Tree:
     """Symbols and chain models for a mechanism, with its closure constraints."""
+    validate(mech)
     n_chain = sum(c.n for c in mech.chains)
     nx = len(mech.platform.coordinates)
     nq = n_chain + nx

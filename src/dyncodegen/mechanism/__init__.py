@@ -6,7 +6,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from . import fivebar, rrr3, triglide
+from . import fivebar, hexa, rrr3, triglide
 from .params import ParamSpec
 from .parts import Body, Chain, Joint, Mechanism, Platform
 
@@ -23,6 +23,7 @@ class Builder:
 
 BUILDERS: dict[str, Builder] = {
     "fivebar": Builder("fivebar", fivebar.parameters, fivebar.build, "planar five-bar, point end effector"),
+    "hexa": Builder("hexa", hexa.parameters, hexa.build, "HEXA: 6-RUS, six rotary drives in pairs, 6-DOF platform"),
     "rrr3": Builder("rrr3", rrr3.parameters, rrr3.build, "planar 3-RRR, rotating triangular platform"),
     "triglide": Builder("triglide", triglide.parameters, triglide.build,
                         "TRIGLIDE: 3 linear drives, translational platform"),

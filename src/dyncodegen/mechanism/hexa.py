@@ -59,8 +59,9 @@ ELASTIC_PARAMS = RIGID_PARAMS + (
 PAIRS = (math.pi / 2, math.pi / 2 + 2 * math.pi / 3, math.pi / 2 + 4 * math.pi / 3)
 SIDES = (-1.0, 1.0)
 STAGGER = math.pi / 3  # azimuth of a platform pair from the base pairs it lies between
-BOX = ((-0.05, 0.05), (-0.05, 0.05), (-0.05, 0.05), (-math.radians(10),) * 2, (-math.radians(10),) * 2,
-       (-math.radians(10),) * 2)
+_DEG10 = math.radians(10.0)
+# The box around home the assembly is checked over: +-50 mm in x, y, z, +-10 degrees in rx, ry, rz.
+BOX = ((-0.05, 0.05),) * 3 + ((-_DEG10, _DEG10),) * 3
 
 
 def parameters(elastic: bool) -> tuple[ParamSpec, ...]:

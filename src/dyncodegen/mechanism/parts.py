@@ -184,3 +184,39 @@ class Mechanism:
     def n_ext(self) -> int:
         """Length of the external force vector on the platform."""
         return len(self.loads)
+
+
+def validate(mech: Mechanism) -> None:
+    """Refuse descriptions the kinematics would silently misread (numbers must be floats here).
+
+    Axes must be unit vectors, placements rotations, inertia tensors symmetric; a chain with
+    elastic joints needs square stiffness and damping matrices over them; the platform kind
+    must fit the task dimension.
+    """
+    import numpy as np
+
+    def fail(where: str, why: str) -> None:
+        raise ValueError(f"{mech.name}: {where}: {why}")
+
+    need = {"translational": 3, "spatial": 3, "planar": 2}.get(mech.platform.kind)
+    if need is not None and mech.dim != need:
+        fail("platform", f"a {mech.platform.kind} platform needs dim = {need}, got {mech.dim}")
+    bodies = [(mech.platform.name, Body(mech.platform.name, mech.platform.mass, mech.platform.com,
+                                        mech.platform.inertia))]
+    for ch in mech.chains:
+        for j in ch.joints:
+            where = f"{ch.name}.{j.name}"
+            if abs(float(np.linalg.norm(np.array(j.axis, dtype=float))) - 1.0) > 1e-9:
+                fail(where, f"axis {j.axis} is not a unit vector")
+            R = np.array(j.rotation, dtype=float)
+            if np.abs(R.T @ R - np.eye(3)).max() > 1e-9 or np.linalg.det(R) < 0:
+                fail(where, "rotation is not a proper rotation matrix")
+            bodies += [(f"{where}.{b.name}", b) for b in j.bodies]
+        n_e = len(ch.indices("elastic"))
+        for label, mat in (("stiffness", ch.stiffness), ("damping", ch.damping)):
+            if n_e and (len(mat) != n_e or any(len(row) != n_e for row in mat)):
+                fail(ch.name, f"{label} must be {n_e}x{n_e} over its elastic coordinates")
+    for where, b in bodies:
+        inertia = np.array(b.inertia, dtype=float)
+        if np.abs(inertia - inertia.T).max() > 1e-12 * max(1.0, np.abs(inertia).max()):
+            fail(where, "inertia tensor is not symmetric")
