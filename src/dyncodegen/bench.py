@@ -24,6 +24,7 @@ import platform
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -32,7 +33,8 @@ SEED = 20240607
 N_CALLS = 2000  # Python calls in one timed loop of the per-call rows
 N_CYCLE = 8  # distinct states the per-call loops cycle through
 AGREE_TOL = 1e-8  # max relative error accepted between ours and Pinocchio
-TARGET_BATCH = 20.0  # Pinocchio call / ours batch per state, rigid five-bar
+TARGET_BATCH = 20.0  # Pinocchio call / ours batch per state, rigid five-bar (FIVE-BAR issue)
+TARGET_BATCH_ANY = 5.0  # the same, every recipe (HEXA/TRIGLIDE issue)
 TARGET_SINGLE = 2.0  # ours single call / Pinocchio call
 
 
@@ -131,40 +133,49 @@ def _rel_err(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def _generic_states(m: Any, n: int, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
-    """Assembled random states near ``m.home`` (independent coordinates) through ``m.assemble``."""
-    from .errors import AssemblyError
-
-    small = np.array([c in m.elastic for c in m.independent])
-    q_span = np.where(small, 5e-5, 0.15)
-    dq_sd = np.where(small, 0.01, 2.0)
-    home = np.asarray(m.home, dtype=float)
+    """Assembled random states, uniform in the recipe's workspace box, through ``m.assemble``."""
+    lo, hi = m.workspace[:, 0], m.workspace[:, 1]
+    dq_sd = np.array([0.01 if c in m.elastic else (2.0 if c.startswith("qa") else 0.3) for c in m.independent])
     Q, dQ = np.empty((n, m.nq)), np.empty((n, m.nq))
-    k = tries = 0
-    while k < n:
-        tries += 1
-        if tries > 20 * n + 100:
-            raise AssemblyError(f"bench: could not assemble {n} random states near home")
-        qi = home + rng.uniform(-1.0, 1.0, m.ni) * q_span
-        try:
-            Q[k], dQ[k] = m.assemble(qi, rng.normal(0.0, 1.0, m.ni) * dq_sd)
-        except (AssemblyError, ValueError):
-            continue
-        k += 1
+    for k in range(n):
+        Q[k], dQ[k] = m.assemble(rng.uniform(lo, hi), rng.normal(0.0, 1.0, m.ni) * dq_sd)
     return Q, dQ, rng.normal(0.0, 2.0, (n, m.nu)), rng.normal(0.0, 5.0, (n, m.nf))
 
 
+class _ExportPeer:
+    """The exported Pinocchio model (Mechanism.to_pinocchio) with the peer interface below."""
+
+    def __init__(self, m: Any) -> None:
+        self.ex = m.to_pinocchio()
+        self.model, self.data, self.prox = self.ex.model, self.ex.data, self.ex.prox
+        self.constraint_models, self.constraint_datas = self.ex.constraint_models, self.ex.constraint_datas
+        self.idx = self.ex.v_index
+        self.names = self.ex.coordinates
+        self._act = self.ex.v_index[[self.names.index(n) for n in m.actuated]]
+
+    def forward(self, q: Any, dq: Any, tau: Any, f_ext: Any = None) -> np.ndarray:
+        return self.ex.forward(q, dq, tau, f_ext)
+
+    def to_pin(self, q: Any, dq: Any) -> tuple[np.ndarray, np.ndarray]:
+        return self.ex.to_pin(q, dq)
+
+    def generalized_forces(self, q: Any, dq: Any, tau: Any, f_ext: Any) -> np.ndarray:
+        """Pinocchio's tau for our drive torques, springs, dampers and load."""
+        out = self.ex.passive_forces(q, dq) + self.ex.external_forces(q, f_ext)
+        out[self._act] += tau
+        return out
+
+
 def _peer(m: Any) -> tuple[Any, Any, str]:
-    """(peer module, PinFivebar, '') for a five-bar with Pinocchio installed, else (None, None, why)."""
-    if m.recipe.mechanism != "fivebar":
-        return None, None, f"no peer for {m.name!r}: only five-bar peers (Pinocchio) exist yet"
+    """The Pinocchio peer: the hand-built five-bar for the five-bar recipes (independent of our
+    exporter), the exported model for the others; (None, None, why) without Pinocchio."""
     try:
         from .peers import pinocchio_fivebar as pf
     except ImportError as exc:
         return None, None, f"Pinocchio is not installed ({exc}; pip install 'dyncodegen[pin]'): timing ours only"
-    try:
-        fb = pf.PinFivebar(m.params, elastic=bool(m.elastic))
-    except ValueError as exc:
-        return None, None, f"no peer for {m.name!r}: {exc}"
+    if m.recipe.mechanism != "fivebar":
+        return None, _ExportPeer(m), ""
+    fb = pf.PinFivebar(m.params, elastic=bool(m.elastic))
     if fb.names != m.coordinates:
         return None, None, f"no peer for {m.name!r}: coordinates {fb.names} != {m.coordinates}"
     return pf, fb, ""
@@ -197,13 +208,16 @@ def run(variant: str, n_batch: int = 10000, repeats: int = 7) -> int:
 
     pf, fb, why = _peer(m)
     rng = np.random.default_rng(SEED)
-    if fb is not None:
+    if pf is not None:
         Q, dQ, TAU, FE = pf.random_states(n_batch, rng, bool(m.elastic), m.params)
         source = "peer random_states"
     else:
-        print(f"  note       {why}")
+        if why:
+            print(f"  note       {why}")
         Q, dQ, TAU, FE = _generic_states(m, n_batch, rng)
-        source = "Mechanism.assemble near home"
+        source = "Mechanism.assemble in the recipe's workspace"
+    if fb is not None:
+        print(f"  peer       {'hand-built Pinocchio five-bar' if pf is not None else 'Mechanism.to_pinocchio()'}")
     print(f"  states     {n_batch} assembled random states ({source}), with f_ext; "
           f"max closure error {max(m.closure_error(q) for q in Q[:200]):.1e} (first 200)")
 
@@ -256,7 +270,7 @@ def run(variant: str, n_batch: int = 10000, repeats: int = 7) -> int:
         rows.append(Timing("Pinocchio constraintDynamics (bare)", "-", *t, "call"))
         pin_bare = t[0]
         t = _per_call(fb.forward, _cycled(few), repeats)
-        rows.append(Timing("Pinocchio PinFivebar.forward (wrapper)", "-", *t, "call"))
+        rows.append(Timing("Pinocchio peer forward (wrapper)", "-", *t, "call"))
 
     _table(rows)
 
@@ -264,25 +278,56 @@ def run(variant: str, n_batch: int = 10000, repeats: int = 7) -> int:
     for meth in m.methods:
         print(f"    ours {meth:4s} single call & CasADi vs ours batch   {self_err[meth]:9.2e}  ({N_CYCLE} states)")
     if fb is not None:
-        print(f"    Pinocchio bare call vs PinFivebar.forward       {bare_err:9.2e}  ({N_CYCLE} states)")
+        print(f"    Pinocchio bare call vs peer forward             {bare_err:9.2e}  ({N_CYCLE} states)")
         for meth in m.methods:
             print(f"    ours {meth:4s} batch vs Pinocchio                  {pin_err[meth]:9.2e}  ({n_batch} states)")
         print(f"    ours and Pinocchio agree (tol {AGREE_TOL:.0e}): {'yes' if agree_ok else 'NO'}")
 
     print("\n  ratios" + (" (peer: the bare Pinocchio call)" if pin_bare is not None else ""))
-    rigid = not m.elastic
+    fivebar_rigid = m.recipe.mechanism == "fivebar" and not m.elastic
+    goal_batch = TARGET_BATCH if fivebar_rigid else TARGET_BATCH_ANY
     for meth in m.methods:
         if pin_bare is not None:
             r = pin_bare / batch[meth]
-            if rigid:
-                goal = f"target >= {TARGET_BATCH:.0f}x: {'met' if r >= TARGET_BATCH else 'not met'}"
-            else:
-                goal = f"(the >= {TARGET_BATCH:.0f}x target is set for the rigid five-bar)"
-            _ratio(meth, "Pinocchio call / ours batch per state", r, goal)
+            _ratio(meth, "Pinocchio call / ours batch per state", r,
+                   f"target >= {goal_batch:.0f}x: {'met' if r >= goal_batch else 'not met'}")
             r = single[meth] / pin_bare
-            _ratio(meth, "ours single call / Pinocchio call", r,
-                   f"target <= {TARGET_SINGLE:.0f}x: {'met' if r <= TARGET_SINGLE else 'not met'}")
+            note = f"target <= {TARGET_SINGLE:.0f}x: {'met' if r <= TARGET_SINGLE else 'not met'}"
+            _ratio(meth, "ours single call / Pinocchio call", r, note if m.recipe.mechanism == "fivebar" else "")
         _ratio(meth, "CasADi call / ours single call", casadi[meth] / single[meth])
         _ratio(meth, "ours single call / ours batch per state", single[meth] / batch[meth])
     print(f"\n  total {time.perf_counter() - t_start:.1f} s")
     return 0 if agree_ok else 1
+
+
+def summary(names: list[str], n_batch: int = 2000, repeats: int = 5) -> int:
+    """One line per recipe: ns per state of each method (batch) and of a bare Pinocchio call on
+    the same states, and their ratios; 1 if any recipe disagrees with Pinocchio."""
+    import pinocchio as pin
+
+    from .runtime import load
+
+    _header(n_batch, repeats)
+    print(f"\n  {'recipe':18s} {'lda ns':>9s} {'scdd ns':>9s} {'pin ns':>9s} {'pin/lda':>8s} {'pin/scdd':>9s} "
+          f"{'scdd/lda':>9s} {'max err':>9s}")
+    bad = 0
+    for name in names:
+        m = load(name)
+        _, peer, _ = _peer(m)
+        rng = np.random.default_rng(SEED)
+        Q, dQ, TAU, FE = _generic_states(m, n_batch, rng)
+        t = {meth: _time_runs(partial(m.forward_batch, meth, Q, dQ, TAU, FE), repeats, n_batch)[0]
+             for meth in m.methods}
+        few = list(zip(Q[:N_CYCLE], dQ[:N_CYCLE], TAU[:N_CYCLE], FE[:N_CYCLE], strict=True))
+        prepared = [(peer.model, peer.data, *peer.to_pin(q, dq), peer.generalized_forces(q, dq, tau, fe),
+                     peer.constraint_models, peer.constraint_datas, peer.prox) for q, dq, tau, fe in few]
+        t_pin = _per_call(pin.constraintDynamics, _cycled(prepared), repeats)[0]
+        err = max(_rel_err(m.forward_batch(meth, Q[:200], dQ[:200], TAU[:200], FE[:200]),
+                           np.array([peer.forward(*a) for a in zip(Q[:200], dQ[:200], TAU[:200], FE[:200],
+                                                                   strict=True)])) for meth in m.methods)
+        bad |= err > AGREE_TOL
+        print(f"  {name:18s} {t['lda']:9.1f} {t['scdd']:9.1f} {t_pin:9.1f} {t_pin / t['lda']:8.1f} "
+              f"{t_pin / t['scdd']:9.1f} {t['scdd'] / t['lda']:9.2f} {err:9.1e}")
+    print(f"\n  target (HEXA/TRIGLIDE issue): both methods >= {TARGET_BATCH_ANY:.0f}x faster per state than a "
+          "Pinocchio call on every recipe")
+    return int(bad)

@@ -82,8 +82,11 @@ def _cache(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from .bench import run
+    from .bench import run, summary
+    from .recipe import recipe_names
 
+    if args.variant == "all":
+        return summary(recipe_names(), n_batch=min(args.n, 2000), repeats=args.repeats)
     return run(args.variant, n_batch=args.n, repeats=args.repeats)
 
 
@@ -105,7 +108,7 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--out", help="where to put the C (default: generated/<name>)")
     s.set_defaults(func=_build)
     s = sub.add_parser("bench", help="time forward dynamics against Pinocchio and CasADi")
-    s.add_argument("variant", nargs="?", default="fivebar")
+    s.add_argument("variant", nargs="?", default="fivebar", help="a recipe, or 'all' for a one-line summary of each")
     s.add_argument("-n", type=int, default=10000, help="states in the batch (default 10000)")
     s.add_argument("--repeats", type=int, default=7, help="repetitions; medians are reported (default 7)")
     s.set_defaults(func=_bench)
