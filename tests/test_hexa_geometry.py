@@ -113,7 +113,8 @@ def segment_polygon_distance(p: np.ndarray, q: np.ndarray, V: np.ndarray) -> flo
 
 def clearances(mech: Mechanism, g: dict[str, np.ndarray]) -> tuple[float, float]:
     """Least distance between two of the 12 segments (6 arms, 6 rods) that share no joint, and
-    least distance between an arm and the platform (the polygon through its attachment points)."""
+    least distance between an arm and the platform (the polygon through its attachment points),
+    or of an elbow above the platform's plane, whichever is smaller."""
     n = len(mech.chains)
     segs = [(g["B"][i], g["E"][i]) for i in range(n)] + [(g["E"][i], g["T"][i]) for i in range(n)]
     pair = min(segment_distance(*segs[a], *segs[b])
@@ -121,7 +122,11 @@ def clearances(mech: Mechanism, g: dict[str, np.ndarray]) -> tuple[float, float]
     att = np.array(mech.platform.attachments, dtype=float)
     order = np.argsort(np.arctan2(att[:, 1], att[:, 0]))
     plate = min(segment_polygon_distance(g["B"][i], g["E"][i], g["A"][order]) for i in range(n))
-    return pair, plate
+    # A rod meets the platform's plane only at its own point when its elbow is above that plane.
+    normal = np.cross(g["A"][order][1] - g["A"][order][0], g["A"][order][2] - g["A"][order][0])
+    normal /= np.linalg.norm(normal) * np.sign(normal[2])
+    above = min(float((g["E"][i] - g["A"][i]) @ normal) for i in range(n))
+    return pair, min(plate, above)
 
 
 @pytest.fixture(scope="module", params=VARIANTS)
@@ -164,8 +169,8 @@ def test_home_pose_assembles(hexa: dict) -> None:
     qa = q[tree.actuated]
     assert np.abs(qa).max() < 1e-12  # arms horizontal at home
     assert np.all(np.abs(g["B"][:, 2]) < 1e-15) and np.all(g["A"][:, 2] < -0.2)  # base at z = 0, platform below
-    ws = np.array(mech.workspace)
-    assert np.allclose(ws[:6, 0], np.array(mech.home[:6]) - BOX) and np.allclose(ws[:6, 1], np.array(mech.home[:6]) + BOX)
+    ws, centre = np.array(mech.workspace), np.array(mech.home[:6])
+    assert np.allclose(ws[:6, 0], centre - BOX) and np.allclose(ws[:6, 1], centre + BOX)
 
 
 def test_box_assembles_clear_and_regular(hexa: dict) -> None:
@@ -176,8 +181,6 @@ def test_box_assembles_clear_and_regular(hexa: dict) -> None:
     g0 = geometry(mech, home)
     rng = np.random.default_rng(7)
     worst = {"pair": np.inf, "plate": np.inf, "cond_lda": 0.0, "cond_scdd": 0.0, "agree": 0.0}
-    pair0, plate0 = clearances(mech, g0)
-    worst["pair"], worst["plate"] = pair0, plate0
     for k, qi in enumerate(box_points(mech, seed=3)):
         dqi = rng.normal(0.0, 0.3, len(qi))
         q, dq, margin, cond = (np.array(v).ravel() for v in assemble(qi, dqi))
@@ -188,9 +191,8 @@ def test_box_assembles_clear_and_regular(hexa: dict) -> None:
         assert np.abs(g["T"] - g["A"]).max() < 1e-11
         assert np.all(np.sign(g["side"]) == np.sign(g0["side"])), f"point {k}: an elbow switched sides"
         assert np.abs(g["U"] - g0["U"]).max() < 1.0, f"point {k}: a universal joint left the home branch"
-        if k <= 64:  # home and the corners
-            pair, plate = clearances(mech, g)
-            worst["pair"], worst["plate"] = min(worst["pair"], pair), min(worst["plate"], plate)
+        pair, plate = clearances(mech, g)  # home, the corners and the interior points
+        worst["pair"], worst["plate"] = min(worst["pair"], pair), min(worst["plate"], plate)
         tau = rng.normal(0.0, 2.0, len(tree.actuated))
         f_ext = rng.normal(0.0, 5.0, 6)
         out = {m: [np.array(v).ravel() for v in f(q, dq, tau, f_ext)] for m, f in fwd.items()}

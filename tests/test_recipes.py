@@ -99,3 +99,30 @@ def test_energy_conserved(name: str) -> None:
     e1 = energy(y)
     scale = max(abs(e0), 1e-3)
     assert abs(e1 - e0) < 1e-6 * scale, f"{name}: energy drift {abs(e1 - e0) / scale:.2e}"
+
+
+@pytest.mark.parametrize("name", RECIPES)
+def test_workspace_corners_assemble(name: str) -> None:
+    """The workspace box's corners assemble (closed form or Newton from home): all of them up
+    to 64, else 64 chosen at random."""
+    import itertools
+
+    m = mech(name)
+    corners = np.array(list(itertools.product(*[(lo, hi) for lo, hi in m.workspace])))
+    if len(corners) > 64:
+        corners = corners[np.random.default_rng(16).choice(len(corners), 64, replace=False)]
+    for corner in corners:
+        q, _ = m.assemble(corner, np.zeros(m.ni))
+        assert m.closure_error(q) < 1e-10
+
+
+@pytest.mark.parametrize("name", [r for r in RECIPES if not load_recipe(r).mechanism == "fivebar"])
+def test_far_pose_refused(name: str) -> None:
+    """Far outside the workspace the Newton assembly does not converge: a clear error."""
+    from dyncodegen.errors import AssemblyError
+
+    m = mech(name)
+    far = m.home.copy()
+    far[0] += 5.0  # metres away: no chain reaches
+    with pytest.raises(AssemblyError, match="closure has no solution"):
+        m.assemble(far, np.zeros(m.ni))

@@ -3,7 +3,6 @@ constraint dynamics, at 60 random assembled states inside the workspace, both me
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 import dyncodegen as dc

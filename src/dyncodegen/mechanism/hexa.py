@@ -34,7 +34,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from .params import ParamSpec
-from .parts import Body, Chain, Joint, Mechanism, Platform
+from .parts import Body, Chain, Joint, Mat3, Mechanism, Platform, Vec3
 
 RIGID_PARAMS = (
     ParamSpec("Rb", "m", "positive", "radius of the circle through the centres of the three drive pairs"),
@@ -69,21 +69,21 @@ def parameters(elastic: bool) -> tuple[ParamSpec, ...]:
     return ELASTIC_PARAMS if elastic else RIGID_PARAMS
 
 
-def _unit(t: float) -> tuple[float, float, float]:
+def _unit(t: float) -> Vec3:
     return (math.cos(t), math.sin(t), 0.0)
 
 
-def _drive(t: float, s: float, p: Mapping[str, Any]) -> tuple[tuple[float, ...], tuple[tuple[float, ...], ...]]:
+def _drive(t: float, s: float, p: Mapping[str, Any]) -> tuple[Vec3, Mat3]:
     """Drive position (world) and frame (columns: arm, swing normal, drive axis) of chain (t, s)."""
     er, et = _unit(t), _unit(t + math.pi / 2)
-    base = tuple(p["Rb"] * er[k] + s * p["sb"] * et[k] for k in range(3))
+    base = (p["Rb"] * er[0] + s * p["sb"] * et[0], p["Rb"] * er[1] + s * p["sb"] * et[1], 0.0)
     a = t + math.pi + s * p["psi"]
     x, y = _unit(a), (0.0, 0.0, -1.0)
     z = (x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0])
-    return base, tuple((x[r], y[r], z[r]) for r in range(3))
+    return base, ((x[0], y[0], z[0]), (x[1], y[1], z[1]), (x[2], y[2], z[2]))
 
 
-def _attachment(t: float, s: float, p: Mapping[str, Any]) -> tuple[float, float, float]:
+def _attachment(t: float, s: float, p: Mapping[str, Any]) -> Vec3:
     """Platform point (platform axes) of chain (t, s): pair at t + s*60 deg, side nearer to t."""
     ph = t + s * STAGGER
     pr, pt = _unit(ph), _unit(ph + math.pi / 2)
@@ -94,9 +94,12 @@ def _attachment(t: float, s: float, p: Mapping[str, Any]) -> tuple[float, float,
 def _slender(name: str, mass: Any, length: Any, axis: int) -> Body:
     """A slender rod from the joint along local axis ``axis``: m L^2/12 across, none along."""
     i_t = mass * length**2 / 12.0
-    com = tuple(length / 2.0 if k == axis else 0.0 for k in range(3))
-    inertia = tuple(tuple(i_t if (r == c and r != axis) else 0.0 for c in range(3)) for r in range(3))
-    return Body(name, mass, com, inertia)  # type: ignore[arg-type]
+    com = [0.0, 0.0, 0.0]
+    com[axis] = length / 2.0
+    inertia = [i_t, i_t, i_t]
+    inertia[axis] = 0.0
+    return Body(name, mass, (com[0], com[1], com[2]),
+                ((inertia[0], 0.0, 0.0), (0.0, inertia[1], 0.0), (0.0, 0.0, inertia[2])))
 
 
 def _chain(i: int, t: float, s: float, p: Mapping[str, Any], elastic: bool) -> Chain:
@@ -105,7 +108,7 @@ def _chain(i: int, t: float, s: float, p: Mapping[str, Any], elastic: bool) -> C
     # The elbow mass sits at the arm's end; in the elastic chain it rides on the deflection.
     elbow = Body(f"elbow_{i}", p["mj"], (0.0, 0.0, 0.0) if elastic else (p["l1"], 0.0, 0.0))
     arm = (rotor, _slender(f"upper_{i}", p["m1"], p["l1"], 0))
-    joints = [Joint(f"qa_{i}", "revolute", "actuated", origin=base, rotation=frame,  # type: ignore[arg-type]
+    joints = [Joint(f"qa_{i}", "revolute", "actuated", origin=base, rotation=frame,
                     bodies=arm + (() if elastic else (elbow,)))]
     if elastic:
         joints.append(Joint(f"qe_{i}", "prismatic", "elastic", axis=(0.0, 1.0, 0.0), origin=(p["l1"], 0.0, 0.0),
