@@ -1,6 +1,6 @@
 PYTHON ?= python3
 
-.PHONY: setup test lint generate bench check-generated clean
+.PHONY: setup test lint generate report bench clean
 
 setup:            ## install dyncodegen (editable) with its test dependencies
 	$(PYTHON) -m pip install -e '.[test]'
@@ -14,6 +14,10 @@ lint:
 
 generate:         ## regenerate generated/ from gen/*.toml
 	for r in gen/*.toml; do dyncodegen generate $$r || exit 1; done
+
+report:           ## docs/opcount.md (counts, compared by a test) and docs/opcount_timings.md
+	dyncodegen opcount --format markdown --out docs/opcount.md
+	dyncodegen opcount --timings --out docs/opcount_timings.md
 
 bench:            ## forward-dynamics timings against Pinocchio and CasADi
 	dyncodegen bench fivebar

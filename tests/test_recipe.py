@@ -30,7 +30,7 @@ def refused(tmp_path: Path, text: str) -> RecipeError:
 def test_shipped_recipes_load() -> None:
     for name in ("fivebar", "fivebar_elastic"):
         r = load_recipe(name)
-        assert r.name == name and set(r.methods) == {"lda", "scdd"}
+        assert r.name == name and r.methods == ["lda", "scdd", "scdd_lagged"]
 
 
 @pytest.mark.parametrize("old,new,key,words", [
@@ -47,9 +47,9 @@ def test_shipped_recipes_load() -> None:
     ('name = "fivebar_elastic"', 'name = "2bar"', "name", "valid C identifier"),
     ('mechanism = "fivebar"', 'mechanism = "sixbar"', "mechanism", "unknown mechanism"),
     ("elastic = true", 'elastic = "yes"', "elastic", "true or false"),
-    ('methods = ["lda", "scdd"]', 'methods = ["lda", "euler"]', "methods", "unknown method"),
-    ('methods = ["lda", "scdd"]', "methods = []", "methods", "non-empty"),
-    ('methods = ["lda", "scdd"]', 'methods = ["lda", "lda"]', "methods", "twice"),
+    ('methods = ["lda", "scdd", "scdd_lagged"]', 'methods = ["lda", "euler"]', "methods", "unknown method"),
+    ('methods = ["lda", "scdd", "scdd_lagged"]', "methods = []", "methods", "non-empty"),
+    ('methods = ["lda", "scdd", "scdd_lagged"]', 'methods = ["lda", "lda"]', "methods", "twice"),
 ])
 def test_refusals(tmp_path: Path, old: str, new: str, key: str, words: str) -> None:
     assert old in GOOD

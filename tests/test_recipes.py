@@ -64,10 +64,12 @@ def test_mass_matrix_spd(name: str) -> None:
 def test_c_equals_casadi(name: str) -> None:
     m = mech(name)
     Q, dQ, TAU, FE = states(m, 5, seed=14)
+    ind = [m.coordinates.index(n) for n in m.independent]
     for method in m.methods:
         for k in range(5):
-            c = m.forward(method, Q[k], dQ[k], TAU[k], FE[k])
-            s = m.forward(method, Q[k], dQ[k], TAU[k], FE[k], backend="casadi")
+            kw = {"ddq_lagged": dQ[k, ind] * 3.0} if method == "scdd_lagged" else {}
+            c = m.forward(method, Q[k], dQ[k], TAU[k], FE[k], **kw)
+            s = m.forward(method, Q[k], dQ[k], TAU[k], FE[k], backend="casadi", **kw)
             assert rel_err(c, s) < 1e-12
 
 

@@ -20,11 +20,13 @@ def test_forward_matches_pinocchio(name: str) -> None:
     assert ref.coordinates == m.coordinates
     Q, dQ, TAU, FE = states(m, 60, seed=21)
     worst = {meth: 0.0 for meth in m.methods}
+    ind = [m.coordinates.index(n) for n in m.independent]
     for k in range(60):
         assert ref.closure_error(Q[k]) < 1e-12  # our assembly closes Pinocchio's loops
         want = ref.forward(Q[k], dQ[k], TAU[k], FE[k])
-        for meth in m.methods:
-            worst[meth] = max(worst[meth], rel_err(m.forward(meth, Q[k], dQ[k], TAU[k], FE[k]), want))
+        for meth in m.methods:  # the lagged SCDD is fed Pinocchio's independent accelerations
+            kw = {"ddq_lagged": want[ind]} if meth == "scdd_lagged" else {}
+            worst[meth] = max(worst[meth], rel_err(m.forward(meth, Q[k], dQ[k], TAU[k], FE[k], **kw), want))
     assert max(worst.values()) <= 1e-8, f"{name}: {worst}"
 
 

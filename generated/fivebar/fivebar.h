@@ -46,7 +46,7 @@ extern "C" {
 #define FIVEBAR_NF 2
 #define FIVEBAR_NE 0
 #define FIVEBAR_NCUT 4
-#define FIVEBAR_WORK_SIZE 134
+#define FIVEBAR_WORK_SIZE 144
 
 /* Largest accepted condition estimate of a matrix a function inverts (estimates: ||A||_F ||A^-1||_F
  * for the small geometric blocks, max(D)/min(D) of the LDL^T pivots for mass matrices). A solve's
@@ -98,6 +98,18 @@ int fivebar_forward_lda_batch(size_t n, const double *q, const double *dq, const
  * Returns FIVEBAR_OK, or FIVEBAR_ERR_NULL, FIVEBAR_ERR_NONFINITE_INPUT, FIVEBAR_ERR_SINGULAR, FIVEBAR_ERR_NONFINITE_OUTPUT. */
 int fivebar_forward_scdd(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work);
 int fivebar_forward_scdd_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed);
+
+/* the chapter's SCDD (steps 1-5), closed through lagged independent accelerations.
+ *   q         [FIVEBAR_NQ] in   tree coordinates
+ *   dq        [FIVEBAR_NQ] in   tree coordinate rates
+ *   tau       [FIVEBAR_NU] in   drive torques/forces on the actuated coordinates
+ *   f_ext     [FIVEBAR_NF] in   external force on the end effector/platform (NULL: none, zeros)
+ *   ddq_lagged [2] in   lagged independent accelerations (the loop's input)
+ *   ddq       [FIVEBAR_NQ] out  tree accelerations
+ *   f_cut     [FIVEBAR_NCUT] out  force each chain exerts on the end effector, stacked (NULL: not wanted)
+ * Returns FIVEBAR_OK, or FIVEBAR_ERR_NULL, FIVEBAR_ERR_NONFINITE_INPUT, FIVEBAR_ERR_SINGULAR, FIVEBAR_ERR_NONFINITE_OUTPUT. */
+int fivebar_forward_scdd_lagged(const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work);
+int fivebar_forward_scdd_lagged_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work, size_t *failed);
 
 /* inverse dynamics of the closed mechanism.
  *   q         [FIVEBAR_NQ] in   tree coordinates

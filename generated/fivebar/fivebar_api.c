@@ -211,6 +211,86 @@ int fivebar_forward_scdd_batch(size_t n, const double *q, const double *dq, cons
 }
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
+static int fivebar_forward_scdd_lagged_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!fivebar_cond_ok(res[2], 8)) return FIVEBAR_ERR_SINGULAR;
+  if (!fivebar_finite(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !fivebar_finite(res[1], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 4 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 4 * sizeof(double));
+  return FIVEBAR_OK;
+}
+
+int fivebar_forward_scdd_lagged(const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work) {
+  const double *arg[5];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq_lagged || !ddq || !work) return FIVEBAR_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : fivebar_zero_f_ext;
+  arg[4] = ddq_lagged;
+  if (!fivebar_finite(arg[0], 4) || !fivebar_finite(arg[1], 4) || !fivebar_finite(arg[2], 2) || !fivebar_finite(arg[3], 2) || !fivebar_finite(arg[4], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
+  res[0] = work + 112;
+  res[1] = work + 116;
+  res[2] = work + 120;
+  fivebar_kernel_forward_scdd_lagged(arg, res, work);
+  return fivebar_forward_scdd_lagged_finish(res, ddq, f_cut);
+}
+
+int fivebar_forward_scdd_lagged_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !tau || !ddq_lagged || !ddq || !work) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ERR_NULL;
+  }
+  /* Two states per kernel call while both inputs are finite. */
+  {
+    const double *arg[5], *arg2[5];
+    double *res[3], *res2[3];
+    res[0] = work + 112;
+    res2[0] = work + 128;
+    res[1] = work + 116;
+    res2[1] = work + 132;
+    res[2] = work + 120;
+    res2[2] = work + 136;
+    for (; k + 1 < n; k += 2) {
+      int status;
+      arg[0] = q + k * 4;
+      arg[1] = dq + k * 4;
+      arg[2] = tau + k * 2;
+      arg[3] = f_ext ? f_ext + k * 2 : fivebar_zero_f_ext;
+      arg[4] = ddq_lagged + k * 2;
+      arg2[0] = q + (k + 1) * 4;
+      arg2[1] = dq + (k + 1) * 4;
+      arg2[2] = tau + (k + 1) * 2;
+      arg2[3] = f_ext ? f_ext + (k + 1) * 2 : fivebar_zero_f_ext;
+      arg2[4] = ddq_lagged + (k + 1) * 2;
+      if (!fivebar_finite(arg[0], 4) || !fivebar_finite(arg[1], 4) || !fivebar_finite(arg[2], 2) || !fivebar_finite(arg[3], 2) || !fivebar_finite(arg[4], 2) ||
+          !fivebar_finite(arg2[0], 4) || !fivebar_finite(arg2[1], 4) || !fivebar_finite(arg2[2], 2) || !fivebar_finite(arg2[3], 2) || !fivebar_finite(arg2[4], 2)) break;
+      fivebar_kernel_forward_scdd_lagged_pair(arg, res, arg2, res2, work);
+      status = fivebar_forward_scdd_lagged_finish(res, ddq + k * 4, f_cut ? f_cut + k * 4 : NULL);
+      if (status != FIVEBAR_OK) {
+        if (failed) *failed = k;
+        return status;
+      }
+      status = fivebar_forward_scdd_lagged_finish(res2, ddq + (k + 1) * 4, f_cut ? f_cut + (k + 1) * 4 : NULL);
+      if (status != FIVEBAR_OK) {
+        if (failed) *failed = k + 1;
+        return status;
+      }
+    }
+  }
+  for (; k < n; ++k) {
+    int status = fivebar_forward_scdd_lagged(q + k * 4, dq + k * 4, tau + k * 2, f_ext ? f_ext + k * 2 : NULL, ddq_lagged + k * 2, ddq + k * 4, f_cut ? f_cut + k * 4 : NULL, work);
+    if (status != FIVEBAR_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return FIVEBAR_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
 static int fivebar_inverse_finish(double *const *res, double *tau) {
   if (!(res[2][0] <= FIVEBAR_CLOSURE_TOL * res[2][1])) return FIVEBAR_ERR_CLOSURE;
   if (!fivebar_cond_ok(res[3], 3)) return FIVEBAR_ERR_SINGULAR;

@@ -211,6 +211,86 @@ int fivebar_elastic_forward_scdd_batch(size_t n, const double *q, const double *
 }
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
+static int fivebar_elastic_forward_scdd_lagged_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!fivebar_elastic_cond_ok(res[2], 8)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
+  if (!fivebar_elastic_finite(res[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !fivebar_elastic_finite(res[1], 4)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 6 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 4 * sizeof(double));
+  return FIVEBAR_ELASTIC_OK;
+}
+
+int fivebar_elastic_forward_scdd_lagged(const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work) {
+  const double *arg[5];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq_lagged || !ddq || !work) return FIVEBAR_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : fivebar_elastic_zero_f_ext;
+  arg[4] = ddq_lagged;
+  if (!fivebar_elastic_finite(arg[0], 6) || !fivebar_elastic_finite(arg[1], 6) || !fivebar_elastic_finite(arg[2], 2) || !fivebar_elastic_finite(arg[3], 2) || !fivebar_elastic_finite(arg[4], 4)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 148;
+  res[1] = work + 154;
+  res[2] = work + 158;
+  fivebar_elastic_kernel_forward_scdd_lagged(arg, res, work);
+  return fivebar_elastic_forward_scdd_lagged_finish(res, ddq, f_cut);
+}
+
+int fivebar_elastic_forward_scdd_lagged_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !tau || !ddq_lagged || !ddq || !work) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_ERR_NULL;
+  }
+  /* Two states per kernel call while both inputs are finite. */
+  {
+    const double *arg[5], *arg2[5];
+    double *res[3], *res2[3];
+    res[0] = work + 148;
+    res2[0] = work + 166;
+    res[1] = work + 154;
+    res2[1] = work + 172;
+    res[2] = work + 158;
+    res2[2] = work + 176;
+    for (; k + 1 < n; k += 2) {
+      int status;
+      arg[0] = q + k * 6;
+      arg[1] = dq + k * 6;
+      arg[2] = tau + k * 2;
+      arg[3] = f_ext ? f_ext + k * 2 : fivebar_elastic_zero_f_ext;
+      arg[4] = ddq_lagged + k * 4;
+      arg2[0] = q + (k + 1) * 6;
+      arg2[1] = dq + (k + 1) * 6;
+      arg2[2] = tau + (k + 1) * 2;
+      arg2[3] = f_ext ? f_ext + (k + 1) * 2 : fivebar_elastic_zero_f_ext;
+      arg2[4] = ddq_lagged + (k + 1) * 4;
+      if (!fivebar_elastic_finite(arg[0], 6) || !fivebar_elastic_finite(arg[1], 6) || !fivebar_elastic_finite(arg[2], 2) || !fivebar_elastic_finite(arg[3], 2) || !fivebar_elastic_finite(arg[4], 4) ||
+          !fivebar_elastic_finite(arg2[0], 6) || !fivebar_elastic_finite(arg2[1], 6) || !fivebar_elastic_finite(arg2[2], 2) || !fivebar_elastic_finite(arg2[3], 2) || !fivebar_elastic_finite(arg2[4], 4)) break;
+      fivebar_elastic_kernel_forward_scdd_lagged_pair(arg, res, arg2, res2, work);
+      status = fivebar_elastic_forward_scdd_lagged_finish(res, ddq + k * 6, f_cut ? f_cut + k * 4 : NULL);
+      if (status != FIVEBAR_ELASTIC_OK) {
+        if (failed) *failed = k;
+        return status;
+      }
+      status = fivebar_elastic_forward_scdd_lagged_finish(res2, ddq + (k + 1) * 6, f_cut ? f_cut + (k + 1) * 4 : NULL);
+      if (status != FIVEBAR_ELASTIC_OK) {
+        if (failed) *failed = k + 1;
+        return status;
+      }
+    }
+  }
+  for (; k < n; ++k) {
+    int status = fivebar_elastic_forward_scdd_lagged(q + k * 6, dq + k * 6, tau + k * 2, f_ext ? f_ext + k * 2 : NULL, ddq_lagged + k * 4, ddq + k * 6, f_cut ? f_cut + k * 4 : NULL, work);
+    if (status != FIVEBAR_ELASTIC_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return FIVEBAR_ELASTIC_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
 static int fivebar_elastic_inverse_finish(double *const *res, double *tau, double *residual) {
   if (!(res[2][0] <= FIVEBAR_ELASTIC_CLOSURE_TOL * res[2][1])) return FIVEBAR_ELASTIC_ERR_CLOSURE;
   if (!fivebar_elastic_cond_ok(res[3], 5)) return FIVEBAR_ELASTIC_ERR_SINGULAR;

@@ -51,7 +51,7 @@ extern "C" {
 #define HEXA_NF 6
 #define HEXA_NE 0
 #define HEXA_NCUT 18
-#define HEXA_WORK_SIZE 1260
+#define HEXA_WORK_SIZE 1358
 
 /* Largest accepted condition estimate of a matrix a function inverts (estimates: ||A||_F ||A^-1||_F
  * for the small geometric blocks, max(D)/min(D) of the LDL^T pivots for mass matrices). A solve's
@@ -103,6 +103,18 @@ int hexa_forward_lda_batch(size_t n, const double *q, const double *dq, const do
  * Returns HEXA_OK, or HEXA_ERR_NULL, HEXA_ERR_NONFINITE_INPUT, HEXA_ERR_SINGULAR, HEXA_ERR_NONFINITE_OUTPUT. */
 int hexa_forward_scdd(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work);
 int hexa_forward_scdd_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed);
+
+/* the chapter's SCDD (steps 1-5), closed through lagged independent accelerations.
+ *   q         [HEXA_NQ] in   tree coordinates
+ *   dq        [HEXA_NQ] in   tree coordinate rates
+ *   tau       [HEXA_NU] in   drive torques/forces on the actuated coordinates
+ *   f_ext     [HEXA_NF] in   external force on the end effector/platform (NULL: none, zeros)
+ *   ddq_lagged [6] in   lagged independent accelerations (the loop's input)
+ *   ddq       [HEXA_NQ] out  tree accelerations
+ *   f_cut     [HEXA_NCUT] out  force each chain exerts on the end effector, stacked (NULL: not wanted)
+ * Returns HEXA_OK, or HEXA_ERR_NULL, HEXA_ERR_NONFINITE_INPUT, HEXA_ERR_SINGULAR, HEXA_ERR_NONFINITE_OUTPUT. */
+int hexa_forward_scdd_lagged(const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work);
+int hexa_forward_scdd_lagged_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work, size_t *failed);
 
 /* inverse dynamics of the closed mechanism.
  *   q         [HEXA_NQ] in   tree coordinates

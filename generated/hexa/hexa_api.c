@@ -207,6 +207,86 @@ int hexa_forward_scdd_batch(size_t n, const double *q, const double *dq, const d
 }
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
+static int hexa_forward_scdd_lagged_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!hexa_cond_ok(res[2], 21)) return HEXA_ERR_SINGULAR;
+  if (!hexa_finite(res[0], 24)) return HEXA_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !hexa_finite(res[1], 18)) return HEXA_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 24 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 18 * sizeof(double));
+  return HEXA_OK;
+}
+
+int hexa_forward_scdd_lagged(const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work) {
+  const double *arg[5];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq_lagged || !ddq || !work) return HEXA_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : hexa_zero_f_ext;
+  arg[4] = ddq_lagged;
+  if (!hexa_finite(arg[0], 24) || !hexa_finite(arg[1], 24) || !hexa_finite(arg[2], 6) || !hexa_finite(arg[3], 6) || !hexa_finite(arg[4], 6)) return HEXA_ERR_NONFINITE_INPUT;
+  res[0] = work + 1232;
+  res[1] = work + 1256;
+  res[2] = work + 1274;
+  hexa_kernel_forward_scdd_lagged(arg, res, work);
+  return hexa_forward_scdd_lagged_finish(res, ddq, f_cut);
+}
+
+int hexa_forward_scdd_lagged_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !tau || !ddq_lagged || !ddq || !work) {
+    if (failed) *failed = 0;
+    return HEXA_ERR_NULL;
+  }
+  /* Two states per kernel call while both inputs are finite. */
+  {
+    const double *arg[5], *arg2[5];
+    double *res[3], *res2[3];
+    res[0] = work + 1232;
+    res2[0] = work + 1295;
+    res[1] = work + 1256;
+    res2[1] = work + 1319;
+    res[2] = work + 1274;
+    res2[2] = work + 1337;
+    for (; k + 1 < n; k += 2) {
+      int status;
+      arg[0] = q + k * 24;
+      arg[1] = dq + k * 24;
+      arg[2] = tau + k * 6;
+      arg[3] = f_ext ? f_ext + k * 6 : hexa_zero_f_ext;
+      arg[4] = ddq_lagged + k * 6;
+      arg2[0] = q + (k + 1) * 24;
+      arg2[1] = dq + (k + 1) * 24;
+      arg2[2] = tau + (k + 1) * 6;
+      arg2[3] = f_ext ? f_ext + (k + 1) * 6 : hexa_zero_f_ext;
+      arg2[4] = ddq_lagged + (k + 1) * 6;
+      if (!hexa_finite(arg[0], 24) || !hexa_finite(arg[1], 24) || !hexa_finite(arg[2], 6) || !hexa_finite(arg[3], 6) || !hexa_finite(arg[4], 6) ||
+          !hexa_finite(arg2[0], 24) || !hexa_finite(arg2[1], 24) || !hexa_finite(arg2[2], 6) || !hexa_finite(arg2[3], 6) || !hexa_finite(arg2[4], 6)) break;
+      hexa_kernel_forward_scdd_lagged_pair(arg, res, arg2, res2, work);
+      status = hexa_forward_scdd_lagged_finish(res, ddq + k * 24, f_cut ? f_cut + k * 18 : NULL);
+      if (status != HEXA_OK) {
+        if (failed) *failed = k;
+        return status;
+      }
+      status = hexa_forward_scdd_lagged_finish(res2, ddq + (k + 1) * 24, f_cut ? f_cut + (k + 1) * 18 : NULL);
+      if (status != HEXA_OK) {
+        if (failed) *failed = k + 1;
+        return status;
+      }
+    }
+  }
+  for (; k < n; ++k) {
+    int status = hexa_forward_scdd_lagged(q + k * 24, dq + k * 24, tau + k * 6, f_ext ? f_ext + k * 6 : NULL, ddq_lagged + k * 6, ddq + k * 24, f_cut ? f_cut + k * 18 : NULL, work);
+    if (status != HEXA_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return HEXA_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
 static int hexa_inverse_finish(double *const *res, double *tau) {
   if (!(res[2][0] <= HEXA_CLOSURE_TOL * res[2][1])) return HEXA_ERR_CLOSURE;
   if (!hexa_cond_ok(res[3], 7)) return HEXA_ERR_SINGULAR;

@@ -8,6 +8,9 @@ void hexa_kernel_forward_lda_pair(const double *const *arg, double *const *res, 
 void hexa_kernel_forward_scdd(const double *const *arg, double *const *res, double *w);
 void hexa_kernel_forward_scdd_pair(const double *const *arg, double *const *res, const double *const *arg2,
     double *const *res2, double *w);
+void hexa_kernel_forward_scdd_lagged(const double *const *arg, double *const *res, double *w);
+void hexa_kernel_forward_scdd_lagged_pair(const double *const *arg, double *const *res, const double *const *arg2,
+    double *const *res2, double *w);
 void hexa_kernel_inverse(const double *const *arg, double *const *res, double *w);
 void hexa_kernel_assemble(const double *const *arg, double *const *res, double *w);
 void hexa_kernel_closure_error(const double *const *arg, double *const *res, double *w);

@@ -53,7 +53,7 @@ extern "C" {
 #define HEXA_ELASTIC_NF 6
 #define HEXA_ELASTIC_NE 6
 #define HEXA_ELASTIC_NCUT 18
-#define HEXA_ELASTIC_WORK_SIZE 1436
+#define HEXA_ELASTIC_WORK_SIZE 1446
 
 /* Largest accepted condition estimate of a matrix a function inverts (estimates: ||A||_F ||A^-1||_F
  * for the small geometric blocks, max(D)/min(D) of the LDL^T pivots for mass matrices). A solve's
@@ -105,6 +105,18 @@ int hexa_elastic_forward_lda_batch(size_t n, const double *q, const double *dq, 
  * Returns HEXA_ELASTIC_OK, or HEXA_ELASTIC_ERR_NULL, HEXA_ELASTIC_ERR_NONFINITE_INPUT, HEXA_ELASTIC_ERR_SINGULAR, HEXA_ELASTIC_ERR_NONFINITE_OUTPUT. */
 int hexa_elastic_forward_scdd(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work);
 int hexa_elastic_forward_scdd_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed);
+
+/* the chapter's SCDD (steps 1-5), closed through lagged independent accelerations.
+ *   q         [HEXA_ELASTIC_NQ] in   tree coordinates
+ *   dq        [HEXA_ELASTIC_NQ] in   tree coordinate rates
+ *   tau       [HEXA_ELASTIC_NU] in   drive torques/forces on the actuated coordinates
+ *   f_ext     [HEXA_ELASTIC_NF] in   external force on the end effector/platform (NULL: none, zeros)
+ *   ddq_lagged [12] in   lagged independent accelerations (the loop's input)
+ *   ddq       [HEXA_ELASTIC_NQ] out  tree accelerations
+ *   f_cut     [HEXA_ELASTIC_NCUT] out  force each chain exerts on the end effector, stacked (NULL: not wanted)
+ * Returns HEXA_ELASTIC_OK, or HEXA_ELASTIC_ERR_NULL, HEXA_ELASTIC_ERR_NONFINITE_INPUT, HEXA_ELASTIC_ERR_SINGULAR, HEXA_ELASTIC_ERR_NONFINITE_OUTPUT. */
+int hexa_elastic_forward_scdd_lagged(const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work);
+int hexa_elastic_forward_scdd_lagged_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work, size_t *failed);
 
 /* inverse dynamics of the closed mechanism.
  *   q         [HEXA_ELASTIC_NQ] in   tree coordinates

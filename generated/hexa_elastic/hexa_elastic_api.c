@@ -207,6 +207,86 @@ int hexa_elastic_forward_scdd_batch(size_t n, const double *q, const double *dq,
 }
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
+static int hexa_elastic_forward_scdd_lagged_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!hexa_elastic_cond_ok(res[2], 21)) return HEXA_ELASTIC_ERR_SINGULAR;
+  if (!hexa_elastic_finite(res[0], 30)) return HEXA_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !hexa_elastic_finite(res[1], 18)) return HEXA_ELASTIC_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 30 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 18 * sizeof(double));
+  return HEXA_ELASTIC_OK;
+}
+
+int hexa_elastic_forward_scdd_lagged(const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work) {
+  const double *arg[5];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq_lagged || !ddq || !work) return HEXA_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : hexa_elastic_zero_f_ext;
+  arg[4] = ddq_lagged;
+  if (!hexa_elastic_finite(arg[0], 30) || !hexa_elastic_finite(arg[1], 30) || !hexa_elastic_finite(arg[2], 6) || !hexa_elastic_finite(arg[3], 6) || !hexa_elastic_finite(arg[4], 12)) return HEXA_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 1308;
+  res[1] = work + 1338;
+  res[2] = work + 1356;
+  hexa_elastic_kernel_forward_scdd_lagged(arg, res, work);
+  return hexa_elastic_forward_scdd_lagged_finish(res, ddq, f_cut);
+}
+
+int hexa_elastic_forward_scdd_lagged_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !tau || !ddq_lagged || !ddq || !work) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_ERR_NULL;
+  }
+  /* Two states per kernel call while both inputs are finite. */
+  {
+    const double *arg[5], *arg2[5];
+    double *res[3], *res2[3];
+    res[0] = work + 1308;
+    res2[0] = work + 1377;
+    res[1] = work + 1338;
+    res2[1] = work + 1407;
+    res[2] = work + 1356;
+    res2[2] = work + 1425;
+    for (; k + 1 < n; k += 2) {
+      int status;
+      arg[0] = q + k * 30;
+      arg[1] = dq + k * 30;
+      arg[2] = tau + k * 6;
+      arg[3] = f_ext ? f_ext + k * 6 : hexa_elastic_zero_f_ext;
+      arg[4] = ddq_lagged + k * 12;
+      arg2[0] = q + (k + 1) * 30;
+      arg2[1] = dq + (k + 1) * 30;
+      arg2[2] = tau + (k + 1) * 6;
+      arg2[3] = f_ext ? f_ext + (k + 1) * 6 : hexa_elastic_zero_f_ext;
+      arg2[4] = ddq_lagged + (k + 1) * 12;
+      if (!hexa_elastic_finite(arg[0], 30) || !hexa_elastic_finite(arg[1], 30) || !hexa_elastic_finite(arg[2], 6) || !hexa_elastic_finite(arg[3], 6) || !hexa_elastic_finite(arg[4], 12) ||
+          !hexa_elastic_finite(arg2[0], 30) || !hexa_elastic_finite(arg2[1], 30) || !hexa_elastic_finite(arg2[2], 6) || !hexa_elastic_finite(arg2[3], 6) || !hexa_elastic_finite(arg2[4], 12)) break;
+      hexa_elastic_kernel_forward_scdd_lagged_pair(arg, res, arg2, res2, work);
+      status = hexa_elastic_forward_scdd_lagged_finish(res, ddq + k * 30, f_cut ? f_cut + k * 18 : NULL);
+      if (status != HEXA_ELASTIC_OK) {
+        if (failed) *failed = k;
+        return status;
+      }
+      status = hexa_elastic_forward_scdd_lagged_finish(res2, ddq + (k + 1) * 30, f_cut ? f_cut + (k + 1) * 18 : NULL);
+      if (status != HEXA_ELASTIC_OK) {
+        if (failed) *failed = k + 1;
+        return status;
+      }
+    }
+  }
+  for (; k < n; ++k) {
+    int status = hexa_elastic_forward_scdd_lagged(q + k * 30, dq + k * 30, tau + k * 6, f_ext ? f_ext + k * 6 : NULL, ddq_lagged + k * 12, ddq + k * 30, f_cut ? f_cut + k * 18 : NULL, work);
+    if (status != HEXA_ELASTIC_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return HEXA_ELASTIC_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
 static int hexa_elastic_inverse_finish(double *const *res, double *tau, double *residual) {
   if (!(res[2][0] <= HEXA_ELASTIC_CLOSURE_TOL * res[2][1])) return HEXA_ELASTIC_ERR_CLOSURE;
   if (!hexa_elastic_cond_ok(res[3], 7)) return HEXA_ELASTIC_ERR_SINGULAR;

@@ -48,7 +48,7 @@ extern "C" {
 #define RRR3_NF 3
 #define RRR3_NE 0
 #define RRR3_NCUT 6
-#define RRR3_WORK_SIZE 258
+#define RRR3_WORK_SIZE 298
 
 /* Largest accepted condition estimate of a matrix a function inverts (estimates: ||A||_F ||A^-1||_F
  * for the small geometric blocks, max(D)/min(D) of the LDL^T pivots for mass matrices). A solve's
@@ -100,6 +100,18 @@ int rrr3_forward_lda_batch(size_t n, const double *q, const double *dq, const do
  * Returns RRR3_OK, or RRR3_ERR_NULL, RRR3_ERR_NONFINITE_INPUT, RRR3_ERR_SINGULAR, RRR3_ERR_NONFINITE_OUTPUT. */
 int rrr3_forward_scdd(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work);
 int rrr3_forward_scdd_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed);
+
+/* the chapter's SCDD (steps 1-5), closed through lagged independent accelerations.
+ *   q         [RRR3_NQ] in   tree coordinates
+ *   dq        [RRR3_NQ] in   tree coordinate rates
+ *   tau       [RRR3_NU] in   drive torques/forces on the actuated coordinates
+ *   f_ext     [RRR3_NF] in   external force on the end effector/platform (NULL: none, zeros)
+ *   ddq_lagged [3] in   lagged independent accelerations (the loop's input)
+ *   ddq       [RRR3_NQ] out  tree accelerations
+ *   f_cut     [RRR3_NCUT] out  force each chain exerts on the end effector, stacked (NULL: not wanted)
+ * Returns RRR3_OK, or RRR3_ERR_NULL, RRR3_ERR_NONFINITE_INPUT, RRR3_ERR_SINGULAR, RRR3_ERR_NONFINITE_OUTPUT. */
+int rrr3_forward_scdd_lagged(const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work);
+int rrr3_forward_scdd_lagged_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work, size_t *failed);
 
 /* inverse dynamics of the closed mechanism.
  *   q         [RRR3_NQ] in   tree coordinates

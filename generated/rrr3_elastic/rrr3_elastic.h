@@ -50,7 +50,7 @@ extern "C" {
 #define RRR3_ELASTIC_NF 3
 #define RRR3_ELASTIC_NE 3
 #define RRR3_ELASTIC_NCUT 6
-#define RRR3_ELASTIC_WORK_SIZE 328
+#define RRR3_ELASTIC_WORK_SIZE 352
 
 /* Largest accepted condition estimate of a matrix a function inverts (estimates: ||A||_F ||A^-1||_F
  * for the small geometric blocks, max(D)/min(D) of the LDL^T pivots for mass matrices). A solve's
@@ -102,6 +102,18 @@ int rrr3_elastic_forward_lda_batch(size_t n, const double *q, const double *dq, 
  * Returns RRR3_ELASTIC_OK, or RRR3_ELASTIC_ERR_NULL, RRR3_ELASTIC_ERR_NONFINITE_INPUT, RRR3_ELASTIC_ERR_SINGULAR, RRR3_ELASTIC_ERR_NONFINITE_OUTPUT. */
 int rrr3_elastic_forward_scdd(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work);
 int rrr3_elastic_forward_scdd_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed);
+
+/* the chapter's SCDD (steps 1-5), closed through lagged independent accelerations.
+ *   q         [RRR3_ELASTIC_NQ] in   tree coordinates
+ *   dq        [RRR3_ELASTIC_NQ] in   tree coordinate rates
+ *   tau       [RRR3_ELASTIC_NU] in   drive torques/forces on the actuated coordinates
+ *   f_ext     [RRR3_ELASTIC_NF] in   external force on the end effector/platform (NULL: none, zeros)
+ *   ddq_lagged [6] in   lagged independent accelerations (the loop's input)
+ *   ddq       [RRR3_ELASTIC_NQ] out  tree accelerations
+ *   f_cut     [RRR3_ELASTIC_NCUT] out  force each chain exerts on the end effector, stacked (NULL: not wanted)
+ * Returns RRR3_ELASTIC_OK, or RRR3_ELASTIC_ERR_NULL, RRR3_ELASTIC_ERR_NONFINITE_INPUT, RRR3_ELASTIC_ERR_SINGULAR, RRR3_ELASTIC_ERR_NONFINITE_OUTPUT. */
+int rrr3_elastic_forward_scdd_lagged(const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work);
+int rrr3_elastic_forward_scdd_lagged_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work, size_t *failed);
 
 /* inverse dynamics of the closed mechanism.
  *   q         [RRR3_ELASTIC_NQ] in   tree coordinates

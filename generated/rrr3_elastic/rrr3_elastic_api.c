@@ -211,6 +211,86 @@ int rrr3_elastic_forward_scdd_batch(size_t n, const double *q, const double *dq,
 }
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
+static int rrr3_elastic_forward_scdd_lagged_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!rrr3_elastic_cond_ok(res[2], 12)) return RRR3_ELASTIC_ERR_SINGULAR;
+  if (!rrr3_elastic_finite(res[0], 12)) return RRR3_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !rrr3_elastic_finite(res[1], 6)) return RRR3_ELASTIC_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 12 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 6 * sizeof(double));
+  return RRR3_ELASTIC_OK;
+}
+
+int rrr3_elastic_forward_scdd_lagged(const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work) {
+  const double *arg[5];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq_lagged || !ddq || !work) return RRR3_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : rrr3_elastic_zero_f_ext;
+  arg[4] = ddq_lagged;
+  if (!rrr3_elastic_finite(arg[0], 12) || !rrr3_elastic_finite(arg[1], 12) || !rrr3_elastic_finite(arg[2], 3) || !rrr3_elastic_finite(arg[3], 3) || !rrr3_elastic_finite(arg[4], 6)) return RRR3_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 292;
+  res[1] = work + 304;
+  res[2] = work + 310;
+  rrr3_elastic_kernel_forward_scdd_lagged(arg, res, work);
+  return rrr3_elastic_forward_scdd_lagged_finish(res, ddq, f_cut);
+}
+
+int rrr3_elastic_forward_scdd_lagged_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !tau || !ddq_lagged || !ddq || !work) {
+    if (failed) *failed = 0;
+    return RRR3_ELASTIC_ERR_NULL;
+  }
+  /* Two states per kernel call while both inputs are finite. */
+  {
+    const double *arg[5], *arg2[5];
+    double *res[3], *res2[3];
+    res[0] = work + 292;
+    res2[0] = work + 322;
+    res[1] = work + 304;
+    res2[1] = work + 334;
+    res[2] = work + 310;
+    res2[2] = work + 340;
+    for (; k + 1 < n; k += 2) {
+      int status;
+      arg[0] = q + k * 12;
+      arg[1] = dq + k * 12;
+      arg[2] = tau + k * 3;
+      arg[3] = f_ext ? f_ext + k * 3 : rrr3_elastic_zero_f_ext;
+      arg[4] = ddq_lagged + k * 6;
+      arg2[0] = q + (k + 1) * 12;
+      arg2[1] = dq + (k + 1) * 12;
+      arg2[2] = tau + (k + 1) * 3;
+      arg2[3] = f_ext ? f_ext + (k + 1) * 3 : rrr3_elastic_zero_f_ext;
+      arg2[4] = ddq_lagged + (k + 1) * 6;
+      if (!rrr3_elastic_finite(arg[0], 12) || !rrr3_elastic_finite(arg[1], 12) || !rrr3_elastic_finite(arg[2], 3) || !rrr3_elastic_finite(arg[3], 3) || !rrr3_elastic_finite(arg[4], 6) ||
+          !rrr3_elastic_finite(arg2[0], 12) || !rrr3_elastic_finite(arg2[1], 12) || !rrr3_elastic_finite(arg2[2], 3) || !rrr3_elastic_finite(arg2[3], 3) || !rrr3_elastic_finite(arg2[4], 6)) break;
+      rrr3_elastic_kernel_forward_scdd_lagged_pair(arg, res, arg2, res2, work);
+      status = rrr3_elastic_forward_scdd_lagged_finish(res, ddq + k * 12, f_cut ? f_cut + k * 6 : NULL);
+      if (status != RRR3_ELASTIC_OK) {
+        if (failed) *failed = k;
+        return status;
+      }
+      status = rrr3_elastic_forward_scdd_lagged_finish(res2, ddq + (k + 1) * 12, f_cut ? f_cut + (k + 1) * 6 : NULL);
+      if (status != RRR3_ELASTIC_OK) {
+        if (failed) *failed = k + 1;
+        return status;
+      }
+    }
+  }
+  for (; k < n; ++k) {
+    int status = rrr3_elastic_forward_scdd_lagged(q + k * 12, dq + k * 12, tau + k * 3, f_ext ? f_ext + k * 3 : NULL, ddq_lagged + k * 6, ddq + k * 12, f_cut ? f_cut + k * 6 : NULL, work);
+    if (status != RRR3_ELASTIC_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return RRR3_ELASTIC_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
 static int rrr3_elastic_inverse_finish(double *const *res, double *tau, double *residual) {
   if (!(res[2][0] <= RRR3_ELASTIC_CLOSURE_TOL * res[2][1])) return RRR3_ELASTIC_ERR_CLOSURE;
   if (!rrr3_elastic_cond_ok(res[3], 4)) return RRR3_ELASTIC_ERR_SINGULAR;

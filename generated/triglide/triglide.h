@@ -99,6 +99,18 @@ int triglide_forward_lda_batch(size_t n, const double *q, const double *dq, cons
 int triglide_forward_scdd(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work);
 int triglide_forward_scdd_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed);
 
+/* the chapter's SCDD (steps 1-5), closed through lagged independent accelerations.
+ *   q         [TRIGLIDE_NQ] in   tree coordinates
+ *   dq        [TRIGLIDE_NQ] in   tree coordinate rates
+ *   tau       [TRIGLIDE_NU] in   drive torques/forces on the actuated coordinates
+ *   f_ext     [TRIGLIDE_NF] in   external force on the end effector/platform (NULL: none, zeros)
+ *   ddq_lagged [3] in   lagged independent accelerations (the loop's input)
+ *   ddq       [TRIGLIDE_NQ] out  tree accelerations
+ *   f_cut     [TRIGLIDE_NCUT] out  force each chain exerts on the end effector, stacked (NULL: not wanted)
+ * Returns TRIGLIDE_OK, or TRIGLIDE_ERR_NULL, TRIGLIDE_ERR_NONFINITE_INPUT, TRIGLIDE_ERR_SINGULAR, TRIGLIDE_ERR_NONFINITE_OUTPUT. */
+int triglide_forward_scdd_lagged(const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work);
+int triglide_forward_scdd_lagged_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work, size_t *failed);
+
 /* inverse dynamics of the closed mechanism.
  *   q         [TRIGLIDE_NQ] in   tree coordinates
  *   dq        [TRIGLIDE_NQ] in   tree coordinate rates

@@ -228,7 +228,8 @@ def run(variant: str, n_batch: int = 10000, repeats: int = 7) -> int:
     ours_ddq: dict[str, np.ndarray] = {}
     few = list(zip(Q[:N_CYCLE], dQ[:N_CYCLE], TAU[:N_CYCLE], FE[:N_CYCLE], strict=True))
     sym = m.symbolic()
-    for meth in m.methods:
+    methods = [meth for meth in m.methods if meth != "scdd_lagged"]  # direct methods only
+    for meth in methods:
         ours_ddq[meth] = m.forward_batch(meth, Q, dQ, TAU, FE)
         t = _time_runs(lambda meth=meth: m.forward_batch(meth, Q, dQ, TAU, FE), repeats, n_batch)
         rows.append(Timing("ours forward_batch (C, one call)", meth, *t, "state"))
@@ -245,7 +246,7 @@ def run(variant: str, n_batch: int = 10000, repeats: int = 7) -> int:
     self_err = {meth: max(max(_rel_err(m.forward(meth, *a), ours_ddq[meth][k]),
                               _rel_err(np.array(sym.functions[f"forward_{meth}"].function(*a)[0]).ravel(),
                                        ours_ddq[meth][k]))
-                          for k, a in enumerate(few)) for meth in m.methods}
+                          for k, a in enumerate(few)) for meth in methods}
 
     pin_bare: float | None = None
     bare_err = 0.0
@@ -255,7 +256,7 @@ def run(variant: str, n_batch: int = 10000, repeats: int = 7) -> int:
         import pinocchio as pin
 
         ref = np.array([fb.forward(*a) for a in zip(Q, dQ, TAU, FE, strict=True)])
-        pin_err = {meth: _rel_err(ours_ddq[meth], ref) for meth in m.methods}
+        pin_err = {meth: _rel_err(ours_ddq[meth], ref) for meth in methods}
         agree_ok = all(e <= AGREE_TOL for e in pin_err.values())
 
         prepared = []
@@ -275,18 +276,18 @@ def run(variant: str, n_batch: int = 10000, repeats: int = 7) -> int:
     _table(rows)
 
     print("\n  agreement (max|a-b| / max(1, max|b|))")
-    for meth in m.methods:
+    for meth in methods:
         print(f"    ours {meth:4s} single call & CasADi vs ours batch   {self_err[meth]:9.2e}  ({N_CYCLE} states)")
     if fb is not None:
         print(f"    Pinocchio bare call vs peer forward             {bare_err:9.2e}  ({N_CYCLE} states)")
-        for meth in m.methods:
+        for meth in methods:
             print(f"    ours {meth:4s} batch vs Pinocchio                  {pin_err[meth]:9.2e}  ({n_batch} states)")
         print(f"    ours and Pinocchio agree (tol {AGREE_TOL:.0e}): {'yes' if agree_ok else 'NO'}")
 
     print("\n  ratios" + (" (peer: the bare Pinocchio call)" if pin_bare is not None else ""))
     fivebar_rigid = m.recipe.mechanism == "fivebar" and not m.elastic
     goal_batch = TARGET_BATCH if fivebar_rigid else TARGET_BATCH_ANY
-    for meth in m.methods:
+    for meth in methods:
         if pin_bare is not None:
             r = pin_bare / batch[meth]
             _ratio(meth, "Pinocchio call / ours batch per state", r,
@@ -317,14 +318,14 @@ def summary(names: list[str], n_batch: int = 2000, repeats: int = 5) -> int:
         rng = np.random.default_rng(SEED)
         Q, dQ, TAU, FE = _generic_states(m, n_batch, rng)
         t = {meth: _time_runs(partial(m.forward_batch, meth, Q, dQ, TAU, FE), repeats, n_batch)[0]
-             for meth in m.methods}
+             for meth in ("lda", "scdd")}
         few = list(zip(Q[:N_CYCLE], dQ[:N_CYCLE], TAU[:N_CYCLE], FE[:N_CYCLE], strict=True))
         prepared = [(peer.model, peer.data, *peer.to_pin(q, dq), peer.generalized_forces(q, dq, tau, fe),
                      peer.constraint_models, peer.constraint_datas, peer.prox) for q, dq, tau, fe in few]
         t_pin = _per_call(pin.constraintDynamics, _cycled(prepared), repeats)[0]
         err = max(_rel_err(m.forward_batch(meth, Q[:200], dQ[:200], TAU[:200], FE[:200]),
                            np.array([peer.forward(*a) for a in zip(Q[:200], dQ[:200], TAU[:200], FE[:200],
-                                                                   strict=True)])) for meth in m.methods)
+                                                                   strict=True)])) for meth in ("lda", "scdd"))
         bad |= err > AGREE_TOL
         print(f"  {name:18s} {t['lda']:9.1f} {t['scdd']:9.1f} {t_pin:9.1f} {t_pin / t['lda']:8.1f} "
               f"{t_pin / t['scdd']:9.1f} {t['scdd'] / t['lda']:9.2f} {err:9.1e}")

@@ -71,6 +71,23 @@ def _build(args: argparse.Namespace) -> int:
     return 0
 
 
+def _opcount(args: argparse.Namespace) -> int:
+    from . import report
+    from .recipe import load_recipe, recipe_names
+
+    names = args.recipes or recipe_names()
+    for n in names:
+        load_recipe(n)  # a clear error for an unknown name before the long part
+    text = report.timings(names) if args.timings else report.render(report.collect(names), args.format)
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(text)
+        print(f"wrote {args.out}")
+    else:
+        print(text, end="")
+    return 0
+
+
 def _cache(args: argparse.Namespace) -> int:
     from .build import cache_root, clear_cache
 
@@ -112,6 +129,13 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("-n", type=int, default=10000, help="states in the batch (default 10000)")
     s.add_argument("--repeats", type=int, default=7, help="repetitions; medians are reported (default 7)")
     s.set_defaults(func=_bench)
+    s = sub.add_parser("opcount", help="operation counts: the chapter's Tables 1 and 2, for every recipe")
+    s.add_argument("recipes", nargs="*", help="recipes to count (default: all in gen/)")
+    s.add_argument("--format", choices=["markdown", "csv", "json"], default="markdown")
+    s.add_argument("--out", help="write to this file instead of standard output")
+    s.add_argument("--timings", action="store_true",
+                   help="instead: C size, generation and compile time and ns per state (builds every recipe)")
+    s.set_defaults(func=_opcount)
     s = sub.add_parser("cache", help="show or clear the build cache ($DYNCODEGEN_CACHE)")
     s.add_argument("action", choices=["clear", "path"])
     s.set_defaults(func=_cache)

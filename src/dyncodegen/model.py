@@ -87,8 +87,9 @@ def build_model(mech: Mechanism, methods: list[str]) -> SymbolicModel:
     for meth in methods:
         out = METHODS[meth](t)
         cond = out["cond"]
+        extra = [(Port(n, int(sym.numel()), doc), sym) for n, sym, doc in out.get("extra_inputs", [])]
         fns[f"forward_{meth}"] = _function(
-            f"forward_{meth}", [(p_q, t.q), (p_dq, t.dq), (p_tau, t.tau), (p_f, t.f_ext)],
+            f"forward_{meth}", [(p_q, t.q), (p_dq, t.dq), (p_tau, t.tau), (p_f, t.f_ext)] + extra,
             [(Port("ddq", nq, "tree accelerations"), out["ddq"]),
              (Port("f_cut", n_cut, "force each chain exerts on the end effector, stacked"), out["f_cut"]),
              (Port("cond", int(cond.numel()), "condition estimates of the inverted matrices"), cond)],

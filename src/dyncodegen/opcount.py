@@ -9,7 +9,8 @@ not operations.
 ``tree=True`` counts the operations of the same outputs written as expression trees
 without any sharing (what a computer-algebra system without common-subexpression
 elimination would print): each instruction's subtree size is propagated over the shared
-graph, never by expanding it.
+graph, never by expanding it. A square counts as one '*' over one copy of its operand (as a
+CAS writes x^2), a twice as one '+' over one copy.
 """
 
 from __future__ import annotations

@@ -123,14 +123,30 @@ class Mechanism:
             self._raise("assemble", st, {"q_ind": qi, "dq_ind": dqi})
         return q, dq
 
+    def _extra(self, method: str, ddq_lagged: Any, n: int | None) -> list[np.ndarray]:
+        """The lagged input of ``scdd_lagged`` (required there, refused elsewhere), checked."""
+        needs = method == "scdd_lagged"
+        if needs and ddq_lagged is None:
+            raise ValueError("ddq_lagged: scdd_lagged needs the lagged independent accelerations")
+        if not needs and ddq_lagged is not None:
+            raise ValueError(f"ddq_lagged: only scdd_lagged takes it, not {method!r}")
+        if not needs:
+            return []
+        if n is None:
+            return [_vec(ddq_lagged, self.ni, "ddq_lagged")]
+        return [_mat(ddq_lagged, self.ni, "ddq_lagged", n)]
+
     def forward(self, method: str, q: Any, dq: Any, tau: Any, f_ext: Any = None, backend: str = "c",
-                return_forces: bool = False) -> Any:
-        """Tree accelerations (and, with ``return_forces``, the cut forces) by ``method``."""
+                return_forces: bool = False, ddq_lagged: Any = None) -> Any:
+        """Tree accelerations (and, with ``return_forces``, the cut forces) by ``method``.
+
+        ``scdd_lagged`` also takes ``ddq_lagged``, the lagged independent accelerations."""
         fn = self._method(method)
         q, dq, tau = _vec(q, self.nq, "q"), _vec(dq, self.nq, "dq"), _vec(tau, self.nu, "tau")
         fe = None if f_ext is None else _vec(f_ext, self.nf, "f_ext")
+        extra = self._extra(method, ddq_lagged, None)
         if backend == "casadi":
-            out = self.symbolic().functions[fn].function(q, dq, tau, np.zeros(self.nf) if fe is None else fe)
+            out = self.symbolic().functions[fn].function(q, dq, tau, np.zeros(self.nf) if fe is None else fe, *extra)
             ddq, fc = np.array(out[0]).ravel(), np.array(out[1]).ravel()
             return (ddq, fc) if return_forces else ddq
         if backend != "c":
@@ -139,30 +155,43 @@ class Mechanism:
         fc = np.empty(self.ncut) if return_forces else None
         ffi = self._ffi
         st = self._fn[fn](ffi.from_buffer("double[]", q), ffi.from_buffer("double[]", dq),
-                          ffi.from_buffer("double[]", tau), self._p(fe), ffi.from_buffer("double[]", ddq),
-                          self._p(fc), self._pw)
+                          ffi.from_buffer("double[]", tau), self._p(fe), *[self._p(x) for x in extra],
+                          ffi.from_buffer("double[]", ddq), self._p(fc), self._pw)
         if st:
-            self._raise(fn, st, {"q": q, "dq": dq, "tau": tau, "f_ext": fe})
+            self._raise(fn, st, {"q": q, "dq": dq, "tau": tau, "f_ext": fe,
+                                 **({"ddq_lagged": extra[0]} if extra else {})})
         return (ddq, fc) if return_forces else ddq
 
     def forward_batch(self, method: str, Q: Any, dQ: Any, TAU: Any, F_EXT: Any = None,
-                      return_forces: bool = False) -> Any:
+                      return_forces: bool = False, DDQ_LAGGED: Any = None) -> Any:
         """Accelerations of N states in one C call; rows are states."""
         fn = self._method(method)
         Q = _mat(Q, self.nq, "Q")
         n = Q.shape[0]
         dQ, TAU = _mat(dQ, self.nq, "dQ", n), _mat(TAU, self.nu, "TAU", n)
         FE = None if F_EXT is None else _mat(F_EXT, self.nf, "F_EXT", n)
+        extra = self._extra(method, DDQ_LAGGED, n)
         ddq = np.empty((n, self.nq))
         fc = np.empty((n, self.ncut)) if return_forces else None
         failed = self._ffi.new("size_t *")
-        st = self._fn[fn + "_batch"](n, self._p(Q), self._p(dQ), self._p(TAU), self._p(FE), self._p(ddq),
-                                     self._p(fc), self._pw, failed)
+        st = self._fn[fn + "_batch"](n, self._p(Q), self._p(dQ), self._p(TAU), self._p(FE),
+                                     *[self._p(x) for x in extra], self._p(ddq), self._p(fc), self._pw, failed)
         if st:
             k = int(failed[0])
             self._raise(fn + "_batch", st, {"Q": Q[k], "dQ": dQ[k], "TAU": TAU[k],
-                                            "F_EXT": None if FE is None else FE[k]}, k)
+                                            "F_EXT": None if FE is None else FE[k],
+                                            **({"DDQ_LAGGED": extra[0][k]} if extra else {})}, k)
         return (ddq, fc) if return_forces else ddq
+
+    def lag_matrix(self, q: Any, dq: Any, tau: Any, f_ext: Any = None) -> np.ndarray:
+        """The matrix A of scdd_lagged's affine map from lagged to new independent accelerations,
+        out = A in + b (exact: columns are differences of unit inputs). Its spectral radius says
+        whether the plain lagged loop converges."""
+        ind = [self.coordinates.index(n) for n in self.independent]
+        base = self.forward("scdd_lagged", q, dq, tau, f_ext, ddq_lagged=np.zeros(self.ni))[ind]
+        cols = [self.forward("scdd_lagged", q, dq, tau, f_ext, ddq_lagged=np.eye(self.ni)[k])[ind] - base
+                for k in range(self.ni)]
+        return np.array(cols).T
 
     def inverse(self, q: Any, dq: Any, ddq: Any, f_ext: Any = None, return_residual: bool = False) -> Any:
         """Drive torques producing the (closure-consistent) accelerations ``ddq``.

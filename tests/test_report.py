@@ -1,0 +1,39 @@
+"""The committed op-count report is current, and its JSON has the promised shape."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from dyncodegen import report
+from dyncodegen.opcount import KINDS
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_committed_report_is_current() -> None:
+    want = report.markdown(report.collect())
+    have = (REPO / "docs" / "opcount.md").read_text()
+    assert have == want, "docs/opcount.md is stale: run `make report`"
+
+
+def test_table1_formulas_and_flags() -> None:
+    rows = {r["robot"]: r for r in report.table1()}
+    assert (rows["FIVE-BAR"]["scdd_formula"], rows["FIVE-BAR"]["lda_formula"]) == (54, 64)
+    assert (rows["HEXA"]["scdd_formula"], rows["HEXA"]["lda_formula"]) == (384, 1728)
+    assert (rows["TRIGLIDE"]["scdd_formula"], rows["TRIGLIDE"]["lda_formula"]) == (192, 216)
+    assert [r["matches_paper"] for r in rows.values()] == [True, True, False]
+
+
+def test_json_shape() -> None:
+    out = subprocess.run([sys.executable, "-m", "dyncodegen", "opcount", "fivebar", "--format", "json"],
+                         capture_output=True, text=True, check=True).stdout
+    data = json.loads(out)
+    keys = {"robot", "n_a", "n_pk", "n_ek", "scdd_formula", "lda_formula", "paper_scdd", "paper_lda",
+            "matches_paper"}
+    assert all(keys <= set(r) for r in data["table1"])
+    counts = data["recipes"]["fivebar"]["lda"]
+    assert set(counts["cse"]) == set(KINDS) | {"total"} and set(counts["tree"]) == set(KINDS) | {"total"}
+    assert counts["tree"]["total"] >= counts["cse"]["total"]
