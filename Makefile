@@ -17,7 +17,7 @@ generate:         ## regenerate generated/ from gen/*.toml
 
 report:           ## docs/opcount.md (counts, compared by a test) and docs/opcount_timings.md
 	dyncodegen opcount --format markdown --out docs/opcount.md
-	dyncodegen opcount --timings --out docs/opcount_timings.md
+	dyncodegen opcount --timings --plot docs/opcount_sweep.png --out docs/opcount_timings.md
 
 bench:            ## forward-dynamics timings against Pinocchio and CasADi
 	dyncodegen bench fivebar

@@ -24,6 +24,7 @@
  *   g    = 9.81 m/s^2  (gravity, along -y)
  *   c    = 5464000.0 N/m  (lateral stiffness of each upper arm at the elbow)
  *   d    = 50.0 N s/m  (lateral damping of each upper arm at the elbow)
+ *   n_ek = 1.0 -  (number of elastic coordinates per arm (cantilever points))
  *
  * Memory: every function takes `work`, an array of FIVEBAR_ELASTIC_WORK_SIZE doubles owned by the caller;
  * nothing is allocated and there is no global state, so calls are reentrant and thread safe as long

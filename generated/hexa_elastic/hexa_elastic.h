@@ -29,6 +29,7 @@
  *   g    = 9.81 m/s^2  (gravity, along -z)
  *   c    = 2000000.0 N/m  (stiffness of each upper arm's end in its swing plane)
  *   d    = 50.0 N s/m  (damping of each upper arm's end in its swing plane)
+ *   n_ek = 1.0 -  (number of elastic coordinates per arm (cantilever points))
  *
  * Memory: every function takes `work`, an array of HEXA_ELASTIC_WORK_SIZE doubles owned by the caller;
  * nothing is allocated and there is no global state, so calls are reentrant and thread safe as long

@@ -38,15 +38,21 @@ class ChainModel:
         joint's frame (given in that frame)."""
         rr = ca.mtimes(self.R_last, ca.vertcat(*local))
         p, _z, w, al, a, _b = self.frames[-1]
-        J = ca.horzcat(*[_column(self.chain, self.frames, j, p + rr)[0] for j in range(self.chain.n)])
+        J = ca.SX.zeros(3, self.chain.n)
+        for j in self.chain.ancestors(self.chain.n - 1):
+            J[:, j] = _column(self.chain, self.frames, j, p + rr)[0]
         acc = a + ca.cross(al, rr) + ca.cross(w, ca.cross(w, rr))
         return (p + rr)[:dim], J[:dim, :], acc[:dim]
 
     def twist_jacobian(self) -> ca.SX:
         """6 x n: linear velocity of the last frame's origin, then its angular velocity."""
         p = self.frames[-1][0]
-        cols = [_column(self.chain, self.frames, j, p) for j in range(self.chain.n)]
-        return ca.vertcat(ca.horzcat(*[c[0] for c in cols]), ca.horzcat(*[c[1] for c in cols]))
+        out = ca.SX.zeros(6, self.chain.n)
+        for j in self.chain.ancestors(self.chain.n - 1):
+            lin, ang = _column(self.chain, self.frames, j, p)
+            out[:3, j] = lin
+            out[3:, j] = ang
+        return out
 
 
 def _mat3(m: object) -> ca.SX:
@@ -79,13 +85,12 @@ def chain_model(chain: Chain, gravity: tuple, q: ca.SX, dq: ca.SX, dim: int) -> 
     """
     n = chain.n
     g = ca.vertcat(*gravity)
-    R = ca.SX.eye(3)
-    p = ca.SX.zeros(3, 1)
-    w = ca.SX.zeros(3, 1)  # angular velocity of the current frame
-    al = ca.SX.zeros(3, 1)  # its velocity-product angular acceleration
-    a = ca.SX.zeros(3, 1)  # velocity-product acceleration of its origin
+    zero = ca.SX.zeros(3, 1)
+    base = (ca.SX.eye(3), zero, zero, zero, zero)  # R, origin, w, alpha, a of the chain's base
+    states = []  # per joint, the frame after it: R, p, w, alpha, a
     frames = []  # per joint: origin, axis, w, alpha, a, bodies as (m, r from origin, I world)
     for k, joint in enumerate(chain.joints):
+        R, p, w, al, a = states[chain.parent(k)] if chain.parent(k) >= 0 else base
         d = ca.mtimes(R, ca.vertcat(*joint.origin))
         R = ca.mtimes(R, _mat3(joint.rotation))
         z = ca.mtimes(R, ca.vertcat(*joint.axis))
@@ -105,46 +110,52 @@ def chain_model(chain: Chain, gravity: tuple, q: ca.SX, dq: ca.SX, dim: int) -> 
             r = ca.mtimes(R, ca.vertcat(*body.com))
             Iw = ca.mtimes(ca.mtimes(R, _mat3(body.inertia)), R.T)
             bodies.append((body.mass, r, Iw))
+        states.append((R, p, w, al, a))
         frames.append((p, z, w, al, a, bodies))
+    R = states[-1][0]
     tip_r = ca.mtimes(R, ca.vertcat(*chain.tip))
-    p_tip = p + tip_r
+    p_tip = frames[-1][0] + tip_r
 
     def column(j: int, x: ca.SX) -> tuple[ca.SX, ca.SX]:
         return _column(chain, frames, j, x)
 
-    # Mass matrix from the geometric Jacobians of every body.
+    # Mass matrix from the geometric Jacobians of every body (columns of its ancestors only).
     M = ca.SX.zeros(n, n)
     potential = ca.SX(0)
     for k, (pk, _z, _w, _al, _a, bodies) in enumerate(frames):
+        anc = chain.ancestors(k)
         for m, r, Iw in bodies:
             c = pk + r
-            cols = [column(j, c) for j in range(k + 1)]
-            for i in range(k + 1):
-                for j in range(i + 1):
-                    e = m * ca.dot(cols[i][0], cols[j][0]) + ca.dot(cols[i][1], ca.mtimes(Iw, cols[j][1]))
+            cols = [column(j, c) for j in anc]
+            for ii, i in enumerate(anc):
+                for jj, j in enumerate(anc[: ii + 1]):
+                    e = m * ca.dot(cols[ii][0], cols[jj][0]) + ca.dot(cols[ii][1], ca.mtimes(Iw, cols[jj][1]))
                     M[i, j] += e
                     if i != j:
                         M[j, i] += e
             potential -= m * ca.dot(g, c)
-    # Backward pass: wrench (force f, moment nm about the frame origin) of each subtree.
+    # Backward pass: wrench (force f, moment nm about the joint's origin) of each subtree,
+    # handed to the parent with its moment moved to the parent's origin.
     h = ca.SX.zeros(n, 1)
-    f = ca.SX.zeros(3, 1)
-    nm = ca.SX.zeros(3, 1)
-    p_next = None
+    f = [ca.SX.zeros(3, 1) for _ in range(n)]
+    nm = [ca.SX.zeros(3, 1) for _ in range(n)]
     for k in reversed(range(n)):
         pk, z, wk, alk, ak, bodies = frames[k]
-        if p_next is not None:
-            nm = nm + ca.cross(p_next - pk, f)
         for m, r, Iw in bodies:
             acc = ak + ca.cross(alk, r) + ca.cross(wk, ca.cross(wk, r))
             F = m * (acc - g)
             N = ca.mtimes(Iw, alk) + ca.cross(wk, ca.mtimes(Iw, wk))
-            f = f + F
-            nm = nm + N + ca.cross(r, F)
-        h[k] = ca.dot(z, f) if chain.joints[k].kind == "prismatic" else ca.dot(z, nm)
-        p_next = pk
+            f[k] = f[k] + F
+            nm[k] = nm[k] + N + ca.cross(r, F)
+        h[k] = ca.dot(z, f[k]) if chain.joints[k].kind == "prismatic" else ca.dot(z, nm[k])
+        par = chain.parent(k)
+        if par >= 0:
+            f[par] = f[par] + f[k]
+            nm[par] = nm[par] + nm[k] + ca.cross(pk - frames[par][0], f[k])
     # Cut point: Jacobian and velocity-product acceleration.
-    J3 = ca.horzcat(*[column(j, p_tip)[0] for j in range(n)])
+    J3 = ca.SX.zeros(3, n)
+    for j in chain.ancestors(n - 1):
+        J3[:, j] = column(j, p_tip)[0]
     _pl, _zl, wl, all_, al_, _b = frames[-1]
     acc_tip = al_ + ca.cross(all_, tip_r) + ca.cross(wl, ca.cross(wl, tip_r))
     kinetic = 0.5 * ca.dot(dq, ca.mtimes(M, dq))
@@ -154,7 +165,8 @@ def chain_model(chain: Chain, gravity: tuple, q: ca.SX, dq: ca.SX, dim: int) -> 
 
 
 def _column(chain: Chain, frames: list, j: int, x: ca.SX) -> tuple[ca.SX, ca.SX]:
-    """Linear and angular velocity of point x (moving with the last frame) per unit rate of joint j."""
+    """Linear and angular velocity of point x, moving with a frame that joint j carries, per unit
+    rate of joint j."""
     pj, zj = frames[j][0], frames[j][1]
     if chain.joints[j].kind == "prismatic":
         return zj, ca.SX.zeros(3, 1)

@@ -78,7 +78,10 @@ def _opcount(args: argparse.Namespace) -> int:
     names = args.recipes or recipe_names()
     for n in names:
         load_recipe(n)  # a clear error for an unknown name before the long part
-    text = report.timings(names) if args.timings else report.render(report.collect(names), args.format)
+    if args.timings:
+        text = report.timings(names, plot=args.plot)
+    else:  # JSON carries the scaling study's ns per state too (it builds those variants)
+        text = report.render(report.collect(names, measure=args.format == "json"), args.format)
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(text)
@@ -135,6 +138,7 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--out", help="write to this file instead of standard output")
     s.add_argument("--timings", action="store_true",
                    help="instead: C size, generation and compile time and ns per state (builds every recipe)")
+    s.add_argument("--plot", help="with --timings: write the scaling study's PNG plot here")
     s.set_defaults(func=_opcount)
     s = sub.add_parser("cache", help="show or clear the build cache ($DYNCODEGEN_CACHE)")
     s.add_argument("action", choices=["clear", "path"])

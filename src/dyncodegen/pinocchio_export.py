@@ -183,13 +183,15 @@ class PinocchioExport:
     @staticmethod
     def _add_chain(model: pin.Model, chain: Chain) -> int:
         """Add a chain's joints from the universe; the id of its last joint (0 if none)."""
-        parent = 0
-        for joint in chain.joints:
-            parent = model.addJoint(parent, _joint_model(joint), _placement(joint), joint.name)
+        ids: list[int] = []
+        for k, joint in enumerate(chain.joints):
+            parent = 0 if chain.parent(k) < 0 else ids[chain.parent(k)]
+            jid = model.addJoint(parent, _joint_model(joint), _placement(joint), joint.name)
+            ids.append(jid)
             for body in joint.bodies:
-                model.appendBodyToJoint(parent, _inertia(body.name, body.mass, body.com, body.inertia),
+                model.appendBodyToJoint(jid, _inertia(body.name, body.mass, body.com, body.inertia),
                                         pin.SE3.Identity())
-        return parent
+        return ids[-1] if ids else 0
 
     def _index_maps(self) -> None:
         model = self.model

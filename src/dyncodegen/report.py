@@ -83,10 +83,97 @@ def recipe_counts(name: str) -> dict[str, dict[str, dict[str, int]]]:
     return out
 
 
-def collect(names: list[str] | None = None) -> dict[str, Any]:
-    """Everything the report shows that is deterministic."""
+SWEEP = {"fivebar": ("fivebar_elastic", 2, 1), "hexa": ("hexa_elastic", 6, 2)}  # recipe, n_a, n_pk
+SWEEP_N_EK = (1, 2, 3, 4)
+
+
+def _counts_of(recipe: Any, meth: str) -> dict[str, int]:
+    tree = build_tree(recipe.mechanism_parts())
+    res = METHODS[meth](tree)
+    return count(ca.Function(meth, [tree.q, tree.dq, tree.tau, tree.f_ext], [ca.cse(res["ddq"])]))
+
+
+def sweep(robot: str, measure: bool = False) -> list[dict[str, Any]]:
+    """lda and scdd against the number of elastic coordinates per chain (cantilever arms):
+    CSE counts of the accelerations, the chapter's formulas, and (measure) ns per state."""
+    name, n_a, n_pk = SWEEP[robot]
+    rows = []
+    for n_ek in SWEEP_N_EK:
+        recipe = load_recipe(name, {"n_ek": n_ek})
+        row: dict[str, Any] = {"n_ek": n_ek, "lda": _counts_of(recipe, "lda"), "scdd": _counts_of(recipe, "scdd"),
+                               "lda_formula": (n_a + n_a * n_ek) ** 3, "scdd_formula": n_a * (1 + n_pk + n_ek) ** 3,
+                               "lda_ns": None, "scdd_ns": None}
+        if measure:
+            ns = _ns_per_state(recipe, ("lda", "scdd"))
+            row["lda_ns"], row["scdd_ns"] = ns["lda"], ns["scdd"]
+        rows.append(row)
+    return rows
+
+
+def _ns_per_state(recipe: Any, methods: tuple[str, ...], n_batch: int = 2000) -> dict[str, float]:
+    """Median ns per state of forward_batch over random workspace states (builds if needed)."""
+    import numpy as np
+
+    from .build import build
+    from .runtime import Mechanism
+
+    m = Mechanism(recipe, build(recipe))
+    rng = np.random.default_rng(7)
+    lo, hi = m.workspace[:, 0], m.workspace[:, 1]
+    Q, dQ = np.empty((n_batch, m.nq)), np.empty((n_batch, m.nq))
+    for k in range(n_batch):
+        Q[k], dQ[k] = m.assemble(rng.uniform(lo, hi), rng.normal(0, 0.1, m.ni))
+    TAU = rng.normal(0, 1, (n_batch, m.nu))
+    ind = [m.coordinates.index(c) for c in m.independent]
+    ref = m.forward_batch("lda", Q, dQ, TAU)
+    out = {}
+    for meth in methods:
+        kw = {"DDQ_LAGGED": ref[:, ind]} if meth == "scdd_lagged" else {}
+        runs = []
+        for _ in range(5):
+            t0 = time.perf_counter()
+            m.forward_batch(meth, Q, dQ, TAU, **kw)
+            runs.append((time.perf_counter() - t0) / n_batch * 1e9)
+        out[meth] = sorted(runs)[2]
+    return out
+
+
+def collect(names: list[str] | None = None, measure: bool = False) -> dict[str, Any]:
+    """Everything the report shows; timings (ns) only with ``measure``. The scaling study runs
+    for the robots (fivebar, hexa) whose elastic recipe is in the selection."""
     names = names or recipe_names()
-    return {"table1": table1(), "recipes": {n: recipe_counts(n) for n in names}}
+    robots = [r for r, (rec, _, _) in SWEEP.items() if rec in names or r in names]
+    return {"table1": table1(), "recipes": {n: recipe_counts(n) for n in names},
+            "sweep": {r: sweep(r, measure) for r in robots},
+            "lag_spectral_radius": {n: lag_spectral_radius(n) for n in names
+                                    if "scdd_lagged" in load_recipe(n).methods}}
+
+
+def lag_spectral_radius(name: str, n_states: int = 20, seed: int = 3) -> dict[str, float]:
+    """Spectral radius of scdd_lagged's affine map (lagged -> new independent accelerations) at
+    random workspace states: min, median, max. Above 1, the plain lagged loop diverges there."""
+    import numpy as np
+
+    from .model import build_model
+
+    recipe = load_recipe(name)
+    sm = build_model(recipe.mechanism_parts(), ["scdd_lagged"])
+    f = sm.functions["forward_scdd_lagged"].function
+    t = sm.tree
+    ind = t.ind
+    ins = f.mx_in()
+    jac = ca.Function("A", ins, [ca.jacobian(f(*ins)[0][ind], ins[4])])
+    rng = np.random.default_rng(seed)
+    lo, hi = np.array(sm.mech.workspace).T
+    radii = []
+    for _ in range(n_states):
+        qi, dqi = rng.uniform(lo, hi), rng.normal(0, 0.3, len(lo))
+        q, dq, _, _ = sm.functions["assemble"].function(qi, dqi)
+        tau, fe = rng.normal(0, 1, t.tau.numel()), rng.normal(0, 1, t.f_ext.numel())
+        A = np.array(jac(q, dq, tau, fe, np.zeros(len(ind))))
+        radii.append(float(np.max(np.abs(np.linalg.eigvals(A)))))
+    radii.sort()
+    return {"min": radii[0], "median": radii[len(radii) // 2], "max": radii[-1]}
 
 
 def _red(ours: float, theirs: float) -> str:
@@ -155,6 +242,35 @@ def markdown(data: dict[str, Any]) -> str:
             lines.append(f"| {name} | {meth} | {k['+']} | {k['-']} | {k['*']} | {k['/']} | {k['sin']} | {k['cos']} | "
                          f"{k['sqrt']} | {k['other'] + k['atan2']} | {k['total']} | {c['tree']['total']:.3g} | "
                          f"{c['no_cse']['total']} |")
+    for robot, rows in data.get("sweep", {}).items():
+        lines += ["", f"## Where SCDD pays off: {robot.upper()} against the number of elastic coordinates per chain",
+                  "", "Each upper arm is a cantilever discretised at n_ek equally spaced points (absolute lateral "
+                  "deflections; stiffness the inverse flexibility matrix with the tip stiffness c; point masses "
+                  "mj/n_ek; damping d/c times the stiffness); n_ek = 1 is the recipe. Counts: multiplications and "
+                  "all operations after CSE for the accelerations. The formula columns are the chapter's cubes of "
+                  "matrix sizes (not operation counts), shown for the trend. ns per state: "
+                  "[opcount_timings.md](opcount_timings.md) and the plot there.", "",
+                  "| n_ek | lda * | scdd * | scdd/lda * | lda total | scdd total | scdd/lda total | "
+                  "L-D'A formula | SCDD formula | formula ratio |", "|---|---|---|---|---|---|---|---|---|---|"]
+        for r in rows:
+            lm, sm = r["lda"], r["scdd"]
+            lines.append(f"| {r['n_ek']} | {lm['*']} | {sm['*']} | {sm['*'] / lm['*']:.2f} | {lm['total']} | "
+                         f"{sm['total']} | {sm['total'] / lm['total']:.2f} | {r['lda_formula']} | "
+                         f"{r['scdd_formula']} | {r['scdd_formula'] / r['lda_formula']:.2f} |")
+    if data.get("lag_spectral_radius"):
+        lines += ["", "## The lagged SCDD's loop", "",
+                  "`scdd_lagged` maps lagged independent accelerations affinely to new ones (fed the exact ones it "
+                  "returns them). The spectral radius of that map, at 20 random workspace states per recipe "
+                  "(seeded): above 1, iterating the plain lagged loop diverges at that state.", "",
+                  "| recipe | min | median | max |", "|---|---|---|---|"]
+        for name, r in data["lag_spectral_radius"].items():
+            lines.append(f"| {name} | {r['min']:.2f} | {r['median']:.2f} | {r['max']:.2f} |")
+        lines += ["", "Where the independent coordinates are the platform's (HEXA, TRIGLIDE, 3-RRR), the new platform "
+                  "accelerations come from the platform's own equation with the fused chain forces, "
+                  "X''_new = X''_lag + M_X^-1 sum G_i' f_hat_i, and the map has an eigenvalue of exactly 1 at every "
+                  "state tested: along that direction the plain loop neither converges nor diverges. Taking X'' "
+                  "from the chains' accelerations instead is the other possible reading; the simulation issue "
+                  "measures how the loop behaves in a run."]
     lines += ["", "## Targets", ""] + [f"- {t}" for t in targets(data)] + [""]
     return "\n".join(lines)
 
@@ -175,6 +291,12 @@ def targets(data: dict[str, Any]) -> list[str]:
         s, lm = rec["hexa_elastic"]["scdd"]["cse"]["*"], rec["hexa_elastic"]["lda"]["cse"]["*"]
         out.append(f"HEXA elastic: scdd needs fewer multiplications than lda after CSE: "
                    f"{'met' if s < lm else 'NOT met'} ({s} vs {lm}, {100 * s / lm:.0f} %)")
+    for r in data.get("sweep", {}).get("hexa", []):
+        if r["n_ek"] == 4:
+            share = r["scdd"]["*"] / r["lda"]["*"]
+            out.append(f"HEXA with n_ek = 4: scdd needs at most 65 % of lda's multiplications: "
+                       f"{'met' if share <= 0.65 else 'NOT met'} ({100 * share:.0f} %); whether it is also faster: "
+                       "see opcount_timings.md")
     return out
 
 
@@ -190,47 +312,74 @@ def csv_text(data: dict[str, Any]) -> str:
     return buf.getvalue()
 
 
-def timings(names: list[str] | None = None, n_batch: int = 2000) -> str:
-    """C file size, generation and compile time, ns per evaluation, per recipe and method."""
-    import numpy as np
-
+def timings(names: list[str] | None = None, plot: str | None = None) -> str:
+    """C file size, generation and compile time, ns per state, per recipe and method; then the
+    scaling study's ns per state (and its plot, when ``plot`` names a PNG file)."""
     from .build import build
     from .codegen import generate
-    from .runtime import Mechanism
 
     names = names or recipe_names()
-    lines = ["# Operation counts next to time", "", "Measured by `dyncodegen opcount --timings` on this machine "
-             "(2 cores, shared: medians of 5 runs); not reproducible to the digit, so kept out of "
-             "opcount.md. ns per state: forward_batch over 2000 random workspace states.", "",
+    lines = ["# Operation counts next to time", "", "Measured by `dyncodegen opcount --timings` (`make report`) on "
+             "this machine (2 cores, shared: medians of 5 runs); not reproducible to the digit, so kept out of "
+             "opcount.md. ns per state: forward_batch over 2000 random workspace states; compile: all the "
+             "recipe's C files, two at a time, -O3 -march=native.", "",
              "| recipe | method | ops (CSE, as emitted) | C file KiB | generate s | compile s (all files) | "
              "ns per state |", "|---|---|---|---|---|---|---|"]
     for name in names:
         recipe = load_recipe(name)
         gen = generate(recipe)
         res = build(recipe)
-        m = Mechanism(recipe, res)
-        rng = np.random.default_rng(7)
-        lo, hi = m.workspace[:, 0], m.workspace[:, 1]
-        Q, dQ = np.empty((n_batch, m.nq)), np.empty((n_batch, m.nq))
-        for k in range(n_batch):
-            Q[k], dQ[k] = m.assemble(rng.uniform(lo, hi), np.zeros(m.ni))
-        TAU = rng.normal(0, 1, (n_batch, m.nu))
-        ind = [m.coordinates.index(c) for c in m.independent]
-        ref = m.forward_batch("lda", Q, dQ, TAU)
-        sym = m.symbolic()
-        for meth in m.methods:
-            kw = {"DDQ_LAGGED": ref[:, ind]} if meth == "scdd_lagged" else {}
-            runs = []
-            for _ in range(5):
-                t0 = time.perf_counter()
-                m.forward_batch(meth, Q, dQ, TAU, **kw)
-                runs.append((time.perf_counter() - t0) / n_batch * 1e9)
-            spec = sym.functions[f"forward_{meth}"]
+        from .model import build_model
+
+        sm = build_model(recipe.mechanism_parts(), recipe.methods)
+        ns = _ns_per_state(recipe, tuple(recipe.methods))
+        for meth in recipe.methods:
+            spec = sm.functions[f"forward_{meth}"]
             ops = count(spec.lean if spec.lean is not None else spec.function)["total"]
             size = len(gen.files[f"{name}_forward_{meth}.c"]) / 1024
             lines.append(f"| {name} | {meth} | {ops} | {size:.0f} | {gen.seconds:.2f} | "
-                         f"{res.compile_seconds:.1f} | {sorted(runs)[2]:.0f} |")
+                         f"{res.compile_seconds:.1f} | {ns[meth]:.0f} |")
+    studies = {r: sweep(r, measure=True) for r, (rec, _, _) in SWEEP.items() if rec in names}
+    for robot, rows in studies.items():
+        lines += ["", f"## {robot.upper()}: ns per state against n_ek", "",
+                  "| n_ek | lda ns | scdd ns | scdd/lda |", "|---|---|---|---|"]
+        for r in rows:
+            lines.append(f"| {r['n_ek']} | {r['lda_ns']:.0f} | {r['scdd_ns']:.0f} | "
+                         f"{r['scdd_ns'] / r['lda_ns']:.2f} |")
+    if plot and studies:
+        _plot(studies, plot)
+        lines += ["", f"![scaling study]({plot.split('/')[-1]})"]
     return "\n".join(lines) + "\n"
+
+
+def _plot(studies: dict[str, list[dict[str, Any]]], path: str) -> None:
+    """Multiplications, ns per state and the chapter's formula against n_ek, one panel each."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
+    for robot, rows in studies.items():
+        n = [r["n_ek"] for r in rows]
+        for meth, style in (("lda", "o-"), ("scdd", "s--")):
+            axes[0].plot(n, [r[meth]["*"] for r in rows], style, label=f"{robot} {meth}")
+            axes[1].plot(n, [r[f"{meth}_ns"] for r in rows], style, label=f"{robot} {meth}")
+            axes[2].plot(n, [r[f"{meth}_formula"] for r in rows], style, label=f"{robot} {meth}")
+    titles = ("multiplications after CSE", "ns per state (forward_batch)",
+              "chapter's formula (cube of matrix sizes, not ops)")
+    for ax, title in zip(axes, titles, strict=True):
+        ax.set_title(title)
+        ax.set_xlabel("elastic coordinates per chain, n_ek")
+        ax.set_yscale("log")
+        ax.set_xticks(list(SWEEP_N_EK))
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[0].set_ylabel("count")
+    axes[1].set_ylabel("ns")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def render(data: dict[str, Any], fmt: str) -> str:

@@ -13,6 +13,7 @@ from typing import Any
 
 import casadi as ca
 
+from . import elastic as el
 from .params import ParamSpec
 from .parts import Body, Chain, Joint, Mechanism, Platform
 
@@ -30,6 +31,7 @@ RIGID_PARAMS = (
 ELASTIC_PARAMS = RIGID_PARAMS + (
     ParamSpec("c", "N/m", "positive", "lateral stiffness of each upper arm at the elbow"),
     ParamSpec("d", "N s/m", "nonnegative", "lateral damping of each upper arm at the elbow"),
+    el.N_EK,
 )
 
 
@@ -46,27 +48,31 @@ def _rod(name: str, mass: Any, length: Any) -> Body:
 
 def _chain(i: int, side: float, p: Mapping[str, Any], elastic: bool) -> Chain:
     rotor = Body(f"rotor_{i}", 0.0, (0.0, 0.0, 0.0), ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, p["Jm"])))
-    # The elbow mass sits at the upper arm's end; in the elastic chain it rides on the
-    # deflection joint, whose frame starts there.
-    elbow = Body(f"elbow_{i}", p["mj"], (0.0, 0.0, 0.0) if elastic else (p["l1"], 0.0, 0.0))
-    upper = Joint(f"qa_{i}", "revolute", "actuated", origin=(side * p["a"], 0.0, 0.0),
-                  bodies=(rotor, _rod(f"upper_{i}", p["m1"], p["l1"])) + (() if elastic else (elbow,)))
-    joints = [upper]
-    if elastic:
-        joints.append(Joint(f"qe_{i}", "prismatic", "elastic", axis=(0.0, 1.0, 0.0),
-                            origin=(p["l1"], 0.0, 0.0), bodies=(elbow,)))
-    joints.append(Joint(f"qp_{i}", "revolute", "passive", origin=(0.0 if elastic else p["l1"], 0.0, 0.0),
-                        bodies=(_rod(f"lower_{i}", p["m2"], p["l2"]),)))
-    k = ((p["c"],),) if elastic else ()
-    d = ((p["d"],),) if elastic else ()
+    upper = _rod(f"upper_{i}", p["m1"], p["l1"])
+    if not elastic:  # the elbow mass sits at the upper arm's end
+        elbow = Body(f"elbow_{i}", p["mj"], (p["l1"], 0.0, 0.0))
+        joints = [Joint(f"qa_{i}", "revolute", "actuated", origin=(side * p["a"], 0.0, 0.0),
+                        bodies=(rotor, upper, elbow)),
+                  Joint(f"qp_{i}", "revolute", "passive", origin=(p["l1"], 0.0, 0.0),
+                        bodies=(_rod(f"lower_{i}", p["m2"], p["l2"]),))]
+        return Chain(f"chain_{i}", tuple(joints), tip=(p["l2"], 0.0, 0.0))
+    n = int(p["n_ek"])
+    joints = [Joint(f"qa_{i}", "revolute", "actuated", origin=(side * p["a"], 0.0, 0.0), bodies=(rotor, upper))]
+    joints += el.deflection_joints(i, p["l1"], p["mj"], n)
+    joints.append(Joint(f"qp_{i}", "revolute", "passive", bodies=(_rod(f"lower_{i}", p["m2"], p["l2"]),),
+                        parent=el.after_deflection(n)))
+    k, d = el.stiffness(p["l1"], p["c"], p["d"], n)
     return Chain(f"chain_{i}", tuple(joints), tip=(p["l2"], 0.0, 0.0), stiffness=k, damping=d)
 
 
 def build(p: Mapping[str, Any], elastic: bool, name: str = "fivebar") -> Mechanism:
     """The five-bar's parts from its parameters (floats or CasADi symbols)."""
     chains = (_chain(1, -1.0, p, elastic), _chain(2, 1.0, p, elastic))
-    independent = ("qa_1", "qe_1", "qa_2", "qe_2") if elastic else ("qa_1", "qa_2")
-    home = (2.1, 0.0, 1.0, 0.0) if elastic else (2.1, 1.0)
+    n = int(p["n_ek"]) if elastic else 0
+    e1, e2 = (el.deflection_names(1, n), el.deflection_names(2, n)) if elastic else ([], [])
+    independent = tuple(["qa_1", *e1, "qa_2", *e2])
+    home = tuple([2.1] + [0.0] * n + [1.0] + [0.0] * n)
+    box = ((1.8, 2.4),) + ((-5e-5, 5e-5),) * n + ((0.7, 1.3),) + ((-5e-5, 5e-5),) * n
 
     def closed_form(qi: Sequence[Any]) -> tuple[list[Any], list[Any]]:
         return _assemble(p, elastic, qi)
@@ -74,7 +80,7 @@ def build(p: Mapping[str, Any], elastic: bool, name: str = "fivebar") -> Mechani
     return Mechanism(
         name=name, dim=2, chains=chains, platform=Platform("point", p["me"]),
         gravity=(0.0, -p["g"], 0.0), independent=independent, home=home,
-        workspace=((1.8, 2.4), (-5e-5, 5e-5), (0.7, 1.3), (-5e-5, 5e-5)) if elastic else ((1.8, 2.4), (0.7, 1.3)),
+        workspace=box,
         assemble_closed_form=closed_form,
         notes={"X": "the end effector point X is the tip of chain 1",
                "assembly": "elbows outwards: the end effector lies to the left of the line "
@@ -88,10 +94,10 @@ def _assemble(p: Mapping[str, Any], elastic: bool, qi: Sequence[Any]) -> tuple[l
     Returns the tree coordinates and one margin, ``l2^2 - (d/2)^2`` scaled by ``1/l2^2``
     (d: elbow distance), which is > 0 exactly when the two lower arms can meet.
     """
-    if elastic:
-        qa1, qe1, qa2, qe2 = qi
-    else:
-        (qa1, qa2), qe1, qe2 = qi, 0.0, 0.0
+    n = int(p["n_ek"]) if elastic else 0
+    qa1, qa2 = qi[0], qi[1 + n]
+    defl1, defl2 = list(qi[1:1 + n]), list(qi[2 + n:2 + 2 * n])
+    qe1, qe2 = (defl1[-1], defl2[-1]) if elastic else (0.0, 0.0)  # the lower arm hangs at the last point
     u1 = ca.vertcat(ca.cos(qa1), ca.sin(qa1))
     u2 = ca.vertcat(ca.cos(qa2), ca.sin(qa2))
     n1 = ca.vertcat(-u1[1], u1[0])
@@ -106,5 +112,5 @@ def _assemble(p: Mapping[str, Any], elastic: bool, qi: Sequence[Any]) -> tuple[l
     v1, v2 = x - e1, x - e2
     qp1 = ca.atan2(u1[0] * v1[1] - u1[1] * v1[0], ca.dot(u1, v1))
     qp2 = ca.atan2(u2[0] * v2[1] - u2[1] * v2[0], ca.dot(u2, v2))
-    q = [qa1, qe1, qp1, qa2, qe2, qp2] if elastic else [qa1, qp1, qa2, qp2]
+    q = [qa1, *defl1, qp1, qa2, *defl2, qp2]
     return q, [h2 / p["l2"] ** 2]

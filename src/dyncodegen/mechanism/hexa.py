@@ -33,6 +33,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+from . import elastic as el
 from .params import ParamSpec
 from .parts import Body, Chain, Joint, Mat3, Mechanism, Platform, Vec3
 
@@ -55,6 +56,7 @@ RIGID_PARAMS = (
 ELASTIC_PARAMS = RIGID_PARAMS + (
     ParamSpec("c", "N/m", "positive", "stiffness of each upper arm's end in its swing plane"),
     ParamSpec("d", "N s/m", "nonnegative", "damping of each upper arm's end in its swing plane"),
+    el.N_EK,
 )
 PAIRS = (math.pi / 2, math.pi / 2 + 2 * math.pi / 3, math.pi / 2 + 4 * math.pi / 3)
 SIDES = (-1.0, 1.0)
@@ -105,20 +107,20 @@ def _slender(name: str, mass: Any, length: Any, axis: int) -> Body:
 def _chain(i: int, t: float, s: float, p: Mapping[str, Any], elastic: bool) -> Chain:
     base, frame = _drive(t, s, p)
     rotor = Body(f"rotor_{i}", 0.0, inertia=((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, p["Jm"])))
-    # The elbow mass sits at the arm's end; in the elastic chain it rides on the deflection.
-    elbow = Body(f"elbow_{i}", p["mj"], (0.0, 0.0, 0.0) if elastic else (p["l1"], 0.0, 0.0))
     arm = (rotor, _slender(f"upper_{i}", p["m1"], p["l1"], 0))
-    joints = [Joint(f"qa_{i}", "revolute", "actuated", origin=base, rotation=frame,
-                    bodies=arm + (() if elastic else (elbow,)))]
-    if elastic:
-        joints.append(Joint(f"qe_{i}", "prismatic", "elastic", axis=(0.0, 1.0, 0.0), origin=(p["l1"], 0.0, 0.0),
-                            bodies=(elbow,)))
-    joints.append(Joint(f"qp_{i}_1", "revolute", "passive", axis=(0.0, 0.0, 1.0),
-                        origin=(0.0 if elastic else p["l1"], 0.0, 0.0)))
-    joints.append(Joint(f"qp_{i}_2", "revolute", "passive", axis=(1.0, 0.0, 0.0),
-                        bodies=(_slender(f"rod_{i}", p["m2"], p["l2"], 1),)))
-    k = ((p["c"],),) if elastic else ()
-    d = ((p["d"],),) if elastic else ()
+    rod = (_slender(f"rod_{i}", p["m2"], p["l2"], 1),)
+    if not elastic:  # the elbow mass sits at the arm's end
+        elbow = Body(f"elbow_{i}", p["mj"], (p["l1"], 0.0, 0.0))
+        joints = [Joint(f"qa_{i}", "revolute", "actuated", origin=base, rotation=frame, bodies=arm + (elbow,)),
+                  Joint(f"qp_{i}_1", "revolute", "passive", axis=(0.0, 0.0, 1.0), origin=(p["l1"], 0.0, 0.0)),
+                  Joint(f"qp_{i}_2", "revolute", "passive", axis=(1.0, 0.0, 0.0), bodies=rod)]
+        return Chain(f"chain_{i}", tuple(joints), tip=(0.0, p["l2"], 0.0))
+    n = int(p["n_ek"])  # the arm as a cantilever; the elbow (last point) carries the rod
+    joints = [Joint(f"qa_{i}", "revolute", "actuated", origin=base, rotation=frame, bodies=arm)]
+    joints += el.deflection_joints(i, p["l1"], p["mj"], n)
+    joints.append(Joint(f"qp_{i}_1", "revolute", "passive", axis=(0.0, 0.0, 1.0), parent=el.after_deflection(n)))
+    joints.append(Joint(f"qp_{i}_2", "revolute", "passive", axis=(1.0, 0.0, 0.0), bodies=rod))
+    k, d = el.stiffness(p["l1"], p["c"], p["d"], n)
     return Chain(f"chain_{i}", tuple(joints), tip=(0.0, p["l2"], 0.0), stiffness=k, damping=d)
 
 
@@ -152,11 +154,12 @@ def build(p: Mapping[str, Any], elastic: bool, name: str = "hexa") -> Mechanism:
                         inertia=((i_d / 4, 0.0, 0.0), (0.0, i_d / 4, 0.0), (0.0, 0.0, i_d / 2)),
                         attachments=tuple(_attachment(t, s, p) for t, s in sides))
     z0, ujs = _home(p)
+    n = int(p["n_ek"]) if elastic else 0
     guess: list[float] = []
     for qp1, qp2 in ujs:
-        guess += [0.0, 0.0, qp1, qp2] if elastic else [0.0, qp1, qp2]
+        guess += [0.0] + [0.0] * n + [qp1, qp2]
     guess += [0.0, 0.0, z0, 0.0, 0.0, 0.0]
-    qe = tuple(f"qe_{i + 1}" for i in range(6)) if elastic else ()
+    qe = tuple(name for i in range(6) for name in el.deflection_names(i + 1, n)) if elastic else ()
     box = tuple((lo + c, hi + c) for (lo, hi), c in zip(BOX, (0.0, 0.0, z0, 0.0, 0.0, 0.0), strict=True))
     return Mechanism(name=name, dim=3, chains=chains, platform=platform, gravity=(0.0, 0.0, -p["g"]),
                      independent=("x", "y", "z", "rx", "ry", "rz") + qe,

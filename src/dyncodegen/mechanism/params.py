@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-Bound = Literal["positive", "nonnegative", "any"]
+Bound = Literal["positive", "nonnegative", "any", "count"]
 
 
 @dataclass(frozen=True)
@@ -21,6 +21,8 @@ class ParamSpec:
         """Why ``value`` is not physical for this parameter, or None if it is."""
         if self.bound == "positive" and not value > 0:
             return f"must be > 0 ({self.doc}, {self.unit}), got {value!r}"
+        if self.bound == "count" and not (value >= 1 and float(value).is_integer()):
+            return f"must be a whole number >= 1 ({self.doc}), got {value!r}"
         if self.bound == "nonnegative" and not value >= 0:
             return f"must be >= 0 ({self.doc}, {self.unit}), got {value!r}"
         return None

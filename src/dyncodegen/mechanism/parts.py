@@ -40,7 +40,10 @@ class Joint:
 
     The placement (``origin`` translation, then ``rotation``) is applied first; the joint
     then rotates about, or translates along, ``axis`` (unit vector in the placed frame).
-    Bodies listed here move with the frame after the joint.
+    Bodies listed here move with the frame after the joint. ``parent`` is the index (within
+    the chain) of the joint whose frame the placement starts from: None for the previous joint,
+    -1 for the chain's base; it lets side branches (e.g. several deflection points along one
+    arm) hang from a joint while the chain goes on from another.
     """
 
     name: str
@@ -50,6 +53,7 @@ class Joint:
     origin: Vec3 = ZERO3
     rotation: Mat3 = IDENTITY
     bodies: tuple[Body, ...] = ()
+    parent: int | None = None
 
 
 @dataclass(frozen=True)
@@ -71,6 +75,19 @@ class Chain:
     def n(self) -> int:
         """Number of coordinates of the chain."""
         return len(self.joints)
+
+    def parent(self, k: int) -> int:
+        """Index of joint k's parent joint (-1: the chain's base)."""
+        p = self.joints[k].parent
+        return k - 1 if p is None else p
+
+    def ancestors(self, k: int) -> list[int]:
+        """Joints from the base to joint k (k included), in increasing order."""
+        out = []
+        while k >= 0:
+            out.append(k)
+            k = self.parent(k)
+        return out[::-1]
 
     def indices(self, role: Role) -> list[int]:
         """Positions (within the chain) of the coordinates with the given role."""
@@ -204,8 +221,10 @@ def validate(mech: Mechanism) -> None:
     bodies = [(mech.platform.name, Body(mech.platform.name, mech.platform.mass, mech.platform.com,
                                         mech.platform.inertia))]
     for ch in mech.chains:
-        for j in ch.joints:
+        for k, j in enumerate(ch.joints):
             where = f"{ch.name}.{j.name}"
+            if not -1 <= ch.parent(k) < k:
+                fail(where, f"parent {j.parent} must be -1 or an earlier joint of the chain")
             if abs(float(np.linalg.norm(np.array(j.axis, dtype=float))) - 1.0) > 1e-9:
                 fail(where, f"axis {j.axis} is not a unit vector")
             R = np.array(j.rotation, dtype=float)

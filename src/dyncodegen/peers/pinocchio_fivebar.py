@@ -60,6 +60,9 @@ def _params(params: dict | None, elastic: bool) -> dict[str, float]:
     if elastic:
         out.update(_ELASTIC_OVERRIDES)
     if params:
+        params = dict(params)
+        if params.pop("n_ek", 1) != 1:  # this peer models one deflection per arm
+            raise ValueError("the hand-built five-bar has one elastic coordinate per arm (n_ek = 1)")
         unknown = sorted(set(params) - set(out))
         if unknown:
             raise ValueError(f"unknown five-bar parameter(s): {unknown}")
