@@ -58,13 +58,23 @@ def compiler() -> tuple[str, str]:
     return path, out.splitlines()[0] if out else cc
 
 
+# Modules that do not take part in generating or compiling the C (the Python runtime, the CLI,
+# reports, peers): editing them must not invalidate every cached build.
+NOT_GENERATOR = {"__init__.py", "__main__.py", "cli.py", "runtime.py", "bench.py", "report.py", "opcount.py",
+                 "pinocchio_export.py", "errors.py"}
+
+
 def generator_digest() -> str:
-    """Hash of the package's Python sources and the templates: the generator's own identity."""
+    """Hash of the sources that produce the C (package modules and templates): the generator's
+    identity. The package version is hashed separately (it is printed in the generated files)."""
     from .codegen import template_dir
 
     h = hashlib.sha256()
     for root in (PACKAGE, template_dir()):
         for p in sorted(root.rglob("*")):
+            rel = p.relative_to(root)
+            if root == PACKAGE and (str(rel) in NOT_GENERATOR or rel.parts[0] == "peers"):
+                continue
             if p.is_file() and p.suffix in (".py", ".j2") and "__pycache__" not in p.parts:
                 h.update(str(p.relative_to(root)).encode())
                 h.update(p.read_bytes())
