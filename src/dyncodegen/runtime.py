@@ -74,6 +74,8 @@ class Mechanism:
         self._fn.update({f["name"] + "_batch": getattr(self._lib, f"{self.name}_{f['name']}_batch")
                          for f in d["functions"]})
         self._symbolic: Any = None
+        # methods whose C forward takes exactly (q, dq, tau, f_ext): the fast path of forward()
+        self._direct = {m: self._fn[f"forward_{m}"] for m in self.methods if m != "scdd_lagged"}
 
     def __repr__(self) -> str:
         return f"<Mechanism {self.name}: {self.nq} tree coordinates, methods {', '.join(self.methods)}>"
@@ -141,9 +143,20 @@ class Mechanism:
         """Tree accelerations (and, with ``return_forces``, the cut forces) by ``method``.
 
         ``scdd_lagged`` also takes ``ddq_lagged``, the lagged independent accelerations."""
-        fn = self._method(method)
         q, dq, tau = _vec(q, self.nq, "q"), _vec(dq, self.nq, "dq"), _vec(tau, self.nu, "tau")
         fe = None if f_ext is None else _vec(f_ext, self.nf, "f_ext")
+        direct = self._direct.get(method)
+        if direct is not None and ddq_lagged is None and backend == "c":  # the hot path, kept thin
+            ffi, ddq = self._ffi, np.empty(self.nq)
+            fc = np.empty(self.ncut) if return_forces else None
+            st = direct(ffi.from_buffer("double[]", q), ffi.from_buffer("double[]", dq),
+                        ffi.from_buffer("double[]", tau), ffi.NULL if fe is None else ffi.from_buffer("double[]", fe),
+                        ffi.from_buffer("double[]", ddq), ffi.NULL if fc is None else ffi.from_buffer("double[]", fc),
+                        self._pw)
+            if st:
+                self._raise(f"forward_{method}", st, {"q": q, "dq": dq, "tau": tau, "f_ext": fe})
+            return (ddq, fc) if return_forces else ddq
+        fn = self._method(method)
         extra = self._extra(method, ddq_lagged, None)
         if backend == "casadi":
             out = self.symbolic().functions[fn].function(q, dq, tau, np.zeros(self.nf) if fe is None else fe, *extra)
