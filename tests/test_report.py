@@ -37,3 +37,7 @@ def test_json_shape() -> None:
     counts = data["recipes"]["fivebar"]["lda"]
     assert set(counts["cse"]) == set(KINDS) | {"total"} and set(counts["tree"]) == set(KINDS) | {"total"}
     assert counts["tree"]["total"] >= counts["cse"]["total"]
+    rows = data["sweep"]["fivebar"]
+    assert [r["n_ek"] for r in rows] == [1, 2, 3, 4]
+    assert all({"n_ek", "lda", "scdd", "lda_ns", "scdd_ns"} <= set(r) for r in rows)
+    assert all(r["lda_ns"] > 0 and r["scdd_ns"] > 0 for r in rows)

@@ -79,7 +79,11 @@ def recipe_counts(name: str) -> dict[str, dict[str, dict[str, int]]]:
         inputs = [tree.q, tree.dq, tree.tau, tree.f_ext, *[sym for _, sym, _ in res.get("extra_inputs", [])]]
         f = ca.Function(meth, inputs, [ca.cse(res["ddq"])])
         raw = ca.Function(meth + "_raw", inputs, [res["ddq"]])
-        out[meth] = {"cse": count(f), "tree": count(f, tree=True), "no_cse": count(raw)}
+        simp = ca.simplify(res["ddq"])
+        out[meth] = {"cse": count(f), "tree": count(f, tree=True), "no_cse": count(raw),
+                     "simplify": count(ca.Function(meth + "_s", inputs, [simp])),
+                     "simplify_cse": count(ca.Function(meth + "_sc", inputs, [ca.cse(simp)])),
+                     "function_cse": count(ca.Function(meth + "_fc", inputs, [res["ddq"]], {"cse": True}))}
     return out
 
 
@@ -230,6 +234,18 @@ def markdown(data: dict[str, Any]) -> str:
                      f"{_red(tot['scdd_lagged'], tot['lda'])} | "
                      f"{sum(fb['scdd_lagged']['tree'][op] for op in ARITH)} | "
                      f"{sum(fb['lda']['tree'][op] for op in ARITH)} |")
+    lines += ["", "## CasADi's CSE and simplification options", "",
+              "Total operations for the accelerations: as built (the SX graph shares only nodes that are the same "
+              "object), after `casadi.cse` (what we emit), after `casadi.simplify`, after both, and with the "
+              "Function option `cse=True`. Our construction already shares almost everything (recursive "
+              "Newton-Euler chains, Jacobians reused, symmetric products once, one division per pivot), so the "
+              "options change little.", "",
+              "| recipe | method | as built | casadi.cse | casadi.simplify | simplify + cse | Function(cse=True) |",
+              "|---|---|---|---|---|---|---|"]
+    for name, methods in rec.items():
+        for meth, c in methods.items():
+            lines.append(f"| {name} | {meth} | {c['no_cse']['total']} | {c['cse']['total']} | "
+                         f"{c['simplify']['total']} | {c['simplify_cse']['total']} | {c['function_cse']['total']} |")
     lines += ["", "## Every recipe (the chapter has only the rigid FIVE-BAR)", "",
               "Arithmetic operations after CSE (+, -, *, /), then the total of all kinds (incl. sin, cos, sqrt, "
               "...), the expanded-tree total, and the total before `casadi.cse` (CasADi's SX graph shares only "
@@ -285,8 +301,14 @@ def targets(data: dict[str, Any]) -> list[str]:
         out.append(f"rigid FIVE-BAR, every method below the chapter's SCDD total of 742 operations: "
                    f"{'met' if worst < 742 else 'NOT met'} (largest: {worst}; "
                    + ", ".join(f"{m} {v}" for m, v in tot.items()) + ")")
+        why = ("; exact SCDD solves each chain's 2x2 mass matrix for 3 right-hand sides and inverts each "
+               "A_i = J M^-1 J' and the 2x2 end-effector matrix, the lagged one builds the projection W, the force "
+               "split and each chain's J_ap inverse (8 divisions each), where L-D'A has one 2x2 projection and "
+               "one 2x2 solve (3 divisions); with no elastic coordinates the chains' own dynamics, which all "
+               "methods share, dominate")
         out.append(f"... and under 300: {'met' if worst < 300 else 'not met'} "
-                   + ("" if worst < 300 else f"(by {worst - 300} operations for the largest)"))
+                   + ("" if worst < 300 else f"(by {worst - 300} operations for the largest"
+                      + (", lda at " + str(tot["lda"]) if "lda" in tot else "") + why + ")"))
     if "hexa_elastic" in rec:
         s, lm = rec["hexa_elastic"]["scdd"]["cse"]["*"], rec["hexa_elastic"]["lda"]["cse"]["*"]
         out.append(f"HEXA elastic: scdd needs fewer multiplications than lda after CSE: "
