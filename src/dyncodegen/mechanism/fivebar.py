@@ -15,7 +15,7 @@ import casadi as ca
 
 from . import elastic as el
 from .params import ParamSpec
-from .parts import Body, Chain, Joint, Mechanism, Platform
+from .parts import Body, Chain, Joint, Mechanism, Platform, slender_rod
 
 RIGID_PARAMS = (
     ParamSpec("a", "m", "positive", "half distance between the base joints"),
@@ -40,26 +40,20 @@ def parameters(elastic: bool) -> tuple[ParamSpec, ...]:
     return ELASTIC_PARAMS if elastic else RIGID_PARAMS
 
 
-def _rod(name: str, mass: Any, length: Any) -> Body:
-    """A slender rod along local +x from the joint, centre of mass at half length."""
-    i_t = mass * length**2 / 12.0
-    return Body(name, mass, (length / 2.0, 0.0, 0.0), ((0.0, 0.0, 0.0), (0.0, i_t, 0.0), (0.0, 0.0, i_t)))
-
-
 def _chain(i: int, side: float, p: Mapping[str, Any], elastic: bool) -> Chain:
     rotor = Body(f"rotor_{i}", 0.0, (0.0, 0.0, 0.0), ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, p["Jm"])))
-    upper = _rod(f"upper_{i}", p["m1"], p["l1"])
+    upper = slender_rod(f"upper_{i}", p["m1"], p["l1"])
     if not elastic:  # the elbow mass sits at the upper arm's end
         elbow = Body(f"elbow_{i}", p["mj"], (p["l1"], 0.0, 0.0))
         joints = [Joint(f"qa_{i}", "revolute", "actuated", origin=(side * p["a"], 0.0, 0.0),
                         bodies=(rotor, upper, elbow)),
                   Joint(f"qp_{i}", "revolute", "passive", origin=(p["l1"], 0.0, 0.0),
-                        bodies=(_rod(f"lower_{i}", p["m2"], p["l2"]),))]
+                        bodies=(slender_rod(f"lower_{i}", p["m2"], p["l2"]),))]
         return Chain(f"chain_{i}", tuple(joints), tip=(p["l2"], 0.0, 0.0))
     n = int(p["n_ek"])
     joints = [Joint(f"qa_{i}", "revolute", "actuated", origin=(side * p["a"], 0.0, 0.0), bodies=(rotor, upper))]
     joints += el.deflection_joints(i, p["l1"], p["mj"], n)
-    joints.append(Joint(f"qp_{i}", "revolute", "passive", bodies=(_rod(f"lower_{i}", p["m2"], p["l2"]),),
+    joints.append(Joint(f"qp_{i}", "revolute", "passive", bodies=(slender_rod(f"lower_{i}", p["m2"], p["l2"]),),
                         parent=el.after_deflection(n)))
     k, d = el.stiffness(p["l1"], p["c"], p["d"], n)
     return Chain(f"chain_{i}", tuple(joints), tip=(p["l2"], 0.0, 0.0), stiffness=k, damping=d)

@@ -34,6 +34,13 @@ class Body:
     inertia: Mat3 = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 
 
+def slender_rod(name: str, mass: Any, length: Any) -> Body:
+    """A slender rod along local +x from the joint: centre of mass at half length, m l^2 / 12
+    about the transverse axes, none about its own axis."""
+    i_t = mass * length**2 / 12.0
+    return Body(name, mass, (length / 2.0, 0.0, 0.0), ((0.0, 0.0, 0.0), (0.0, i_t, 0.0), (0.0, 0.0, i_t)))
+
+
 @dataclass(frozen=True)
 class Joint:
     """One degree of freedom: a fixed placement from the previous frame, then a motion.

@@ -16,8 +16,9 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+from . import elastic as el
 from .params import ParamSpec
-from .parts import Body, Chain, Joint, Mechanism, Platform
+from .parts import Body, Chain, Joint, Mechanism, Platform, slender_rod
 
 RIGID_PARAMS = (
     ParamSpec("Rb", "m", "positive", "radius of the base joints' circle"),
@@ -44,24 +45,20 @@ def parameters(elastic: bool) -> tuple[ParamSpec, ...]:
     return ELASTIC_PARAMS if elastic else RIGID_PARAMS
 
 
-def _rod(name: str, mass: Any, length: Any) -> Body:
-    i_t = mass * length**2 / 12.0
-    return Body(name, mass, (length / 2.0, 0.0, 0.0), ((0.0, 0.0, 0.0), (0.0, i_t, 0.0), (0.0, 0.0, i_t)))
-
-
 def _chain(i: int, t: float, p: Mapping[str, Any], elastic: bool) -> Chain:
     rotor = Body(f"rotor_{i}", 0.0, inertia=((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, p["Jm"])))
-    elbow = Body(f"elbow_{i}", p["mj"], (0.0, 0.0, 0.0) if elastic else (p["l1"], 0.0, 0.0))
     base = (p["Rb"] * math.cos(t), p["Rb"] * math.sin(t), 0.0)
-    joints = [Joint(f"qa_{i}", "revolute", "actuated", origin=base,
-                    bodies=(rotor, _rod(f"upper_{i}", p["m1"], p["l1"])) + (() if elastic else (elbow,)))]
-    if elastic:
-        joints.append(Joint(f"qe_{i}", "prismatic", "elastic", axis=(0.0, 1.0, 0.0), origin=(p["l1"], 0.0, 0.0),
-                            bodies=(elbow,)))
-    joints.append(Joint(f"qp_{i}", "revolute", "passive", origin=(0.0 if elastic else p["l1"], 0.0, 0.0),
-                        bodies=(_rod(f"lower_{i}", p["m2"], p["l2"]),)))
-    k = ((p["c"],),) if elastic else ()
-    d = ((p["d"],),) if elastic else ()
+    upper = slender_rod(f"upper_{i}", p["m1"], p["l1"])
+    lower = (slender_rod(f"lower_{i}", p["m2"], p["l2"]),)
+    if not elastic:  # the elbow mass sits at the upper arm's end
+        elbow = Body(f"elbow_{i}", p["mj"], (p["l1"], 0.0, 0.0))
+        joints = (Joint(f"qa_{i}", "revolute", "actuated", origin=base, bodies=(rotor, upper, elbow)),
+                  Joint(f"qp_{i}", "revolute", "passive", origin=(p["l1"], 0.0, 0.0), bodies=lower))
+        return Chain(f"chain_{i}", joints, tip=(p["l2"], 0.0, 0.0))
+    joints = [Joint(f"qa_{i}", "revolute", "actuated", origin=base, bodies=(rotor, upper)),
+              *el.deflection_joints(i, p["l1"], p["mj"], 1),
+              Joint(f"qp_{i}", "revolute", "passive", bodies=lower)]
+    k, d = el.stiffness(p["l1"], p["c"], p["d"], 1)
     return Chain(f"chain_{i}", tuple(joints), tip=(p["l2"], 0.0, 0.0), stiffness=k, damping=d)
 
 
