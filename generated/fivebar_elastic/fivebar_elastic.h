@@ -74,6 +74,7 @@ extern "C" {
 #define FIVEBAR_ELASTIC_ERR_NO_ASSEMBLY 4 /* the closure has no solution for these independent coordinates */
 #define FIVEBAR_ELASTIC_ERR_CLOSURE 5 /* the accelerations violate the closure constraint */
 #define FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT 6 /* a result is NaN or infinite */
+#define FIVEBAR_ELASTIC_ERR_ARGUMENT 7 /* an argument is out of range (a step that is not positive, a count of zero) */
 
 /* Number of doubles the caller provides as `work` to any function below. */
 size_t fivebar_elastic_work_size(void);
@@ -155,6 +156,21 @@ int fivebar_elastic_mass_matrix_batch(size_t n, const double *q, double *Mc, dou
  * Returns FIVEBAR_ELASTIC_OK, or FIVEBAR_ELASTIC_ERR_NULL, FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT, FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT. */
 int fivebar_elastic_energy(const double *q, const double *dq, double *energy, double *work);
 int fivebar_elastic_energy_batch(size_t n, const double *q, const double *dq, double *energy, double *work, size_t *failed);
+
+
+/* Fixed-step simulation (RK4) in C. The state integrated is the independent coordinates and their
+ * rates; every stage assembles the tree state from them (closure exact, no drift) and evaluates the
+ * method. tau holds n_tau rows of FIVEBAR_ELASTIC_NU torques: 1 (constant) or n_steps (one per step, held during
+ * the step). f_ext: NULL or one load for the whole run. The tree state (q, dq) is recorded at steps
+ * 0, record_every, 2 record_every, ... n_steps: q_out and dq_out hold n_steps / record_every + 1 rows of
+ * FIVEBAR_ELASTIC_NQ. work: FIVEBAR_ELASTIC_SIMULATE_WORK_SIZE doubles. On failure *failed_step is the step whose evaluation
+ * failed (the rows recorded before it are written). Returns FIVEBAR_ELASTIC_OK, FIVEBAR_ELASTIC_ERR_ARGUMENT (dt <= 0,
+ * record_every = 0, n_tau neither 1 nor n_steps) or the status of the failing evaluation. */
+#define FIVEBAR_ELASTIC_SIMULATE_WORK_SIZE (FIVEBAR_ELASTIC_WORK_SIZE + 12 * FIVEBAR_ELASTIC_NI + 3 * FIVEBAR_ELASTIC_NQ)
+size_t fivebar_elastic_simulate_work_size(void);
+int fivebar_elastic_simulate_lda(size_t n_steps, double dt, const double *q_ind0, const double *dq_ind0,
+    const double *tau, size_t n_tau, const double *f_ext, size_t record_every, double *q_out, double *dq_out,
+    double *work, size_t *failed_step);
 
 #ifdef __cplusplus
 }

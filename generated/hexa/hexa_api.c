@@ -18,6 +18,7 @@ const char *hexa_status_string(int status) {
     case HEXA_ERR_NO_ASSEMBLY: return "the closure has no solution for these independent coordinates";
     case HEXA_ERR_CLOSURE: return "the accelerations violate the closure constraint";
     case HEXA_ERR_NONFINITE_OUTPUT: return "a result is NaN or infinite";
+    case HEXA_ERR_ARGUMENT: return "an argument is out of range (a step that is not positive, a count of zero)";
     default: return "unknown status";
   }
 }

@@ -79,6 +79,7 @@ extern "C" {
 #define HEXA_ELASTIC_ERR_NO_ASSEMBLY 4 /* the closure has no solution for these independent coordinates */
 #define HEXA_ELASTIC_ERR_CLOSURE 5 /* the accelerations violate the closure constraint */
 #define HEXA_ELASTIC_ERR_NONFINITE_OUTPUT 6 /* a result is NaN or infinite */
+#define HEXA_ELASTIC_ERR_ARGUMENT 7 /* an argument is out of range (a step that is not positive, a count of zero) */
 
 /* Number of doubles the caller provides as `work` to any function below. */
 size_t hexa_elastic_work_size(void);
@@ -160,6 +161,21 @@ int hexa_elastic_mass_matrix_batch(size_t n, const double *q, double *Mc, double
  * Returns HEXA_ELASTIC_OK, or HEXA_ELASTIC_ERR_NULL, HEXA_ELASTIC_ERR_NONFINITE_INPUT, HEXA_ELASTIC_ERR_NONFINITE_OUTPUT. */
 int hexa_elastic_energy(const double *q, const double *dq, double *energy, double *work);
 int hexa_elastic_energy_batch(size_t n, const double *q, const double *dq, double *energy, double *work, size_t *failed);
+
+
+/* Fixed-step simulation (RK4) in C. The state integrated is the independent coordinates and their
+ * rates; every stage assembles the tree state from them (closure exact, no drift) and evaluates the
+ * method. tau holds n_tau rows of HEXA_ELASTIC_NU torques: 1 (constant) or n_steps (one per step, held during
+ * the step). f_ext: NULL or one load for the whole run. The tree state (q, dq) is recorded at steps
+ * 0, record_every, 2 record_every, ... n_steps: q_out and dq_out hold n_steps / record_every + 1 rows of
+ * HEXA_ELASTIC_NQ. work: HEXA_ELASTIC_SIMULATE_WORK_SIZE doubles. On failure *failed_step is the step whose evaluation
+ * failed (the rows recorded before it are written). Returns HEXA_ELASTIC_OK, HEXA_ELASTIC_ERR_ARGUMENT (dt <= 0,
+ * record_every = 0, n_tau neither 1 nor n_steps) or the status of the failing evaluation. */
+#define HEXA_ELASTIC_SIMULATE_WORK_SIZE (HEXA_ELASTIC_WORK_SIZE + 12 * HEXA_ELASTIC_NI + 3 * HEXA_ELASTIC_NQ)
+size_t hexa_elastic_simulate_work_size(void);
+int hexa_elastic_simulate_lda(size_t n_steps, double dt, const double *q_ind0, const double *dq_ind0,
+    const double *tau, size_t n_tau, const double *f_ext, size_t record_every, double *q_out, double *dq_out,
+    double *work, size_t *failed_step);
 
 #ifdef __cplusplus
 }

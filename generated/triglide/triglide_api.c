@@ -18,6 +18,7 @@ const char *triglide_status_string(int status) {
     case TRIGLIDE_ERR_NO_ASSEMBLY: return "the closure has no solution for these independent coordinates";
     case TRIGLIDE_ERR_CLOSURE: return "the accelerations violate the closure constraint";
     case TRIGLIDE_ERR_NONFINITE_OUTPUT: return "a result is NaN or infinite";
+    case TRIGLIDE_ERR_ARGUMENT: return "an argument is out of range (a step that is not positive, a count of zero)";
     default: return "unknown status";
   }
 }

@@ -33,6 +33,7 @@ STATUSES = [
     ("ERR_NO_ASSEMBLY", 4, "the closure has no solution for these independent coordinates"),
     ("ERR_CLOSURE", 5, "the accelerations violate the closure constraint"),
     ("ERR_NONFINITE_OUTPUT", 6, "a result is NaN or infinite"),
+    ("ERR_ARGUMENT", 7, "an argument is out of range (a step that is not positive, a count of zero)"),
 ]
 # Inputs a caller may pass as NULL, with the C expression used instead.
 OPTIONAL_INPUTS = {"f_ext": "zero"}
@@ -173,6 +174,8 @@ def describe(recipe: Recipe, sm: SymbolicModel) -> dict[str, Any]:
                        for s in recipe.specs],
         "statuses": [{"name": n, "code": c, "doc": d} for n, c, d in STATUSES],
         "functions": functions, "work_size": max(f["work"] for f in functions),
+        "independent_index": [mech.coordinates.index(n) for n in mech.independent],
+        "simulate": ["lda"] if "lda" in sm.methods else [],
     }
 
 
@@ -195,6 +198,8 @@ def render(desc: dict[str, Any]) -> dict[str, str]:
         f"{name}_internal.h": env.get_template("internal.h.j2").render(**desc),
         f"{name}_api.c": env.get_template("api.c.j2").render(**desc),
     }
+    if desc["simulate"]:
+        files[f"{name}_simulate.c"] = env.get_template("simulate.c.j2").render(**desc)
     kernel = env.get_template("kernel.c.j2")
     for f in desc["functions"]:
         files[f"{name}_{f['name']}.c"] = kernel.render(f=f, **desc)

@@ -9,7 +9,9 @@ or the reason.
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +20,19 @@ import numpy as np
 from . import build as _build
 from .errors import AssemblyError, StatusError
 from .recipe import Recipe, load_recipe
+
+
+@dataclass
+class SimulationResult:
+    """A recorded run: times (s) and tree states (rows = recorded times)."""
+
+    method: str
+    dt: float
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    closure_error: np.ndarray
+
 
 _STATUS_NONFINITE_INPUT = 2
 _STATUS_NO_ASSEMBLY = 4
@@ -195,6 +210,67 @@ class Mechanism:
                                             "F_EXT": None if FE is None else FE[k],
                                             **({"DDQ_LAGGED": extra[0][k]} if extra else {})}, k)
         return (ddq, fc) if return_forces else ddq
+
+    def simulate(self, method: str, q0: Any, dq0: Any, tau: Any, t_end: float, dt: float, integrator: str = "rk4",
+                 record_every: int = 1, baumgarte: Any = None, f_ext: Any = None) -> SimulationResult:
+        """Integrate from the independent state (q0, dq0) for t_end seconds in fixed steps of dt,
+        in one C call. ``tau``: a constant vector of drive torques, or a table with one row per
+        step (held during the step). Records the tree state every ``record_every`` steps."""
+        if method not in self.description["simulate"]:
+            raise NotImplementedError(f"method: simulating {method!r} is not generated yet (have: "
+                                      f"{', '.join(self.description['simulate'])})")
+        if integrator != "rk4":
+            raise NotImplementedError(f"integrator: only 'rk4' is generated yet, not {integrator!r}")
+        if baumgarte is not None:
+            raise ValueError("baumgarte: lda integrates the independent coordinates, the closure holds exactly")
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt: must be a positive number of seconds, got {dt!r}")
+        if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
+            raise ValueError(f"t_end: must be a positive number of seconds (the run starts at 0), got {t_end!r}")
+        if not (isinstance(record_every, int) and record_every >= 1):
+            raise ValueError(f"record_every: must be a whole number >= 1, got {record_every!r}")
+        n = int(round(t_end / dt))
+        if n < 1 or abs(n * dt - t_end) > 1e-9 * max(1.0, t_end):
+            raise ValueError(f"t_end: {t_end} is not a whole number of steps of dt = {dt}")
+        q0, dq0 = _vec(q0, self.ni, "q0"), _vec(dq0, self.ni, "dq0")
+        table = np.ascontiguousarray(tau, dtype=np.float64)
+        if table.shape == (self.nu,):
+            table = table.reshape(1, self.nu)
+        elif table.shape != (n, self.nu):
+            raise ValueError(f"tau: expected {self.nu} torques or a table of shape ({n}, {self.nu}) (one row per "
+                             f"step), got shape {table.shape}")
+        fe = None if f_ext is None else _vec(f_ext, self.nf, "f_ext")
+        n_rec = n // record_every + 1
+        qo, dqo = np.empty((n_rec, self.nq)), np.empty((n_rec, self.nq))
+        work = np.zeros(getattr(self._lib, f"{self.name}_simulate_work_size")())
+        failed = self._ffi.new("size_t *")
+        st = getattr(self._lib, f"{self.name}_simulate_{method}")(
+            n, float(dt), self._p(q0), self._p(dq0), self._p(table), table.shape[0], self._p(fe), record_every,
+            self._p(qo), self._p(dqo), self._p(work), failed)
+        if st:
+            k = int(failed[0])
+            if k == 0 and st in (_STATUS_NONFINITE_INPUT, _STATUS_NO_ASSEMBLY):
+                if st == _STATUS_NO_ASSEMBLY:
+                    raise AssemblyError(f"simulate: the start state q0 = {q0.tolist()} does not assemble")
+                self._raise("simulate", st, {"q0": q0, "dq0": dq0, "tau": table, "f_ext": fe})
+            msg = self._ffi.string(getattr(self._lib, f"{self.name}_status_string")(st)).decode()
+            raise StatusError("simulate", st, f"{msg} at step {k} (t = {k * dt:.6g} s)"
+                              + ("; the run diverged or left the workspace" if k > 0 else ""), k)
+        err = np.array([self.closure_error(q) for q in qo])
+        return SimulationResult(method, float(dt), np.arange(n_rec) * record_every * dt, qo, dqo, err)
+
+    def ode(self, method: str, tau: Any, f_ext: Any = None) -> Any:
+        """A right-hand side f(t, y) for scipy.integrate.solve_ivp, y = [q_ind, dq_ind], over the
+        compiled C (assemble, then forward); tau is a constant vector or a function of t."""
+        ind = [self.coordinates.index(n) for n in self.independent]
+        ni = self.ni
+
+        def f(t: float, y: np.ndarray) -> np.ndarray:
+            q, dq = self.assemble(y[:ni], y[ni:])
+            u = tau(t) if callable(tau) else tau
+            return np.concatenate([y[ni:], self.forward(method, q, dq, u, f_ext)[ind]])
+
+        return f
 
     def lag_matrix(self, q: Any, dq: Any, tau: Any, f_ext: Any = None) -> np.ndarray:
         """The matrix A of scdd_lagged's affine map from lagged to new independent accelerations,

@@ -1,0 +1,77 @@
+"""Fixed-step simulation in C (RK4 on the independent coordinates, lda)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import dyncodegen as dc
+from dyncodegen.errors import AssemblyError, StatusError
+
+Q0 = [2.0, 1.1]
+
+
+@pytest.fixture(scope="module")
+def hold(fivebar: dc.runtime.Mechanism) -> np.ndarray:
+    """Torques that hold the start pose against gravity, plus a small push: a smooth run."""
+    q, dq = fivebar.assemble(Q0, [0.0, 0.0])
+    return fivebar.inverse(q, dq, np.zeros(fivebar.nq)) + np.array([0.3, -0.2])
+
+
+def test_rk4_order(fivebar: dc.runtime.Mechanism, hold: np.ndarray) -> None:
+    """Halving the step cuts the error against a fine reference by about 16."""
+    ref = fivebar.simulate("lda", Q0, [0.0, 0.0], hold, 0.3, 1e-5).q[-1]
+    errs = [np.abs(fivebar.simulate("lda", Q0, [0.0, 0.0], hold, 0.3, dt).q[-1] - ref).max()
+            for dt in (4e-3, 2e-3, 1e-3)]
+    ratios = [errs[0] / errs[1], errs[1] / errs[2]]
+    assert all(13 < r < 19 for r in ratios), ratios
+
+
+def test_matches_solve_ivp(fivebar: dc.runtime.Mechanism, hold: np.ndarray) -> None:
+    """scipy's adaptive integrator on Mechanism.ode agrees with the C integrator."""
+    solve_ivp = pytest.importorskip("scipy.integrate").solve_ivp
+    res = fivebar.simulate("lda", Q0, [0.0, 0.0], hold, 0.3, 1e-4, record_every=1000)
+    sol = solve_ivp(fivebar.ode("lda", hold), (0.0, 0.3), np.array(Q0 + [0.0, 0.0]), rtol=1e-12, atol=1e-12,
+                    t_eval=res.t)
+    ind = [fivebar.coordinates.index(n) for n in fivebar.independent]
+    assert np.abs(sol.y[:2].T - res.q[:, ind]).max() < 1e-9
+    assert res.closure_error.max() < 1e-14  # lda integrates the independent coordinates: no drift
+    assert res.t[-1] == pytest.approx(0.3)
+
+
+def test_torque_table_zero_order_hold(fivebar: dc.runtime.Mechanism, hold: np.ndarray) -> None:
+    """A table with the same row every step equals the constant torque; another row differs."""
+    n = 300
+    a = fivebar.simulate("lda", Q0, [0.0, 0.0], hold, 0.03, 1e-4)
+    b = fivebar.simulate("lda", Q0, [0.0, 0.0], np.tile(hold, (n, 1)), 0.03, 1e-4)
+    assert np.array_equal(a.q, b.q)
+    table = np.tile(hold, (n, 1))
+    table[150:] += 1.0
+    c = fivebar.simulate("lda", Q0, [0.0, 0.0], table, 0.03, 1e-4)
+    assert np.array_equal(c.q[:151], a.q[:151]) and not np.allclose(c.q[-1], a.q[-1])
+
+
+def test_inputs_checked(fivebar: dc.runtime.Mechanism, hold: np.ndarray) -> None:
+    sim = fivebar.simulate
+    with pytest.raises(ValueError, match="dt: must be a positive"):
+        sim("lda", Q0, [0, 0], hold, 0.1, 0.0)
+    with pytest.raises(ValueError, match="t_end: must be a positive"):
+        sim("lda", Q0, [0, 0], hold, -0.1, 1e-3)
+    with pytest.raises(ValueError, match="not a whole number of steps"):
+        sim("lda", Q0, [0, 0], hold, 0.10005, 1e-3)
+    with pytest.raises(ValueError, match=r"tau: expected 2 torques or a table of shape \(100, 2\)"):
+        sim("lda", Q0, [0, 0], np.zeros((99, 2)), 0.1, 1e-3)
+    with pytest.raises(ValueError, match="record_every"):
+        sim("lda", Q0, [0, 0], hold, 0.1, 1e-3, record_every=0)
+    with pytest.raises(AssemblyError, match="start state"):
+        sim("lda", [np.pi, 0.0], [0, 0], hold, 0.1, 1e-3)
+    with pytest.raises(NotImplementedError, match="scdd"):
+        sim("scdd", Q0, [0, 0], hold, 0.1, 1e-3)
+
+
+def test_divergent_run_reports_when(fivebar: dc.runtime.Mechanism) -> None:
+    """Falling under gravity with no torque, the five-bar reaches a singular pose: the run stops
+    with the step and time instead of returning NaNs."""
+    with pytest.raises(StatusError, match=r"at step \d+ \(t = [0-9.]+ s\)") as exc:
+        fivebar.simulate("lda", Q0, [0.0, 0.0], [0.3, -0.2], 1.0, 1e-4)
+    assert 0 < exc.value.index < 10000
