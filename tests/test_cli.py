@@ -31,7 +31,7 @@ def test_version() -> None:
     assert "cc:" in out.stdout
 
 
-@pytest.mark.parametrize("sub", ["list", "generate", "build", "bench", "cache"])
+@pytest.mark.parametrize("sub", ["list", "generate", "build", "bench", "cache", "opcount", "simulate"])
 def test_help(sub: str) -> None:
     out = run(sub, "--help")
     assert out.returncode == 0 and "usage: dyncodegen" in out.stdout
@@ -71,3 +71,22 @@ def test_errors_are_one_line(tmp_path: Path) -> None:
     out = run("generate", str(bad))
     assert out.returncode == 1 and "parameters.m1" in out.stderr and "must be >= 0" in out.stderr
     assert run("frobnicate").returncode == 2  # argparse's usage error
+
+
+def test_simulate_writes_the_run(tmp_path: Path) -> None:
+    """The command's .npz (run in chunks for progress) equals one Mechanism.simulate call."""
+    import numpy as np
+
+    import dyncodegen as dc
+
+    out = tmp_path / "run.npz"
+    res = run("simulate", "fivebar", "--t-end", "0.2", "--dt", "1e-4", "--q0", "2.0,1.1", "--record-every", "10",
+              "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    data = np.load(out)
+    m = dc.load("fivebar")
+    q, dq = m.assemble([2.0, 1.1], [0.0, 0.0])
+    ref = m.simulate("lda", [2.0, 1.1], [0.0, 0.0], m.inverse(q, dq, np.zeros(m.nq)), 0.2, 1e-4, record_every=10)
+    assert np.allclose(data["t"], ref.t) and np.array_equal(data["q"], ref.q)
+    bad = run("simulate", "fivebar", "--t-end", "0.2", "--dt", "1e-4", "--q0", "2.0", "--out", str(out))
+    assert bad.returncode == 1 and "--q0: expected 2" in bad.stderr

@@ -91,6 +91,65 @@ def _opcount(args: argparse.Namespace) -> int:
     return 0
 
 
+def _floats(text: str | None, name: str, n: int) -> list[float] | None:
+    """A comma-separated list of n numbers from the command line (None when not given)."""
+    if text is None:
+        return None
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise ValueError(f"--{name}: expected {n} comma-separated numbers, got {text!r}") from None
+    if len(vals) != n:
+        raise ValueError(f"--{name}: expected {n} comma-separated numbers, got {len(vals)}")
+    return vals
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    import time
+
+    import numpy as np
+
+    from .runtime import load
+
+    m = load(args.variant)
+    q0 = _floats(args.q0, "q0", m.ni) or list(m.home)
+    dq0 = _floats(args.dq0, "dq0", m.ni) or [0.0] * m.ni
+    tau = _floats(args.tau, "tau", m.nu)
+    if tau is None:  # the torques that hold the start pose at rest (rigid part)
+        q, dq = m.assemble(q0, [0.0] * m.ni)
+        tau = list(m.inverse(q, dq, np.zeros(m.nq)))
+        print(f"tau (holding the start pose at rest): {', '.join(f'{v:.6g}' for v in tau)}")
+    n = int(round(args.t_end / args.dt))
+    chunks = max(1, min(10, n // max(1, args.record_every)))
+    per = -(-n // chunks)
+    per += (-per) % args.record_every  # chunk boundaries fall on recorded steps
+    ind = [m.coordinates.index(c) for c in m.independent]
+    ts, qs, dqs, errs = [], [], [], []
+    done, t0 = 0, time.perf_counter()
+    while done < n:
+        steps = min(per, n - done)
+        res = m.simulate(args.method, q0, dq0, tau, steps * args.dt, args.dt, record_every=args.record_every)
+        keep = slice(0 if done == 0 else 1, None)
+        ts.append(res.t[keep] + done * args.dt)
+        qs.append(res.q[keep])
+        dqs.append(res.dq[keep])
+        errs.append(res.closure_error[keep])
+        q0, dq0 = list(res.q[-1, ind]), list(res.dq[-1, ind])
+        done += steps
+        if sys.stderr.isatty():
+            print(f"\r  t = {done * args.dt:.4g} / {args.t_end:.4g} s", end="", file=sys.stderr, flush=True)
+    wall = time.perf_counter() - t0
+    if sys.stderr.isatty():
+        print(file=sys.stderr)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(out, t=np.concatenate(ts), q=np.concatenate(qs), dq=np.concatenate(dqs),
+             closure_error=np.concatenate(errs), coordinates=np.array(m.coordinates), method=args.method)
+    print(f"{m.name}: {n} steps of {args.dt:g} s by {args.method} in {wall:.3f} s "
+          f"({args.t_end / wall:.0f}x real time); {sum(len(t) for t in ts)} records in {out}")
+    return 0
+
+
 def _cache(args: argparse.Namespace) -> int:
     from .build import cache_root, clear_cache
 
@@ -140,6 +199,17 @@ def parser() -> argparse.ArgumentParser:
                    help="instead: C size, generation and compile time and ns per state (builds every recipe)")
     s.add_argument("--plot", help="with --timings: write the scaling study's PNG plot here")
     s.set_defaults(func=_opcount)
+    s = sub.add_parser("simulate", help="fixed-step simulation in C (RK4), written to an .npz file")
+    s.add_argument("variant", help="recipe name in gen/ or path to a recipe TOML")
+    s.add_argument("--method", default="lda", help="the method integrated (default lda; the only one so far)")
+    s.add_argument("--t-end", type=float, required=True, help="duration in s")
+    s.add_argument("--dt", type=float, required=True, help="step in s")
+    s.add_argument("--q0", help="independent start coordinates, comma-separated (default: the home pose)")
+    s.add_argument("--dq0", help="independent start rates, comma-separated (default: at rest)")
+    s.add_argument("--tau", help="constant drive torques, comma-separated (default: those holding the start pose)")
+    s.add_argument("--record-every", type=int, default=1, help="record every k steps (default 1)")
+    s.add_argument("--out", required=True, help="the .npz file (t, q, dq, closure_error, coordinates)")
+    s.set_defaults(func=_simulate)
     s = sub.add_parser("cache", help="show or clear the build cache ($DYNCODEGEN_CACHE)")
     s.add_argument("action", choices=["clear", "path"])
     s.set_defaults(func=_cache)
