@@ -19,6 +19,11 @@ from .params import ParamSpec
 from .parts import Body, Joint
 
 N_EK = ParamSpec("n_ek", "-", "count", "number of elastic coordinates per arm (cantilever points)")
+# The lateral elasticity of planar upper arms at the elbow (five-bar, 3-RRR).
+LATERAL_AT_ELBOW = (
+    ParamSpec("c", "N/m", "positive", "lateral stiffness of each upper arm at the elbow"),
+    ParamSpec("d", "N s/m", "nonnegative", "lateral damping of each upper arm at the elbow"),
+)
 
 
 def deflection_names(i: int, n_ek: int) -> list[str]:

@@ -28,11 +28,7 @@ RIGID_PARAMS = (
     ParamSpec("mj", "kg", "nonnegative", "elbow point mass"),
     ParamSpec("g", "m/s^2", "nonnegative", "gravity, along -y"),
 )
-ELASTIC_PARAMS = RIGID_PARAMS + (
-    ParamSpec("c", "N/m", "positive", "lateral stiffness of each upper arm at the elbow"),
-    ParamSpec("d", "N s/m", "nonnegative", "lateral damping of each upper arm at the elbow"),
-    el.N_EK,
-)
+ELASTIC_PARAMS = RIGID_PARAMS + el.LATERAL_AT_ELBOW + (el.N_EK,)
 
 
 def parameters(elastic: bool) -> tuple[ParamSpec, ...]:

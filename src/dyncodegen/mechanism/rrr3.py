@@ -33,10 +33,7 @@ RIGID_PARAMS = (
     ParamSpec("mj", "kg", "nonnegative", "elbow point mass"),
     ParamSpec("g", "m/s^2", "nonnegative", "gravity, along -y"),
 )
-ELASTIC_PARAMS = RIGID_PARAMS + (
-    ParamSpec("c", "N/m", "positive", "lateral stiffness of each upper arm at the elbow"),
-    ParamSpec("d", "N s/m", "nonnegative", "lateral damping of each upper arm at the elbow"),
-)
+ELASTIC_PARAMS = RIGID_PARAMS + el.LATERAL_AT_ELBOW
 ANGLES = (math.pi / 2, math.pi / 2 + 2 * math.pi / 3, math.pi / 2 + 4 * math.pi / 3)
 
 
