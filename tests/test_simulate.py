@@ -1,4 +1,6 @@
-"""Fixed-step simulation in C (RK4 on the independent coordinates, lda)."""
+"""Fixed-step simulation in C: RK4 order, solve_ivp, torque tables, input checks, divergence.
+
+The methods, states, stabilisation, lag closings and the IMEX scheme: test_simulate_methods.py."""
 
 from __future__ import annotations
 
@@ -6,7 +8,7 @@ import numpy as np
 import pytest
 
 import dyncodegen as dc
-from dyncodegen.errors import AssemblyError, StatusError
+from dyncodegen.errors import AssemblyError, SimulationError
 
 Q0 = [2.0, 1.1]
 
@@ -65,13 +67,54 @@ def test_inputs_checked(fivebar: dc.runtime.Mechanism, hold: np.ndarray) -> None
         sim("lda", Q0, [0, 0], hold, 0.1, 1e-3, record_every=0)
     with pytest.raises(AssemblyError, match="start state"):
         sim("lda", [np.pi, 0.0], [0, 0], hold, 0.1, 1e-3)
-    with pytest.raises(NotImplementedError, match="scdd"):
-        sim("scdd", Q0, [0, 0], hold, 0.1, 1e-3)
+    with pytest.raises(ValueError, match="method: 'euler' cannot be simulated"):
+        sim("euler", Q0, [0, 0], hold, 0.1, 1e-3)
+    with pytest.raises(ValueError, match="integrator: expected one of rk4, imex_euler"):
+        sim("lda", Q0, [0, 0], hold, 0.1, 1e-3, integrator="euler")
+    with pytest.raises(ValueError, match="state: lda is simulated on the independent"):
+        sim("lda", Q0, [0, 0], hold, 0.1, 1e-3, state="tree")
+    with pytest.raises(ValueError, match="baumgarte: only scdd on the tree state"):
+        sim("lda", Q0, [0, 0], hold, 0.1, 1e-3, baumgarte=(1.0, 1.0))
+    with pytest.raises(ValueError, match="baumgarte: alpha and beta must be finite"):
+        sim("scdd", Q0, [0, 0], hold, 0.1, 1e-3, baumgarte=(-1.0, 1.0))
+    with pytest.raises(ValueError, match="project: only a tree state"):
+        sim("scdd", Q0, [0, 0], hold, 0.1, 1e-3, state="independent", project=True)
+    with pytest.raises(ValueError, match="integrator: 'imex_euler' integrates the independent"):
+        sim("scdd", Q0, [0, 0], hold, 0.1, 1e-3, integrator="imex_euler", state="tree")
+    with pytest.raises(ValueError, match="lag: expected one of"):
+        sim("scdd_lagged", Q0, [0, 0], hold, 0.1, 1e-3, lag="aitken")
+    with pytest.raises(ValueError, match="lag_relax: must lie in"):
+        sim("scdd_lagged", Q0, [0, 0], hold, 0.1, 1e-3, lag="relaxed", lag_relax=3.0)
+    with pytest.raises(ValueError, match="faithful=True runs without stabilisation"):
+        sim("scdd", Q0, [0, 0], hold, 0.1, 1e-3, faithful=True, baumgarte=(1.0, 1.0))
+    bad = np.tile(hold, (100, 1))
+    bad[40, 1] = np.nan
+    with pytest.raises(ValueError, match="tau: row 40, column 1 is NaN"):
+        sim("lda", Q0, [0, 0], bad, 0.1, 1e-3)
+    with pytest.raises(ValueError, match="q0: contains NaN"):
+        sim("lda", [np.nan, 1.1], [0, 0], hold, 0.1, 1e-3)
+    with pytest.raises(ValueError, match="dq0: expected a vector of length 2"):
+        sim("lda", Q0, [0, 0, 0], hold, 0.1, 1e-3)
 
 
 def test_divergent_run_reports_when(fivebar: dc.runtime.Mechanism) -> None:
     """Falling under gravity with no torque, the five-bar reaches a singular pose: the run stops
-    with the step and time instead of returning NaNs."""
-    with pytest.raises(StatusError, match=r"at step \d+ \(t = [0-9.]+ s\)") as exc:
+    with the step and time instead of returning NaNs, and keeps what it recorded. Up to the stop
+    the run stays accurate: it agrees with a run at half the step to RK4's accuracy."""
+    with pytest.raises(SimulationError, match=r"in step \d+ \(from t = [0-9.]+ s\); last recorded state") as exc:
         fivebar.simulate("lda", Q0, [0.0, 0.0], [0.3, -0.2], 1.0, 1e-4)
-    assert 0 < exc.value.index < 10000
+    err = exc.value
+    assert 0 < err.step < 10000 and err.time == pytest.approx(err.step * 1e-4)
+    part = err.partial
+    assert len(part.t) == err.step and np.all(np.isfinite(part.q))  # rows 0 .. step-1, all finite
+    t_stop = part.t[-1]
+    fine = None
+    try:
+        fine = fivebar.simulate("lda", Q0, [0.0, 0.0], [0.3, -0.2], 1.0, 5e-5, record_every=2)
+    except SimulationError as e2:
+        fine = e2.partial
+    n = min(len(fine.t), len(part.t)) - 1
+    assert fine.t[n] == pytest.approx(part.t[n]) and part.t[n] > 0.9 * t_stop
+    # accuracy holds until close to the pose where the evaluation refuses: compare up to 90 % of it
+    k = int(0.9 * n)
+    assert np.abs(fine.q[:k] - part.q[:k]).max() < 1e-8

@@ -12,10 +12,12 @@ void fivebar_kernel_forward_scdd_pair(const double *const *arg, double *const *r
 void fivebar_kernel_forward_scdd_lagged(const double *const *arg, double *const *res, double *w);
 void fivebar_kernel_forward_scdd_lagged_pair(const double *const *arg, double *const *res, const double *const *arg2,
     double *const *res2, double *w);
+void fivebar_kernel_forward_scdd_stab(const double *const *arg, double *const *res, double *w);
 void fivebar_kernel_inverse(const double *const *arg, double *const *res, double *w);
 void fivebar_kernel_assemble(const double *const *arg, double *const *res, double *w);
 void fivebar_kernel_closure_error(const double *const *arg, double *const *res, double *w);
 void fivebar_kernel_mass_matrix(const double *const *arg, double *const *res, double *w);
+void fivebar_kernel_spring_matrices(const double *const *arg, double *const *res, double *w);
 void fivebar_kernel_energy(const double *const *arg, double *const *res, double *w);
 
 #endif /* FIVEBAR_INTERNAL_H */

@@ -19,6 +19,8 @@ const char *fivebar_elastic_status_string(int status) {
     case FIVEBAR_ELASTIC_ERR_CLOSURE: return "the accelerations violate the closure constraint";
     case FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT: return "a result is NaN or infinite";
     case FIVEBAR_ELASTIC_ERR_ARGUMENT: return "an argument is out of range (a step that is not positive, a count of zero)";
+    case FIVEBAR_ELASTIC_ERR_DIVERGED: return "the simulated state became NaN or infinite: the run diverged";
+    case FIVEBAR_ELASTIC_ERR_NO_CONVERGENCE: return "the lagged loop did not converge within its iteration limit";
     default: return "unknown status";
   }
 }
@@ -292,6 +294,49 @@ int fivebar_elastic_forward_scdd_lagged_batch(size_t n, const double *q, const d
 }
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
+static int fivebar_elastic_forward_scdd_stab_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!fivebar_elastic_cond_ok(res[2], 5)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
+  if (!fivebar_elastic_finite(res[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !fivebar_elastic_finite(res[1], 4)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 6 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 4 * sizeof(double));
+  return FIVEBAR_ELASTIC_OK;
+}
+
+int fivebar_elastic_forward_scdd_stab(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work) {
+  const double *arg[5];
+  double *res[3];
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work) return FIVEBAR_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : fivebar_elastic_zero_f_ext;
+  arg[4] = baumgarte;
+  if (!fivebar_elastic_finite(arg[0], 6) || !fivebar_elastic_finite(arg[1], 6) || !fivebar_elastic_finite(arg[2], 2) || !fivebar_elastic_finite(arg[3], 2) || !fivebar_elastic_finite(arg[4], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 84;
+  res[1] = work + 90;
+  res[2] = work + 94;
+  fivebar_elastic_kernel_forward_scdd_stab(arg, res, work);
+  return fivebar_elastic_forward_scdd_stab_finish(res, ddq, f_cut);
+}
+
+int fivebar_elastic_forward_scdd_stab_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = fivebar_elastic_forward_scdd_stab(q + k * 6, dq + k * 6, tau + k * 2, f_ext ? f_ext + k * 2 : NULL, baumgarte + k * 2, ddq + k * 6, f_cut ? f_cut + k * 4 : NULL, work);
+    if (status != FIVEBAR_ELASTIC_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return FIVEBAR_ELASTIC_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
 static int fivebar_elastic_inverse_finish(double *const *res, double *tau, double *residual) {
   if (!(res[2][0] <= FIVEBAR_ELASTIC_CLOSURE_TOL * res[2][1])) return FIVEBAR_ELASTIC_ERR_CLOSURE;
   if (!fivebar_elastic_cond_ok(res[3], 5)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
@@ -439,6 +484,43 @@ int fivebar_elastic_mass_matrix_batch(size_t n, const double *q, double *Mc, dou
   }
   for (; k < n; ++k) {
     int status = fivebar_elastic_mass_matrix(q + k * 6, Mc + k * 16, work);
+    if (status != FIVEBAR_ELASTIC_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return FIVEBAR_ELASTIC_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int fivebar_elastic_spring_matrices_finish(double *const *res, double *K, double *D) {
+  if (!fivebar_elastic_finite(res[0], 16)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_elastic_finite(res[1], 16)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  memcpy(K, res[0], 16 * sizeof(double));
+  memcpy(D, res[1], 16 * sizeof(double));
+  return FIVEBAR_ELASTIC_OK;
+}
+
+int fivebar_elastic_spring_matrices(const double *q, double *K, double *D, double *work) {
+  const double *arg[1];
+  double *res[2];
+  if (!q || !K || !D || !work) return FIVEBAR_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  if (!fivebar_elastic_finite(arg[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 2;
+  res[1] = work + 18;
+  fivebar_elastic_kernel_spring_matrices(arg, res, work);
+  return fivebar_elastic_spring_matrices_finish(res, K, D);
+}
+
+int fivebar_elastic_spring_matrices_batch(size_t n, const double *q, double *K, double *D, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !K || !D || !work) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = fivebar_elastic_spring_matrices(q + k * 6, K + k * 16, D + k * 16, work);
     if (status != FIVEBAR_ELASTIC_OK) {
       if (failed) *failed = k;
       return status;

@@ -19,6 +19,8 @@ const char *hexa_status_string(int status) {
     case HEXA_ERR_CLOSURE: return "the accelerations violate the closure constraint";
     case HEXA_ERR_NONFINITE_OUTPUT: return "a result is NaN or infinite";
     case HEXA_ERR_ARGUMENT: return "an argument is out of range (a step that is not positive, a count of zero)";
+    case HEXA_ERR_DIVERGED: return "the simulated state became NaN or infinite: the run diverged";
+    case HEXA_ERR_NO_CONVERGENCE: return "the lagged loop did not converge within its iteration limit";
     default: return "unknown status";
   }
 }
@@ -288,6 +290,49 @@ int hexa_forward_scdd_lagged_batch(size_t n, const double *q, const double *dq, 
 }
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
+static int hexa_forward_scdd_stab_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!hexa_cond_ok(res[2], 13)) return HEXA_ERR_SINGULAR;
+  if (!hexa_finite(res[0], 24)) return HEXA_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !hexa_finite(res[1], 18)) return HEXA_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 24 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 18 * sizeof(double));
+  return HEXA_OK;
+}
+
+int hexa_forward_scdd_stab(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work) {
+  const double *arg[5];
+  double *res[3];
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work) return HEXA_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : hexa_zero_f_ext;
+  arg[4] = baumgarte;
+  if (!hexa_finite(arg[0], 24) || !hexa_finite(arg[1], 24) || !hexa_finite(arg[2], 6) || !hexa_finite(arg[3], 6) || !hexa_finite(arg[4], 2)) return HEXA_ERR_NONFINITE_INPUT;
+  res[0] = work + 606;
+  res[1] = work + 630;
+  res[2] = work + 648;
+  hexa_kernel_forward_scdd_stab(arg, res, work);
+  return hexa_forward_scdd_stab_finish(res, ddq, f_cut);
+}
+
+int hexa_forward_scdd_stab_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work) {
+    if (failed) *failed = 0;
+    return HEXA_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = hexa_forward_scdd_stab(q + k * 24, dq + k * 24, tau + k * 6, f_ext ? f_ext + k * 6 : NULL, baumgarte + k * 2, ddq + k * 24, f_cut ? f_cut + k * 18 : NULL, work);
+    if (status != HEXA_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return HEXA_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
 static int hexa_inverse_finish(double *const *res, double *tau) {
   if (!(res[2][0] <= HEXA_CLOSURE_TOL * res[2][1])) return HEXA_ERR_CLOSURE;
   if (!hexa_cond_ok(res[3], 7)) return HEXA_ERR_SINGULAR;
@@ -433,6 +478,43 @@ int hexa_mass_matrix_batch(size_t n, const double *q, double *Mc, double *work, 
   }
   for (; k < n; ++k) {
     int status = hexa_mass_matrix(q + k * 24, Mc + k * 36, work);
+    if (status != HEXA_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return HEXA_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int hexa_spring_matrices_finish(double *const *res, double *K, double *D) {
+  if (!hexa_finite(res[0], 36)) return HEXA_ERR_NONFINITE_OUTPUT;
+  if (!hexa_finite(res[1], 36)) return HEXA_ERR_NONFINITE_OUTPUT;
+  memcpy(K, res[0], 36 * sizeof(double));
+  memcpy(D, res[1], 36 * sizeof(double));
+  return HEXA_OK;
+}
+
+int hexa_spring_matrices(const double *q, double *K, double *D, double *work) {
+  const double *arg[1];
+  double *res[2];
+  if (!q || !K || !D || !work) return HEXA_ERR_NULL;
+  arg[0] = q;
+  if (!hexa_finite(arg[0], 24)) return HEXA_ERR_NONFINITE_INPUT;
+  res[0] = work + 1;
+  res[1] = work + 37;
+  hexa_kernel_spring_matrices(arg, res, work);
+  return hexa_spring_matrices_finish(res, K, D);
+}
+
+int hexa_spring_matrices_batch(size_t n, const double *q, double *K, double *D, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !K || !D || !work) {
+    if (failed) *failed = 0;
+    return HEXA_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = hexa_spring_matrices(q + k * 24, K + k * 36, D + k * 36, work);
     if (status != HEXA_OK) {
       if (failed) *failed = k;
       return status;

@@ -11,10 +11,12 @@ void hexa_kernel_forward_scdd_pair(const double *const *arg, double *const *res,
 void hexa_kernel_forward_scdd_lagged(const double *const *arg, double *const *res, double *w);
 void hexa_kernel_forward_scdd_lagged_pair(const double *const *arg, double *const *res, const double *const *arg2,
     double *const *res2, double *w);
+void hexa_kernel_forward_scdd_stab(const double *const *arg, double *const *res, double *w);
 void hexa_kernel_inverse(const double *const *arg, double *const *res, double *w);
 void hexa_kernel_assemble(const double *const *arg, double *const *res, double *w);
 void hexa_kernel_closure_error(const double *const *arg, double *const *res, double *w);
 void hexa_kernel_mass_matrix(const double *const *arg, double *const *res, double *w);
+void hexa_kernel_spring_matrices(const double *const *arg, double *const *res, double *w);
 void hexa_kernel_energy(const double *const *arg, double *const *res, double *w);
 
 #endif /* HEXA_INTERNAL_H */

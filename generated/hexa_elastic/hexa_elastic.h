@@ -80,6 +80,8 @@ extern "C" {
 #define HEXA_ELASTIC_ERR_CLOSURE 5 /* the accelerations violate the closure constraint */
 #define HEXA_ELASTIC_ERR_NONFINITE_OUTPUT 6 /* a result is NaN or infinite */
 #define HEXA_ELASTIC_ERR_ARGUMENT 7 /* an argument is out of range (a step that is not positive, a count of zero) */
+#define HEXA_ELASTIC_ERR_DIVERGED 8 /* the simulated state became NaN or infinite: the run diverged */
+#define HEXA_ELASTIC_ERR_NO_CONVERGENCE 9 /* the lagged loop did not converge within its iteration limit */
 
 /* Number of doubles the caller provides as `work` to any function below. */
 size_t hexa_elastic_work_size(void);
@@ -120,6 +122,18 @@ int hexa_elastic_forward_scdd_batch(size_t n, const double *q, const double *dq,
 int hexa_elastic_forward_scdd_lagged(const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work);
 int hexa_elastic_forward_scdd_lagged_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work, size_t *failed);
 
+/* exact SCDD with Baumgarte stabilisation c'' + 2 alpha c' + beta^2 c = 0 of the chain ends' closure.
+ *   q         [HEXA_ELASTIC_NQ] in   tree coordinates
+ *   dq        [HEXA_ELASTIC_NQ] in   tree coordinate rates
+ *   tau       [HEXA_ELASTIC_NU] in   drive torques/forces on the actuated coordinates
+ *   f_ext     [HEXA_ELASTIC_NF] in   external force on the end effector/platform (NULL: none, zeros)
+ *   baumgarte [2] in   Baumgarte gains [alpha, beta] in 1/s
+ *   ddq       [HEXA_ELASTIC_NQ] out  tree accelerations
+ *   f_cut     [HEXA_ELASTIC_NCUT] out  force each chain exerts on the end effector, stacked (NULL: not wanted)
+ * Returns HEXA_ELASTIC_OK, or HEXA_ELASTIC_ERR_NULL, HEXA_ELASTIC_ERR_NONFINITE_INPUT, HEXA_ELASTIC_ERR_SINGULAR, HEXA_ELASTIC_ERR_NONFINITE_OUTPUT. */
+int hexa_elastic_forward_scdd_stab(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work);
+int hexa_elastic_forward_scdd_stab_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work, size_t *failed);
+
 /* inverse dynamics of the closed mechanism.
  *   q         [HEXA_ELASTIC_NQ] in   tree coordinates
  *   dq        [HEXA_ELASTIC_NQ] in   tree coordinate rates
@@ -154,6 +168,14 @@ int hexa_elastic_closure_error_batch(size_t n, const double *q, double *err, dou
 int hexa_elastic_mass_matrix(const double *q, double *Mc, double *work);
 int hexa_elastic_mass_matrix_batch(size_t n, const double *q, double *Mc, double *work, size_t *failed);
 
+/* stiffness and damping on the independent coordinates (the IMEX integrator's implicit part).
+ *   q         [HEXA_ELASTIC_NQ] in   tree coordinates
+ *   K         [144] out  stiffness on the independent coordinates, column-major
+ *   D         [144] out  damping on the independent coordinates, column-major
+ * Returns HEXA_ELASTIC_OK, or HEXA_ELASTIC_ERR_NULL, HEXA_ELASTIC_ERR_NONFINITE_INPUT, HEXA_ELASTIC_ERR_NONFINITE_OUTPUT. */
+int hexa_elastic_spring_matrices(const double *q, double *K, double *D, double *work);
+int hexa_elastic_spring_matrices_batch(size_t n, const double *q, double *K, double *D, double *work, size_t *failed);
+
 /* energy.
  *   q         [HEXA_ELASTIC_NQ] in   tree coordinates
  *   dq        [HEXA_ELASTIC_NQ] in   tree coordinate rates
@@ -163,19 +185,68 @@ int hexa_elastic_energy(const double *q, const double *dq, double *energy, doubl
 int hexa_elastic_energy_batch(size_t n, const double *q, const double *dq, double *energy, double *work, size_t *failed);
 
 
-/* Fixed-step simulation (RK4) in C. The state integrated is the independent coordinates and their
- * rates; every stage assembles the tree state from them (closure exact, no drift) and evaluates the
- * method. tau holds n_tau rows of HEXA_ELASTIC_NU torques: 1 (constant) or n_steps (one per step, held during
- * the step). f_ext: NULL or one load for the whole run. The tree state (q, dq) is recorded at steps
- * 0, record_every, 2 record_every, ... n_steps: q_out and dq_out hold n_steps / record_every + 1 rows of
- * HEXA_ELASTIC_NQ. work: HEXA_ELASTIC_SIMULATE_WORK_SIZE doubles. On failure *failed_step is the step whose evaluation
- * failed (the rows recorded before it are written). Returns HEXA_ELASTIC_OK, HEXA_ELASTIC_ERR_ARGUMENT (dt <= 0,
- * record_every = 0, n_tau neither 1 nor n_steps) or the status of the failing evaluation. */
-#define HEXA_ELASTIC_SIMULATE_WORK_SIZE (HEXA_ELASTIC_WORK_SIZE + 12 * HEXA_ELASTIC_NI + 3 * HEXA_ELASTIC_NQ)
+/* Fixed-step simulation in C: one call advances n_steps steps of dt seconds.
+ *
+ * State (opt->state): HEXA_ELASTIC_STATE_INDEPENDENT integrates the independent coordinates and their rates
+ * and assembles the tree from them at every evaluation (the closure holds exactly, no drift);
+ * HEXA_ELASTIC_STATE_TREE integrates every tree coordinate, the chains as separate states, the way the
+ * chapter does: the closure then drifts at the integrator's accuracy unless opt->baumgarte = {alpha,
+ * beta} (1/s; scdd only) replaces c'' = 0 by c'' + 2 alpha c' + beta^2 c = 0, or opt->project = 1
+ * re-assembles the tree from its independent coordinates after every step.
+ * Integrators (opt->integrator): HEXA_ELASTIC_SIM_RK4 (classical, 4th order) or HEXA_ELASTIC_SIM_IMEX_EULER
+ * (independent state only, 1st order: the constant spring and damper forces implicit, the rest
+ * explicit, so a stiff elastic model stays stable at any step; one mass-matrix solve per step).
+ * scdd_lagged closes its loop as opt->lag says: HEXA_ELASTIC_LAG_PREVIOUS (the previous evaluation's
+ * independent accelerations; the first from the exact method at the start), HEXA_ELASTIC_LAG_FIXED_POINT
+ * and HEXA_ELASTIC_LAG_RELAXED (iterate x <- x + w (g(x) - x), w = 1 or opt->lag_relax, until the change is
+ * below opt->lag_tol relative to 1 + |g(x)|, at most opt->lag_max_iter passes, else
+ * HEXA_ELASTIC_ERR_NO_CONVERGENCE) or HEXA_ELASTIC_LAG_NEWTON (g is affine: NI + 1 passes give its matrix A, then
+ * x = (I - A)^-1 (g(x0) - A x0) and one more pass).
+ *
+ * Inputs: q_ind0, dq_ind0 the independent start state (assembled here); tau holds n_tau rows of
+ * HEXA_ELASTIC_NU torques: 1 (constant) or n_steps (one per step, held during the step); f_ext NULL or one
+ * load for the whole run. Outputs at steps 0, record_every, 2 record_every, ... <= n_steps
+ * (n_steps / record_every + 1 rows): q_out, dq_out the tree state (HEXA_ELASTIC_NQ per row); f_out (NULL:
+ * not wanted) the cut forces (HEXA_ELASTIC_NCUT per row); lag_out (NULL: not wanted) 2 per row: the lagged
+ * loop's passes and its last relative change (0, 0 for other methods). work: HEXA_ELASTIC_SIMULATE_WORK_SIZE
+ * doubles. On failure *failed_step is the step being taken (rows recorded before it are written).
+ * Returns HEXA_ELASTIC_OK, HEXA_ELASTIC_ERR_ARGUMENT (dt <= 0, record_every = 0, n_tau neither 1 nor n_steps, an
+ * option out of range or not available for this state), HEXA_ELASTIC_ERR_DIVERGED (the state became
+ * non-finite), or the status of the failing evaluation. */
+#define HEXA_ELASTIC_SIMULATE_WORK_SIZE (HEXA_ELASTIC_WORK_SIZE + 15 * HEXA_ELASTIC_NQ + 6 * HEXA_ELASTIC_NI + 4 * HEXA_ELASTIC_NI * HEXA_ELASTIC_NI + 4)
+#define HEXA_ELASTIC_SIM_LDA 0
+#define HEXA_ELASTIC_SIM_SCDD 1
+#define HEXA_ELASTIC_SIM_SCDD_LAGGED 2
+#define HEXA_ELASTIC_SIM_RK4 0
+#define HEXA_ELASTIC_SIM_IMEX_EULER 1
+#define HEXA_ELASTIC_LAG_PREVIOUS 0
+#define HEXA_ELASTIC_LAG_FIXED_POINT 1
+#define HEXA_ELASTIC_LAG_RELAXED 2
+#define HEXA_ELASTIC_LAG_NEWTON 3
+#define HEXA_ELASTIC_STATE_INDEPENDENT 0
+#define HEXA_ELASTIC_STATE_TREE 1
+
+typedef struct {
+  int method;          /* HEXA_ELASTIC_SIM_LDA, ... */
+  int state;           /* HEXA_ELASTIC_STATE_INDEPENDENT or HEXA_ELASTIC_STATE_TREE */
+  int integrator;      /* HEXA_ELASTIC_SIM_RK4 or HEXA_ELASTIC_SIM_IMEX_EULER */
+  double baumgarte[2]; /* alpha, beta in 1/s; {0, 0}: none */
+  int project;         /* 1: back onto the closure after every step (tree state) */
+  int lag;             /* HEXA_ELASTIC_LAG_PREVIOUS, ... (scdd_lagged) */
+  int lag_max_iter;    /* passes allowed per evaluation (fixed point, relaxed) */
+  double lag_tol;      /* relative change at which the iteration stops */
+  double lag_relax;    /* w in (0, 2] of HEXA_ELASTIC_LAG_RELAXED */
+  int resume;          /* 1: continue from the state the previous call left in the same work array
+                          (q_ind0, dq_ind0 ignored; same state, method and integrator) */
+} hexa_elastic_sim_options;
+
 size_t hexa_elastic_simulate_work_size(void);
-int hexa_elastic_simulate_lda(size_t n_steps, double dt, const double *q_ind0, const double *dq_ind0,
-    const double *tau, size_t n_tau, const double *f_ext, size_t record_every, double *q_out, double *dq_out,
-    double *work, size_t *failed_step);
+/* Defaults: the first generated method, independent state, RK4, no stabilisation, previous-lag,
+ * 50 passes, tolerance 1e-12, relaxation 0.5. */
+void hexa_elastic_sim_options_default(hexa_elastic_sim_options *opt);
+int hexa_elastic_simulate(const hexa_elastic_sim_options *opt, size_t n_steps, double dt, const double *q_ind0,
+    const double *dq_ind0, const double *tau, size_t n_tau, const double *f_ext, size_t record_every,
+    double *q_out, double *dq_out, double *f_out, double *lag_out, double *work, size_t *failed_step);
 
 #ifdef __cplusplus
 }

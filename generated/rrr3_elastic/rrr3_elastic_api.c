@@ -19,6 +19,8 @@ const char *rrr3_elastic_status_string(int status) {
     case RRR3_ELASTIC_ERR_CLOSURE: return "the accelerations violate the closure constraint";
     case RRR3_ELASTIC_ERR_NONFINITE_OUTPUT: return "a result is NaN or infinite";
     case RRR3_ELASTIC_ERR_ARGUMENT: return "an argument is out of range (a step that is not positive, a count of zero)";
+    case RRR3_ELASTIC_ERR_DIVERGED: return "the simulated state became NaN or infinite: the run diverged";
+    case RRR3_ELASTIC_ERR_NO_CONVERGENCE: return "the lagged loop did not converge within its iteration limit";
     default: return "unknown status";
   }
 }
@@ -292,6 +294,49 @@ int rrr3_elastic_forward_scdd_lagged_batch(size_t n, const double *q, const doub
 }
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
+static int rrr3_elastic_forward_scdd_stab_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!rrr3_elastic_cond_ok(res[2], 7)) return RRR3_ELASTIC_ERR_SINGULAR;
+  if (!rrr3_elastic_finite(res[0], 12)) return RRR3_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !rrr3_elastic_finite(res[1], 6)) return RRR3_ELASTIC_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 12 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 6 * sizeof(double));
+  return RRR3_ELASTIC_OK;
+}
+
+int rrr3_elastic_forward_scdd_stab(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work) {
+  const double *arg[5];
+  double *res[3];
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work) return RRR3_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : rrr3_elastic_zero_f_ext;
+  arg[4] = baumgarte;
+  if (!rrr3_elastic_finite(arg[0], 12) || !rrr3_elastic_finite(arg[1], 12) || !rrr3_elastic_finite(arg[2], 3) || !rrr3_elastic_finite(arg[3], 3) || !rrr3_elastic_finite(arg[4], 2)) return RRR3_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 150;
+  res[1] = work + 162;
+  res[2] = work + 168;
+  rrr3_elastic_kernel_forward_scdd_stab(arg, res, work);
+  return rrr3_elastic_forward_scdd_stab_finish(res, ddq, f_cut);
+}
+
+int rrr3_elastic_forward_scdd_stab_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work) {
+    if (failed) *failed = 0;
+    return RRR3_ELASTIC_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = rrr3_elastic_forward_scdd_stab(q + k * 12, dq + k * 12, tau + k * 3, f_ext ? f_ext + k * 3 : NULL, baumgarte + k * 2, ddq + k * 12, f_cut ? f_cut + k * 6 : NULL, work);
+    if (status != RRR3_ELASTIC_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return RRR3_ELASTIC_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
 static int rrr3_elastic_inverse_finish(double *const *res, double *tau, double *residual) {
   if (!(res[2][0] <= RRR3_ELASTIC_CLOSURE_TOL * res[2][1])) return RRR3_ELASTIC_ERR_CLOSURE;
   if (!rrr3_elastic_cond_ok(res[3], 4)) return RRR3_ELASTIC_ERR_SINGULAR;
@@ -439,6 +484,43 @@ int rrr3_elastic_mass_matrix_batch(size_t n, const double *q, double *Mc, double
   }
   for (; k < n; ++k) {
     int status = rrr3_elastic_mass_matrix(q + k * 12, Mc + k * 36, work);
+    if (status != RRR3_ELASTIC_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return RRR3_ELASTIC_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int rrr3_elastic_spring_matrices_finish(double *const *res, double *K, double *D) {
+  if (!rrr3_elastic_finite(res[0], 36)) return RRR3_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!rrr3_elastic_finite(res[1], 36)) return RRR3_ELASTIC_ERR_NONFINITE_OUTPUT;
+  memcpy(K, res[0], 36 * sizeof(double));
+  memcpy(D, res[1], 36 * sizeof(double));
+  return RRR3_ELASTIC_OK;
+}
+
+int rrr3_elastic_spring_matrices(const double *q, double *K, double *D, double *work) {
+  const double *arg[1];
+  double *res[2];
+  if (!q || !K || !D || !work) return RRR3_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  if (!rrr3_elastic_finite(arg[0], 12)) return RRR3_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 2;
+  res[1] = work + 38;
+  rrr3_elastic_kernel_spring_matrices(arg, res, work);
+  return rrr3_elastic_spring_matrices_finish(res, K, D);
+}
+
+int rrr3_elastic_spring_matrices_batch(size_t n, const double *q, double *K, double *D, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !K || !D || !work) {
+    if (failed) *failed = 0;
+    return RRR3_ELASTIC_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = rrr3_elastic_spring_matrices(q + k * 12, K + k * 36, D + k * 36, work);
     if (status != RRR3_ELASTIC_OK) {
       if (failed) *failed = k;
       return status;

@@ -12,10 +12,12 @@ void rrr3_elastic_kernel_forward_scdd_pair(const double *const *arg, double *con
 void rrr3_elastic_kernel_forward_scdd_lagged(const double *const *arg, double *const *res, double *w);
 void rrr3_elastic_kernel_forward_scdd_lagged_pair(const double *const *arg, double *const *res, const double *const *arg2,
     double *const *res2, double *w);
+void rrr3_elastic_kernel_forward_scdd_stab(const double *const *arg, double *const *res, double *w);
 void rrr3_elastic_kernel_inverse(const double *const *arg, double *const *res, double *w);
 void rrr3_elastic_kernel_assemble(const double *const *arg, double *const *res, double *w);
 void rrr3_elastic_kernel_closure_error(const double *const *arg, double *const *res, double *w);
 void rrr3_elastic_kernel_mass_matrix(const double *const *arg, double *const *res, double *w);
+void rrr3_elastic_kernel_spring_matrices(const double *const *arg, double *const *res, double *w);
 void rrr3_elastic_kernel_energy(const double *const *arg, double *const *res, double *w);
 
 #endif /* RRR3_ELASTIC_INTERNAL_H */

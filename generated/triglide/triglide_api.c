@@ -19,6 +19,8 @@ const char *triglide_status_string(int status) {
     case TRIGLIDE_ERR_CLOSURE: return "the accelerations violate the closure constraint";
     case TRIGLIDE_ERR_NONFINITE_OUTPUT: return "a result is NaN or infinite";
     case TRIGLIDE_ERR_ARGUMENT: return "an argument is out of range (a step that is not positive, a count of zero)";
+    case TRIGLIDE_ERR_DIVERGED: return "the simulated state became NaN or infinite: the run diverged";
+    case TRIGLIDE_ERR_NO_CONVERGENCE: return "the lagged loop did not converge within its iteration limit";
     default: return "unknown status";
   }
 }
@@ -292,6 +294,49 @@ int triglide_forward_scdd_lagged_batch(size_t n, const double *q, const double *
 }
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
+static int triglide_forward_scdd_stab_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!triglide_cond_ok(res[2], 7)) return TRIGLIDE_ERR_SINGULAR;
+  if (!triglide_finite(res[0], 12)) return TRIGLIDE_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !triglide_finite(res[1], 9)) return TRIGLIDE_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 12 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 9 * sizeof(double));
+  return TRIGLIDE_OK;
+}
+
+int triglide_forward_scdd_stab(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work) {
+  const double *arg[5];
+  double *res[3];
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work) return TRIGLIDE_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : triglide_zero_f_ext;
+  arg[4] = baumgarte;
+  if (!triglide_finite(arg[0], 12) || !triglide_finite(arg[1], 12) || !triglide_finite(arg[2], 3) || !triglide_finite(arg[3], 3) || !triglide_finite(arg[4], 2)) return TRIGLIDE_ERR_NONFINITE_INPUT;
+  res[0] = work + 171;
+  res[1] = work + 183;
+  res[2] = work + 192;
+  triglide_kernel_forward_scdd_stab(arg, res, work);
+  return triglide_forward_scdd_stab_finish(res, ddq, f_cut);
+}
+
+int triglide_forward_scdd_stab_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work) {
+    if (failed) *failed = 0;
+    return TRIGLIDE_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = triglide_forward_scdd_stab(q + k * 12, dq + k * 12, tau + k * 3, f_ext ? f_ext + k * 3 : NULL, baumgarte + k * 2, ddq + k * 12, f_cut ? f_cut + k * 9 : NULL, work);
+    if (status != TRIGLIDE_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return TRIGLIDE_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
 static int triglide_inverse_finish(double *const *res, double *tau) {
   if (!(res[2][0] <= TRIGLIDE_CLOSURE_TOL * res[2][1])) return TRIGLIDE_ERR_CLOSURE;
   if (!triglide_cond_ok(res[3], 4)) return TRIGLIDE_ERR_SINGULAR;
@@ -437,6 +482,43 @@ int triglide_mass_matrix_batch(size_t n, const double *q, double *Mc, double *wo
   }
   for (; k < n; ++k) {
     int status = triglide_mass_matrix(q + k * 12, Mc + k * 9, work);
+    if (status != TRIGLIDE_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return TRIGLIDE_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int triglide_spring_matrices_finish(double *const *res, double *K, double *D) {
+  if (!triglide_finite(res[0], 9)) return TRIGLIDE_ERR_NONFINITE_OUTPUT;
+  if (!triglide_finite(res[1], 9)) return TRIGLIDE_ERR_NONFINITE_OUTPUT;
+  memcpy(K, res[0], 9 * sizeof(double));
+  memcpy(D, res[1], 9 * sizeof(double));
+  return TRIGLIDE_OK;
+}
+
+int triglide_spring_matrices(const double *q, double *K, double *D, double *work) {
+  const double *arg[1];
+  double *res[2];
+  if (!q || !K || !D || !work) return TRIGLIDE_ERR_NULL;
+  arg[0] = q;
+  if (!triglide_finite(arg[0], 12)) return TRIGLIDE_ERR_NONFINITE_INPUT;
+  res[0] = work + 1;
+  res[1] = work + 10;
+  triglide_kernel_spring_matrices(arg, res, work);
+  return triglide_spring_matrices_finish(res, K, D);
+}
+
+int triglide_spring_matrices_batch(size_t n, const double *q, double *K, double *D, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !K || !D || !work) {
+    if (failed) *failed = 0;
+    return TRIGLIDE_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = triglide_spring_matrices(q + k * 12, K + k * 9, D + k * 9, work);
     if (status != TRIGLIDE_OK) {
       if (failed) *failed = k;
       return status;

@@ -1,8 +1,9 @@
-"""The ``dyncodegen`` command: list, generate, build, bench, cache."""
+"""The ``dyncodegen`` command: list, generate, build, bench, opcount, simulate, verify, lag-study, cache."""
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -119,34 +120,35 @@ def _simulate(args: argparse.Namespace) -> int:
         q, dq = m.assemble(q0, [0.0] * m.ni)
         tau = list(m.inverse(q, dq, np.zeros(m.nq)))
         print(f"tau (holding the start pose at rest): {', '.join(f'{v:.6g}' for v in tau)}")
-    n = int(round(args.t_end / args.dt))
-    chunks = max(1, min(10, n // max(1, args.record_every)))
-    per = -(-n // chunks)
-    per += (-per) % args.record_every  # chunk boundaries fall on recorded steps
-    ind = [m.coordinates.index(c) for c in m.independent]
-    ts, qs, dqs, errs = [], [], [], []
-    done, t0 = 0, time.perf_counter()
-    while done < n:
-        steps = min(per, n - done)
-        res = m.simulate(args.method, q0, dq0, tau, steps * args.dt, args.dt, record_every=args.record_every)
-        keep = slice(0 if done == 0 else 1, None)
-        ts.append(res.t[keep] + done * args.dt)
-        qs.append(res.q[keep])
-        dqs.append(res.dq[keep])
-        errs.append(res.closure_error[keep])
-        q0, dq0 = list(res.q[-1, ind]), list(res.dq[-1, ind])
-        done += steps
-        if sys.stderr.isatty():
-            print(f"\r  t = {done * args.dt:.4g} / {args.t_end:.4g} s", end="", file=sys.stderr, flush=True)
+    baumgarte: object = "auto"
+    if args.baumgarte is not None:
+        baumgarte = None if args.baumgarte == "off" else _floats(args.baumgarte, "baumgarte", 2)
+    tty = sys.stderr.isatty()
+
+    def progress(done: float, total: float) -> None:
+        if tty:
+            print(f"\r  t = {done:.4g} / {total:.4g} s", end="", file=sys.stderr, flush=True)
+
+    t0 = time.perf_counter()
+    res = m.simulate(args.method, q0, dq0, tau, args.t_end, args.dt, integrator=args.integrator,
+                     record_every=args.record_every, baumgarte=baumgarte,
+                     project={"auto": "auto", "on": True, "off": False}[args.project], lag=args.lag,
+                     faithful=args.faithful, record_forces=args.record_forces, progress=progress)
     wall = time.perf_counter() - t0
-    if sys.stderr.isatty():
+    if tty:
         print(file=sys.stderr)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    np.savez(out, t=np.concatenate(ts), q=np.concatenate(qs), dq=np.concatenate(dqs),
-             closure_error=np.concatenate(errs), coordinates=np.array(m.coordinates), method=args.method)
-    print(f"{m.name}: {n} steps of {args.dt:g} s by {args.method} in {wall:.3f} s "
-          f"({args.t_end / wall:.0f}x real time); {sum(len(t) for t in ts)} records in {out}")
+    extra = {k: v for k, v in (("f_cut", res.f_cut), ("lag_passes", res.lag_passes),
+                               ("lag_change", res.lag_change)) if v is not None}
+    np.savez(out, t=res.t, q=res.q, dq=res.dq, closure_error=res.closure_error, coordinates=np.array(m.coordinates),
+             method=args.method, options=json.dumps(res.options), **extra)
+    n = len(res.t)
+    opts = ", ".join(f"{k} {v}" for k, v in res.options.items() if k in ("state", "integrator", "baumgarte", "project")
+                     or (k == "lag" and args.method == "scdd_lagged"))
+    print(f"{m.name}: {int(round(args.t_end / args.dt))} steps of {args.dt:g} s by {args.method} ({opts}) in "
+          f"{wall:.3f} s ({args.t_end / wall:.0f}x real time); largest closure error {res.closure_error.max():.2e} m; "
+          f"{n} records in {out}")
     return 0
 
 
@@ -166,6 +168,11 @@ def _bench(args: argparse.Namespace) -> int:
 
     if args.variant == "all":
         return summary(recipe_names(), n_batch=min(args.n, 2000), repeats=args.repeats)
+    if args.variant == "simulate":
+        from .simbench import run as sim_run
+
+        sim_run(repeats=args.repeats)
+        return 0
     return run(args.variant, n_batch=args.n, repeats=args.repeats)
 
 
@@ -187,7 +194,9 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--out", help="where to put the C (default: generated/<name>)")
     s.set_defaults(func=_build)
     s = sub.add_parser("bench", help="time forward dynamics against Pinocchio and CasADi")
-    s.add_argument("variant", nargs="?", default="fivebar", help="a recipe, or 'all' for a one-line summary of each")
+    s.add_argument("variant", nargs="?", default="fivebar",
+                   help="a recipe, 'all' for a one-line summary of each, or 'simulate' for the simulation benchmark "
+                   "(rigid five-bar: ours against MuJoCo and a Python RK4 loop around Pinocchio)")
     s.add_argument("-n", type=int, default=10000, help="states in the batch (default 10000)")
     s.add_argument("--repeats", type=int, default=7, help="repetitions; medians are reported (default 7)")
     s.set_defaults(func=_bench)
@@ -199,21 +208,47 @@ def parser() -> argparse.ArgumentParser:
                    help="instead: C size, generation and compile time and ns per state (builds every recipe)")
     s.add_argument("--plot", help="with --timings: write the scaling study's PNG plot here")
     s.set_defaults(func=_opcount)
-    s = sub.add_parser("simulate", help="fixed-step simulation in C (RK4), written to an .npz file")
+    s = sub.add_parser("simulate", help="fixed-step simulation in C, written to an .npz file")
     s.add_argument("variant", help="recipe name in gen/ or path to a recipe TOML")
-    s.add_argument("--method", default="lda", help="the method integrated (default lda; the only one so far)")
+    s.add_argument("--method", default="lda", help="lda (default), scdd or scdd_lagged")
     s.add_argument("--t-end", type=float, required=True, help="duration in s")
     s.add_argument("--dt", type=float, required=True, help="step in s")
+    s.add_argument("--integrator", default="rk4", choices=["rk4", "imex_euler"], help="default rk4")
     s.add_argument("--q0", help="independent start coordinates, comma-separated (default: the home pose)")
     s.add_argument("--dq0", help="independent start rates, comma-separated (default: at rest)")
     s.add_argument("--tau", help="constant drive torques, comma-separated (default: those holding the start pose)")
+    s.add_argument("--baumgarte", help="'off', or alpha,beta in 1/s (default: scdd on the tree is stabilised "
+                   "with alpha = beta = 0.05/dt)")
+    s.add_argument("--project", choices=["auto", "on", "off"], default="auto",
+                   help="re-assemble the tree after every step (default: on for scdd_lagged only)")
+    s.add_argument("--lag", choices=["previous", "fixed_point", "relaxed", "newton"],
+                   help="how scdd_lagged closes its loop (default newton; the chapter's: previous)")
+    s.add_argument("--faithful", action="store_true",
+                   help="the chapter's behaviour: no Baumgarte, no projection, previous-step lag")
     s.add_argument("--record-every", type=int, default=1, help="record every k steps (default 1)")
-    s.add_argument("--out", required=True, help="the .npz file (t, q, dq, closure_error, coordinates)")
+    s.add_argument("--record-forces", action="store_true", help="also record the cut forces (f_cut)")
+    s.add_argument("--out", required=True, help="the .npz file (t, q, dq, closure_error, coordinates, options, ...)")
     s.set_defaults(func=_simulate)
+    # Listed for --help; main() hands their arguments to the modules' own parsers.
+    sub.add_parser("verify", help="the chapter's verification experiment on the elastic five-bar "
+                   "(figures, CSV, summary); see dyncodegen verify --help", add_help=False)
+    sub.add_parser("lag-study", help="how the lagged SCDD's loop closings behave in simulation; "
+                   "see dyncodegen lag-study --help", add_help=False)
     s = sub.add_parser("cache", help="show or clear the build cache ($DYNCODEGEN_CACHE)")
     s.add_argument("action", choices=["clear", "path"])
     s.set_defaults(func=_cache)
     return p
+
+
+def _delegate(command: str, rest: list[str]) -> int:
+    """``verify`` and ``lag-study`` parse their own arguments; errors are reported the same way."""
+    from . import lagstudy, verify
+
+    try:
+        return int((verify.main if command == "verify" else lagstudy.main)(rest) or 0)
+    except (DyncodegenError, ValueError, FileNotFoundError) as exc:
+        print(f"dyncodegen {command}: error: {exc}", file=sys.stderr)
+        return 1
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -222,6 +257,8 @@ def main(argv: list[str] | None = None) -> int:
     if argv[:1] == ["--version"]:
         print(_versions())
         return 0
+    if argv[:1] in (["verify"], ["lag-study"]):  # own parsers: the experiment modules
+        return _delegate(argv[0], argv[1:])
     args = parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)

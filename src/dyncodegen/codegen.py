@@ -34,7 +34,13 @@ STATUSES = [
     ("ERR_CLOSURE", 5, "the accelerations violate the closure constraint"),
     ("ERR_NONFINITE_OUTPUT", 6, "a result is NaN or infinite"),
     ("ERR_ARGUMENT", 7, "an argument is out of range (a step that is not positive, a count of zero)"),
+    ("ERR_DIVERGED", 8, "the simulated state became NaN or infinite: the run diverged"),
+    ("ERR_NO_CONVERGENCE", 9, "the lagged loop did not converge within its iteration limit"),
 ]
+# Simulation choices, as C enumerations (values are part of the API).
+SIM_METHODS = ["lda", "scdd", "scdd_lagged"]
+SIM_INTEGRATORS = ["rk4", "imex_euler"]
+SIM_LAG = ["previous", "fixed_point", "relaxed", "newton"]
 # Inputs a caller may pass as NULL, with the C expression used instead.
 OPTIONAL_INPUTS = {"f_ext": "zero"}
 # Outputs a caller may pass as NULL (not wanted); the first output is always required.
@@ -84,7 +90,8 @@ def _function_entry(prefix: str, spec: FunctionSpec) -> dict[str, Any]:
     lean_for = [o.name for o in spec.outputs if o.name in OPTIONAL_OUTPUTS]
     # Forward functions get a pair kernel for batches: two states interleaved statement by
     # statement, so the processor overlaps their dependency chains (measured ~15 % per state).
-    pair_src = (spec.lean if spec.lean is not None else f) if spec.name.startswith("forward_") else None
+    is_method = spec.name.startswith("forward_") and not spec.name.endswith("_stab")
+    pair_src = (spec.lean if spec.lean is not None else f) if is_method else None
     base = max(f.sz_w(), spec.lean.sz_w() if spec.lean is not None else 0)
     offset = 2 * base if pair_src is not None else base
     outputs = []
@@ -175,7 +182,9 @@ def describe(recipe: Recipe, sm: SymbolicModel) -> dict[str, Any]:
         "statuses": [{"name": n, "code": c, "doc": d} for n, c, d in STATUSES],
         "functions": functions, "work_size": max(f["work"] for f in functions),
         "independent_index": [mech.coordinates.index(n) for n in mech.independent],
-        "simulate": ["lda"] if "lda" in sm.methods else [],
+        "simulate": [m for m in SIM_METHODS if m in sm.methods],
+        "sim_methods": SIM_METHODS, "sim_integrators": SIM_INTEGRATORS, "sim_lag": SIM_LAG,
+        "stabilised": "forward_scdd_stab" in sm.functions,
     }
 
 

@@ -31,3 +31,13 @@ class StatusError(DyncodegenError, RuntimeError):
         at = f" at state {index}" if index is not None else ""
         super().__init__(f"{function}{at}: status {status}: {message}")
         self.function, self.status, self.index = function, status, index
+
+
+class SimulationError(StatusError):
+    """A simulation stopped: says at which step and time, and keeps the rows recorded before it
+    (``partial``, a SimulationResult or None) so a divergent run can still be inspected."""
+
+    def __init__(self, status: int, message: str, step: int, time: float, partial: object = None) -> None:
+        super().__init__("simulate", status, message)
+        self.step, self.time, self.partial = step, time, partial
+        self.index = step

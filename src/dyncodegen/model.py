@@ -15,6 +15,7 @@ from .closure import Tree, build_tree
 from .mechanism.parts import Mechanism
 from .methods import DOCS, METHODS
 from .methods.lda import mass_matrix
+from .methods.scdd import forward as scdd_forward
 
 
 @dataclass(frozen=True)
@@ -94,6 +95,17 @@ def build_model(mech: Mechanism, methods: list[str]) -> SymbolicModel:
              (Port("f_cut", n_cut, "force each chain exerts on the end effector, stacked"), out["f_cut"]),
              (Port("cond", int(cond.numel()), "condition estimates of the inverted matrices"), cond)],
             DOCS[meth], {"cond": "cond"}, optional=("f_cut",))
+    if "scdd" in methods:  # the tree-state simulation's stabilised SCDD (not a method of its own)
+        bg = ca.SX.sym("baumgarte", 2)
+        out = scdd_forward(t, bg)
+        fns["forward_scdd_stab"] = _function(
+            "forward_scdd_stab", [(p_q, t.q), (p_dq, t.dq), (p_tau, t.tau), (p_f, t.f_ext),
+                                  (Port("baumgarte", 2, "Baumgarte gains [alpha, beta] in 1/s"), bg)],
+            [(Port("ddq", nq, "tree accelerations"), out["ddq"]),
+             (Port("f_cut", n_cut, "force each chain exerts on the end effector, stacked"), out["f_cut"]),
+             (Port("cond", int(out["cond"].numel()), "condition estimates"), out["cond"])],
+            "exact SCDD with Baumgarte stabilisation c'' + 2 alpha c' + beta^2 c = 0 of the chain ends' closure",
+            {"cond": "cond"}, optional=("f_cut",))
     fns["inverse"] = _inverse(t, p_q, p_dq, p_f)
     fns["assemble"] = _assemble(t, nc)
     fns["closure_error"] = _function(
@@ -107,6 +119,12 @@ def build_model(mech: Mechanism, methods: list[str]) -> SymbolicModel:
                               "column-major"), ca.vec(mass_matrix(t))),
          (Port("cond", len(conds), "condition estimates"), ca.vertcat(*conds))],
         "L-D'A mass matrix", {"cond": "cond"})
+    Kc, Dc = _independent_spring(t)
+    fns["spring_matrices"] = _function(
+        "spring_matrices", [(p_q, t.q)],
+        [(Port("K", nc * nc, "stiffness on the independent coordinates, column-major"), ca.vec(Kc)),
+         (Port("D", nc * nc, "damping on the independent coordinates, column-major"), ca.vec(Dc))],
+        "stiffness and damping on the independent coordinates (the IMEX integrator's implicit part)")
     dX = ca.mtimes(t.P, t.dq)
     kin = sum(c.kinetic for c in t.chains) + 0.5 * ca.dot(dX, ca.mtimes(t.M_X, dX))
     pot = sum(c.potential for c in t.chains) + t.potential_X
@@ -115,6 +133,22 @@ def build_model(mech: Mechanism, methods: list[str]) -> SymbolicModel:
         [(Port("energy", 2, "kinetic, potential (gravity and springs) energy"), ca.vertcat(kin, pot))],
         "energy")
     return SymbolicModel(mech, t, fns, list(methods))
+
+
+def _independent_spring(t: Tree) -> tuple[ca.SX, ca.SX]:
+    """K and D with the spring forces -K q - D dq acting on the independent coordinates.
+
+    The elastic coordinates are independent ones, so W' (K q + D dq) on the tree is the
+    independent block of K and D; refused if a spring touches a dependent coordinate.
+    """
+    spring = ca.vertcat(*[cm.spring for cm in t.chains], ca.SX.zeros(len(t.x_slice), 1))
+    Kt, Dt = ca.jacobian(spring, t.q), ca.jacobian(spring, t.dq)
+    for name, M in (("stiffness", Kt), ("damping", Dt)):
+        for k in t.dep:
+            if M[k, :].nnz() or M[:, k].nnz():
+                raise ValueError(f"{t.mech.name}: {name} acts on the dependent coordinate "
+                                 f"{t.mech.coordinates[k]}; springs must sit on independent coordinates")
+    return Kt[t.ind, t.ind], Dt[t.ind, t.ind]
 
 
 def _closure_distance(t: Tree) -> ca.SX:

@@ -9,29 +9,19 @@ or the reason.
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Mapping
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from . import build as _build
+from . import simulation as _sim
 from .errors import AssemblyError, StatusError
 from .recipe import Recipe, load_recipe
+from .simulation import SimulationResult
 
-
-@dataclass
-class SimulationResult:
-    """A recorded run: times (s) and tree states (rows = recorded times)."""
-
-    method: str
-    dt: float
-    t: np.ndarray
-    q: np.ndarray
-    dq: np.ndarray
-    closure_error: np.ndarray
+__all__ = ["Mechanism", "SimulationResult", "load"]
 
 
 _STATUS_NONFINITE_INPUT = 2
@@ -212,52 +202,52 @@ class Mechanism:
         return (ddq, fc) if return_forces else ddq
 
     def simulate(self, method: str, q0: Any, dq0: Any, tau: Any, t_end: float, dt: float, integrator: str = "rk4",
-                 record_every: int = 1, baumgarte: Any = None, f_ext: Any = None) -> SimulationResult:
-        """Integrate from the independent state (q0, dq0) for t_end seconds in fixed steps of dt,
-        in one C call. ``tau``: a constant vector of drive torques, or a table with one row per
-        step (held during the step). Records the tree state every ``record_every`` steps."""
-        if method not in self.description["simulate"]:
-            raise NotImplementedError(f"method: simulating {method!r} is not generated yet (have: "
-                                      f"{', '.join(self.description['simulate'])})")
-        if integrator != "rk4":
-            raise NotImplementedError(f"integrator: only 'rk4' is generated yet, not {integrator!r}")
-        if baumgarte is not None:
-            raise ValueError("baumgarte: lda integrates the independent coordinates, the closure holds exactly")
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt: must be a positive number of seconds, got {dt!r}")
-        if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
-            raise ValueError(f"t_end: must be a positive number of seconds (the run starts at 0), got {t_end!r}")
+                 record_every: int = 1, baumgarte: Any = "auto", project: Any = "auto", state: str | None = None,
+                 lag: str | None = None, lag_max_iter: int = 50, lag_tol: float = 1e-12, lag_relax: float = 0.5,
+                 faithful: bool = False, record_forces: bool = False, f_ext: Any = None,
+                 progress: Any = None) -> SimulationResult:
+        """Integrate from the independent state (q0, dq0) for t_end seconds in fixed steps of dt in C.
+
+        ``tau``: a constant vector of drive torques or a table with one row per step (held during the
+        step). Records the tree state every ``record_every`` steps (and the cut forces with
+        ``record_forces``). Which state each method integrates, the Baumgarte/projection defaults and
+        ``faithful`` are described in ``dyncodegen.simulation``. ``progress(t_done, t_end)``, if given,
+        is called between chunks of about a tenth of the run (the C resumes exactly where it stopped).
+        A run that diverges or fails raises SimulationError with the step, the time and the rows
+        recorded before it (``.partial``).
+        """
+        n = _sim.steps(t_end, dt)
         if not (isinstance(record_every, int) and record_every >= 1):
             raise ValueError(f"record_every: must be a whole number >= 1, got {record_every!r}")
-        n = int(round(t_end / dt))
-        if n < 1 or abs(n * dt - t_end) > 1e-9 * max(1.0, t_end):
-            raise ValueError(f"t_end: {t_end} is not a whole number of steps of dt = {dt}")
+        opt = _sim.resolve(self, method, dt, integrator, state, baumgarte, project, lag, lag_max_iter, lag_tol,
+                           lag_relax, faithful)
         q0, dq0 = _vec(q0, self.ni, "q0"), _vec(dq0, self.ni, "dq0")
-        table = np.ascontiguousarray(tau, dtype=np.float64)
-        if table.shape == (self.nu,):
-            table = table.reshape(1, self.nu)
-        elif table.shape != (n, self.nu):
-            raise ValueError(f"tau: expected {self.nu} torques or a table of shape ({n}, {self.nu}) (one row per "
-                             f"step), got shape {table.shape}")
+        for name, v in (("q0", q0), ("dq0", dq0)):
+            if not np.all(np.isfinite(v)):
+                raise ValueError(f"{name}: contains NaN or inf")
+        table = _sim.torque_table(tau, n, self.nu)
         fe = None if f_ext is None else _vec(f_ext, self.nf, "f_ext")
-        n_rec = n // record_every + 1
-        qo, dqo = np.empty((n_rec, self.nq)), np.empty((n_rec, self.nq))
-        work = np.zeros(getattr(self._lib, f"{self.name}_simulate_work_size")())
-        failed = self._ffi.new("size_t *")
-        st = getattr(self._lib, f"{self.name}_simulate_{method}")(
-            n, float(dt), self._p(q0), self._p(dq0), self._p(table), table.shape[0], self._p(fe), record_every,
-            self._p(qo), self._p(dqo), self._p(work), failed)
-        if st:
-            k = int(failed[0])
-            if k == 0 and st in (_STATUS_NONFINITE_INPUT, _STATUS_NO_ASSEMBLY):
-                if st == _STATUS_NO_ASSEMBLY:
-                    raise AssemblyError(f"simulate: the start state q0 = {q0.tolist()} does not assemble")
-                self._raise("simulate", st, {"q0": q0, "dq0": dq0, "tau": table, "f_ext": fe})
-            msg = self._ffi.string(getattr(self._lib, f"{self.name}_status_string")(st)).decode()
-            raise StatusError("simulate", st, f"{msg} at step {k} (t = {k * dt:.6g} s)"
-                              + ("; the run diverged or left the workspace" if k > 0 else ""), k)
-        err = np.array([self.closure_error(q) for q in qo])
-        return SimulationResult(method, float(dt), np.arange(n_rec) * record_every * dt, qo, dqo, err)
+        runner = _sim.Runner(self, opt)
+        if progress is None:
+            return runner.run(q0, dq0, table, n, dt, record_every, fe, record_forces)
+        per = max(record_every, -(-n // 10))
+        per += (-per) % record_every  # chunk boundaries fall on recorded steps
+        parts, done = [], 0
+        while done < n:
+            k = min(per, n - done)
+            rows = table if table.shape[0] == 1 else table[done:done + k]
+            res = runner.run(q0 if done == 0 else None, dq0, rows, k, dt, record_every, fe, record_forces)
+            parts.append(res if done == 0 else _sim.drop_first(res))
+            done += k
+            progress(done * dt, t_end)
+        return _sim.concat(parts)
+
+    def equilibrium(self, tau: Any, q_guess: Any, f_ext: Any = None, tol: float = 1e-10) -> np.ndarray:
+        """Independent coordinates at which the mechanism rests under constant torques ``tau``
+        (Newton from ``q_guess``; see ``dyncodegen.statics.equilibrium``)."""
+        from .statics import equilibrium
+
+        return equilibrium(self, tau, q_guess, f_ext=f_ext, tol=tol)
 
     def ode(self, method: str, tau: Any, f_ext: Any = None) -> Any:
         """A right-hand side f(t, y) for scipy.integrate.solve_ivp, y = [q_ind, dq_ind], over the
@@ -310,6 +300,15 @@ class Mechanism:
         if st:
             self._raise("closure_error", st, {"q": q})
         return float(out[0])
+
+    def _closure_errors(self, Q: np.ndarray) -> np.ndarray:
+        """closure_error of every row of Q, in one C call."""
+        out = np.empty(len(Q))
+        failed = self._ffi.new("size_t *")
+        st = self._fn["closure_error_batch"](len(Q), self._p(np.ascontiguousarray(Q)), self._p(out), self._pw, failed)
+        if st:
+            self._raise("closure_error", st, {"q": Q[int(failed[0])]}, int(failed[0]))
+        return out
 
     def mass_matrix(self, q: Any) -> np.ndarray:
         """The L-D'A mass matrix W' M W on the independent coordinates."""

@@ -14,14 +14,20 @@ from .. import linalg
 from ..closure import Tree
 
 
-def forward(tree: Tree) -> dict[str, object]:
-    """Tree accelerations, cut forces and condition estimates by exact SCDD."""
+def forward(tree: Tree, baumgarte: ca.SX | None = None) -> dict[str, object]:
+    """Tree accelerations, cut forces and condition estimates by exact SCDD.
+
+    ``baumgarte`` = [alpha, beta] replaces the closure c_i'' = 0 by c_i'' + 2 alpha c_i' + beta^2 c_i = 0
+    (c_i = r_i - a_i(X)) for trees integrated with the chains as separate states: each chain's end
+    acceleration target moves by -(2 alpha c_i' + beta^2 c_i), i.e. b_i by +(2 alpha c_i' + beta^2 c_i).
+    """
     conds: list[ca.SX] = []
+    shift = _baumgarte_shifts(tree, baumgarte)
     parts = []
     m = tree.mech.dim
     lhs = tree.M_X
     rhs_x = ca.mtimes(tree.E_X.T, tree.f_ext) - tree.h_X
-    for cm, sl, G, g in zip(tree.chains, tree.slices, tree.G, tree.g_vp, strict=True):
+    for cm, sl, G, g, s in zip(tree.chains, tree.slices, tree.G, tree.g_vp, shift, strict=True):
         tau_i = ca.SX.zeros(cm.chain.n, 1)
         for k, gk in enumerate(sl):
             if gk in tree.actuated:
@@ -29,7 +35,7 @@ def forward(tree: Tree) -> dict[str, object]:
         sol, c_m = linalg.ldl_solve(cm.M, ca.horzcat(tau_i - cm.h - cm.spring, cm.J.T))
         a0, MiJt = sol[:, 0], sol[:, 1:]
         A = _sym_jmj(cm.J, MiJt, m)
-        b = ca.mtimes(cm.J, a0) + cm.Jdot_dq
+        b = ca.mtimes(cm.J, a0) + cm.Jdot_dq + s
         L, c_a = linalg.small_inverse(A)
         GL = ca.mtimes(G.T, L)
         lhs = lhs + ca.mtimes(GL, G)
@@ -47,6 +53,22 @@ def forward(tree: Tree) -> dict[str, object]:
         ddq[sl] = a0 - ca.mtimes(MiJt, f)
         forces.append(f)
     return {"ddq": ddq, "f_cut": ca.vertcat(*forces), "cond": ca.vertcat(*conds)}
+
+
+def _baumgarte_shifts(tree: Tree, baumgarte: ca.SX | None) -> list[ca.SX]:
+    """Per chain, 2 alpha c_i' + beta^2 c_i (zero for an unconstrained chain or without baumgarte)."""
+    m = tree.mech.dim
+    out = [ca.SX.zeros(m, 1) for _ in tree.chains]
+    if baumgarte is None:
+        return out
+    alpha, beta = baumgarte[0], baumgarte[1]
+    dX = ca.mtimes(tree.P, tree.dq)
+    for i in tree.constrained:
+        cm, sl = tree.chains[i], tree.slices[i]
+        c = cm.r - tree.a[i]
+        cdot = ca.mtimes(cm.J, tree.dq[sl]) - ca.mtimes(tree.G[i], dX)
+        out[i] = 2.0 * alpha * cdot + beta * beta * c
+    return out
 
 
 def _sym_jmj(J: ca.SX, MiJt: ca.SX, m: int) -> ca.SX:
