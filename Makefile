@@ -1,6 +1,6 @@
 PYTHON ?= python3
 
-.PHONY: setup test lint generate report bench clean
+.PHONY: setup test lint generate report verify bench clean
 
 setup:            ## install dyncodegen (editable) with its test dependencies
 	$(PYTHON) -m pip install -e '.[test]'
@@ -19,9 +19,14 @@ report:           ## docs/opcount.md (counts, compared by a test) and docs/opcou
 	dyncodegen opcount --format markdown --out docs/opcount.md
 	dyncodegen opcount --timings --plot docs/opcount_sweep.png --out docs/opcount_timings.md
 
-bench:            ## forward-dynamics timings against Pinocchio and CasADi
+verify:           ## docs/verification (the chapter's experiment, compared by a test) and docs/lagged.md
+	dyncodegen verify fivebar_elastic --out docs/verification
+	dyncodegen lag-study --out docs/lagged.md
+
+bench:            ## forward-dynamics timings against Pinocchio and CasADi; simulation against MuJoCo
 	dyncodegen bench fivebar
 	dyncodegen bench fivebar_elastic
+	dyncodegen bench simulate
 
 clean:
 	dyncodegen cache clear

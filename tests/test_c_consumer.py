@@ -3,8 +3,13 @@
 ``tests/c/main.c`` includes both generated headers, links both models' committed ``.c``
 files into one program (so the prefixes must keep every symbol apart), calls every public
 function with caller-owned work arrays, compares against values the Python API computed
-(written here into ``expected.h``) and checks the error paths. It is built twice: with
-``-Werror -pedantic`` at ``-O2``, and with AddressSanitizer + UndefinedBehaviorSanitizer.
+(written here into ``expected.h``) and checks the error paths. It also runs the simulator
+(``<p>_simulate``) the way a controller would, with options from ``<p>_sim_options_default`` and
+its own work array: the recorded rows against ``Mechanism.simulate`` with the same arguments (the
+same C through cffi, so this checks the stand-alone API, strides and layout), the tree-state SCDD
+with Baumgarte against the L-D'A run (another method), resuming, bad arguments, and a run that
+stops part way. It is built twice: with ``-Werror -pedantic`` at ``-O2``, and with
+AddressSanitizer + UndefinedBehaviorSanitizer.
 """
 
 from __future__ import annotations
@@ -21,7 +26,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import dyncodegen.errors
 import dyncodegen.runtime
+import dyncodegen.simulation
 
 REPO = Path(__file__).resolve().parents[1]
 MAIN_C = REPO / "tests" / "c" / "main.c"
@@ -30,6 +37,13 @@ BASE_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2")
 SAN_FLAGS = ("-fsanitize=address,undefined", "-fno-omit-frame-pointer", "-g")
 TAU = np.array([1.0, -0.5])
 F_EXT = np.array([0.3, -0.2])
+# Simulation runs main.c repeats: SIM_STEPS steps of SIM_DT from state A at rest, a row every SIM_EVERY.
+SIM_DT = {"fivebar": 1e-4, "fivebar_elastic": 2e-5}
+SIM_STEPS, SIM_EVERY = 200, 50
+# A run that stops: TAU until step SIM_FAIL_FROM, then SIM_FLING N m on both drives, which throws the
+# arms out of the workspace within a few steps (rigid: a non-finite acceleration; elastic: no assembly).
+SIM_FAIL_FROM, SIM_FLING, SIM_FAIL_EVERY = 120, 1e8, 10
+SIM_NOCONV_PASSES = 5  # too few for the lagged loop's plain fixed point at state A (it stops)
 
 Mechanism = dyncodegen.runtime.Mechanism
 Expected = dict[str, np.ndarray | float | int | list[str]]
@@ -120,6 +134,70 @@ def expected_values(m: Mechanism) -> Expected:
     out["WORK_SIZE"] = int(committed["work_size"])  # the committed description of the committed C
     out["PY_WORK_SIZE"] = int(m.description["work_size"])  # today's generator (informational)
     out["STATUS_DOC"] = [s["doc"] for s in sorted(m.description["statuses"], key=lambda s: s["code"])]
+    out.update(simulation_values(m, qi_a))
+    return out
+
+
+def _scales(rows: np.ndarray) -> np.ndarray:
+    """Per coordinate, the largest magnitude a recorded column reaches (1 where it stays zero):
+    recorded states are compared relative to it, so a coordinate passing through zero, or a
+    deflection of 1e-5 m next to angles of 2 rad, is held to the same relative accuracy."""
+    s = np.abs(rows).max(axis=0)
+    return np.where(s > 0.0, s, 1.0)
+
+
+def _rows(res: dyncodegen.simulation.SimulationResult, key: str, forces: bool = False) -> Expected:
+    """Recorded rows of a run (row-major, as the C writes them) and their column scales."""
+    out: Expected = {f"{key}_Q": res.q.ravel(), f"{key}_DQ": res.dq.ravel(),
+                     f"{key}_Q_SCALE": _scales(res.q), f"{key}_DQ_SCALE": _scales(res.dq)}
+    if forces:
+        assert res.f_cut is not None
+        out[f"{key}_F"], out[f"{key}_F_SCALE"] = res.f_cut.ravel(), _scales(res.f_cut)
+    return out
+
+
+def simulation_values(m: Mechanism, q_ind: list[float]) -> Expected:
+    """The runs main.c repeats through <p>_simulate, computed by Mechanism.simulate (the same C,
+    called through cffi): from state A's independent coordinates at rest under constant TAU, and
+    two torque tables (a smooth one with F_EXT; one that flings the arms from step SIM_FAIL_FROM on
+    so the run stops), all with the arguments main.c passes."""
+    dt, n, every = SIM_DT[m.name], SIM_STEPS, SIM_EVERY
+    t_end, zero = n * dt, np.zeros(m.ni)
+    gains = (dyncodegen.simulation.BAUMGARTE_RATE / dt,) * 2  # the Python default, passed explicitly
+    out: Expected = {"SIM_DT": np.array([dt]), "SIM_STEPS": n, "SIM_EVERY": every, "SIM_ROWS": n // every + 1,
+                     "SIM_BAUMGARTE": np.array(gains)}
+    run = m.simulate
+    out.update(_rows(run("lda", q_ind, zero, TAU, t_end, dt, record_every=every, record_forces=True), "SIM_LDA",
+                     forces=True))
+    out.update(_rows(run("scdd", q_ind, zero, TAU, t_end, dt, record_every=every, state="tree",
+                         baumgarte=gains), "SIM_SCDD"))
+    lagged = run("scdd_lagged", q_ind, zero, TAU, t_end, dt, record_every=every, state="tree", project=True,
+                 lag="newton")
+    out.update(_rows(lagged, "SIM_LAGGED"))
+    assert lagged.lag_passes is not None
+    out["SIM_LAGGED_PASSES"] = lagged.lag_passes
+    out.update(_rows(run("lda", q_ind, zero, TAU, t_end, dt, record_every=every, integrator="imex_euler"),
+                     "SIM_IMEX"))
+    k = np.arange(n)[:, None]
+    table = TAU + np.hstack([0.3 * np.sin(0.05 * k), 0.2 * np.cos(0.03 * k)])  # every row differs
+    out["SIM_TABLE"] = table.ravel()
+    out.update(_rows(run("lda", q_ind, zero, table, t_end, dt, record_every=every, f_ext=F_EXT, record_forces=True),
+                     "SIM_TABLE", forces=True))
+    fling = np.tile(TAU, (n, 1))
+    fling[SIM_FAIL_FROM:] = SIM_FLING
+    with pytest.raises(dyncodegen.errors.SimulationError) as stop:
+        run("lda", q_ind, zero, fling, t_end, dt, record_every=SIM_FAIL_EVERY, record_forces=True)
+    err = stop.value
+    assert SIM_FAIL_FROM <= err.step < n and err.partial is not None
+    out["SIM_FAIL_TABLE"], out["SIM_FAIL_FROM"] = fling.ravel(), SIM_FAIL_FROM
+    out["SIM_FAIL_EVERY"], out["SIM_FAIL_STATUS"], out["SIM_FAIL_STEP"] = SIM_FAIL_EVERY, err.status, err.step
+    out["SIM_FAIL_ROWS"] = len(err.partial.t)  # rows recorded at steps before the failing one
+    out.update(_rows(err.partial, "SIM_FAIL", forces=True))
+    with pytest.raises(dyncodegen.errors.SimulationError) as stop:  # the plain fixed point needs more passes
+        run("scdd_lagged", q_ind, zero, TAU, t_end, dt, record_every=every, state="tree", project=False,
+            lag="fixed_point", lag_max_iter=SIM_NOCONV_PASSES)
+    out["SIM_NOCONV_PASSES"], out["SIM_NOCONV_STATUS"] = SIM_NOCONV_PASSES, stop.value.status
+    out["SIM_NOCONV_STEP"] = stop.value.step
     return out
 
 

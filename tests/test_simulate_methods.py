@@ -31,7 +31,7 @@ def test_scdd_tree_state_drifts_and_baumgarte_bounds_it(fivebar_elastic: dc.runt
     free = m.simulate("scdd", Q0_E, np.zeros(4), tau, 0.1, 1e-5, record_every=100, faithful=True)
     stab = m.simulate("scdd", Q0_E, np.zeros(4), tau, 0.1, 1e-5, record_every=100)
     assert ref.closure_error.max() < 1e-15
-    assert free.options["baumgarte"] is None and stab.options["baumgarte"] == (0.05 / 1e-5, 0.05 / 1e-5)
+    assert free.options["baumgarte"] is None and stab.options["baumgarte"] == (0.02 / 1e-5, 0.02 / 1e-5)
     assert np.abs(free.q - ref.q).max() < 1e-9 and np.abs(stab.q - ref.q).max() < 1e-9
     assert stab.closure_error.max() < 1e-14
     # At 1e-5 the faithful drift is at rounding level; at larger steps RK4's truncation shows and
@@ -141,3 +141,22 @@ def test_imex_stays_stable_where_rk4_fails() -> None:
     assert np.abs(imex.q[:, kin] - ref.q[:, kin]).max() < 1e-3
     defl = [m.coordinates.index(c) for c in m.elastic]
     assert np.abs(imex.q[:, defl]).max() < 1e-7
+
+
+def test_drifting_tree_is_not_returned_silently(fivebar_elastic: dc.runtime.Mechanism) -> None:
+    """Torques far beyond the model's range fling the tree apart: with the defaults the run stops
+    at the first recorded state beyond closure_limit; the rows before it are within it."""
+    m = fivebar_elastic
+    tau = _hold(m, Q0_E) + np.array([1e8, -1e8])
+    with pytest.raises(SimulationError, match="exceeds closure_limit") as exc:
+        m.simulate("scdd", Q0_E, np.zeros(4), tau, 0.01, 1e-5, record_every=10)
+    part = exc.value.partial
+    assert part.closure_error.max(initial=0.0) <= 1e-6 and exc.value.time > 0
+    # switched off, the same run goes on (or stops on another status), and what it returns has drifted
+    try:
+        res = m.simulate("scdd", Q0_E, np.zeros(4), tau, 0.01, 1e-5, record_every=10, closure_limit=None)
+        assert res.closure_error.max() > 1e-6
+    except SimulationError as e:
+        assert "closure_limit" not in str(e)
+    with pytest.raises(ValueError, match="closure_limit: expected None"):
+        m.simulate("scdd", Q0_E, np.zeros(4), tau, 0.01, 1e-5, closure_limit=-1.0)

@@ -16,9 +16,9 @@ size_t fivebar_simulate_work_size(void) { return FIVEBAR_SIMULATE_WORK_SIZE; }
 void fivebar_sim_options_default(fivebar_sim_options *opt) {
   if (!opt) return;
   memset(opt, 0, sizeof(*opt));
-  opt->method = FIVEBAR_SIM_LDA;
+  opt->method = FIVEBAR_METHOD_LDA;
   opt->state = FIVEBAR_STATE_INDEPENDENT;
-  opt->integrator = FIVEBAR_SIM_RK4;
+  opt->integrator = FIVEBAR_INTEGRATOR_RK4;
   opt->lag = FIVEBAR_LAG_PREVIOUS;
   opt->lag_max_iter = 50;
   opt->lag_tol = 1e-12;
@@ -34,6 +34,32 @@ typedef struct {
   double *work;
   double lag_iterations, lag_residual;
 } fivebar_ctx;
+
+#define FIVEBAR_SIM_NOPT 10 /* options saved with a resumable state */
+
+static void fivebar_save_options(double *o, const fivebar_sim_options *opt) {
+  o[0] = opt->method;
+  o[1] = opt->state;
+  o[2] = opt->integrator;
+  o[3] = opt->baumgarte[0];
+  o[4] = opt->baumgarte[1];
+  o[5] = opt->project;
+  o[6] = opt->lag;
+  o[7] = opt->lag_max_iter;
+  o[8] = opt->lag_tol;
+  o[9] = opt->lag_relax;
+}
+
+/* 1 when opt equals the options saved in o (a resumed run must continue the same run). */
+static int fivebar_same_options(const double *o, const fivebar_sim_options *opt) {
+  double now[FIVEBAR_SIM_NOPT];
+  int k;
+  fivebar_save_options(now, opt);
+  for (k = 0; k < FIVEBAR_SIM_NOPT; ++k) {
+    if (now[k] != o[k]) return 0;
+  }
+  return 1;
+}
 
 /* 1 when every x[i] is finite. */
 static int fivebar_sim_finite(const double *x, size_t n) {
@@ -152,14 +178,14 @@ static int fivebar_lagged(fivebar_ctx *c, const double *tau, double *ddq, double
 static int fivebar_accel(fivebar_ctx *c, const double *tau, double *f_cut) {
   const fivebar_sim_options *o = c->opt;
   switch (o->method) {
-    case FIVEBAR_SIM_LDA:
+    case FIVEBAR_METHOD_LDA:
       return fivebar_forward_lda(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->work);
-    case FIVEBAR_SIM_SCDD:
+    case FIVEBAR_METHOD_SCDD:
       if (o->state == FIVEBAR_STATE_TREE && (o->baumgarte[0] != 0.0 || o->baumgarte[1] != 0.0)) {
         return fivebar_forward_scdd_stab(c->q, c->dq, tau, c->f_ext, o->baumgarte, c->ddq, f_cut, c->work);
       }
       return fivebar_forward_scdd(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->work);
-    case FIVEBAR_SIM_SCDD_LAGGED:
+    case FIVEBAR_METHOD_SCDD_LAGGED:
       return fivebar_lagged(c, tau, c->ddq, f_cut);
     default:
       return FIVEBAR_ERR_ARGUMENT;
@@ -216,25 +242,25 @@ int fivebar_simulate(const fivebar_sim_options *opt, size_t n_steps, double dt, 
   double *k4 = k3 + FIVEBAR_NY, *yt = k4 + FIVEBAR_NY, *buf = yt + FIVEBAR_NY;
   double *K = buf + 3 * FIVEBAR_NQ + 3 * FIVEBAR_NI + FIVEBAR_NI * FIVEBAR_NI + FIVEBAR_NI, *D = K + FIVEBAR_NI * FIVEBAR_NI;
   double *Mc = D + FIVEBAR_NI * FIVEBAR_NI, *rhs = Mc + FIVEBAR_NI * FIVEBAR_NI, *lag_keep = rhs + FIVEBAR_NI;
-  double *mark = lag_keep + FIVEBAR_NI; /* 4 doubles: a marker and the options the state belongs to */
+  double *mark = lag_keep + FIVEBAR_NI; /* a marker and the options the saved state belongs to */
   fivebar_ctx c;
   size_t step, rec = 0, ny;
   int k, status, tree;
   if (failed_step) *failed_step = 0;
   if (!opt || (!opt->resume && (!q_ind0 || !dq_ind0)) || !tau || !q_out || !dq_out || !work) return FIVEBAR_ERR_NULL;
   tree = opt->state == FIVEBAR_STATE_TREE;
-  if (opt->method != FIVEBAR_SIM_LDA && opt->method != FIVEBAR_SIM_SCDD && opt->method != FIVEBAR_SIM_SCDD_LAGGED) return FIVEBAR_ERR_ARGUMENT;
+  if (opt->method != FIVEBAR_METHOD_LDA && opt->method != FIVEBAR_METHOD_SCDD && opt->method != FIVEBAR_METHOD_SCDD_LAGGED) return FIVEBAR_ERR_ARGUMENT;
   if (!(dt > 0.0) || !isfinite(dt) || record_every == 0 || n_tau == 0 || !(n_tau == 1 || n_tau == n_steps)) {
     return FIVEBAR_ERR_ARGUMENT;
   }
   if ((opt->state != FIVEBAR_STATE_INDEPENDENT && !tree) || (opt->project && !tree) ||
-      (opt->integrator != FIVEBAR_SIM_RK4 && opt->integrator != FIVEBAR_SIM_IMEX_EULER) ||
-      (opt->integrator == FIVEBAR_SIM_IMEX_EULER && tree) || !isfinite(opt->baumgarte[0]) ||
-      !isfinite(opt->baumgarte[1]) || ((opt->baumgarte[0] != 0.0 || opt->baumgarte[1] != 0.0) &&
-      !(tree && opt->method == FIVEBAR_SIM_SCDD))) {
+      (opt->integrator != FIVEBAR_INTEGRATOR_RK4 && opt->integrator != FIVEBAR_INTEGRATOR_IMEX_EULER) ||
+      (opt->integrator == FIVEBAR_INTEGRATOR_IMEX_EULER && tree) || !(opt->baumgarte[0] >= 0.0) ||
+      !(opt->baumgarte[1] >= 0.0) || !isfinite(opt->baumgarte[0]) || !isfinite(opt->baumgarte[1]) || ((opt->baumgarte[0] != 0.0 || opt->baumgarte[1] != 0.0) &&
+      !(tree && opt->method == FIVEBAR_METHOD_SCDD))) {
     return FIVEBAR_ERR_ARGUMENT;
   }
-  if (opt->method == FIVEBAR_SIM_SCDD_LAGGED && (opt->lag < FIVEBAR_LAG_PREVIOUS || opt->lag > FIVEBAR_LAG_NEWTON ||
+  if (opt->method == FIVEBAR_METHOD_SCDD_LAGGED && (opt->lag < FIVEBAR_LAG_PREVIOUS || opt->lag > FIVEBAR_LAG_NEWTON ||
       opt->lag_max_iter < 1 || !(opt->lag_tol >= 0.0) || !(opt->lag_relax > 0.0 && opt->lag_relax <= 2.0))) {
     return FIVEBAR_ERR_ARGUMENT;
   }
@@ -255,10 +281,7 @@ int fivebar_simulate(const fivebar_sim_options *opt, size_t n_steps, double dt, 
   c.lag_residual = 0.0;
   ny = tree ? 2 * FIVEBAR_NQ : 2 * FIVEBAR_NI;
   if (opt->resume) { /* continue from the state the last call left in this work array */
-    if (mark[0] != FIVEBAR_SIM_MARK || mark[1] != (double)opt->state || mark[2] != (double)opt->method ||
-        mark[3] != (double)opt->integrator) {
-      return FIVEBAR_ERR_ARGUMENT;
-    }
+    if (mark[0] != FIVEBAR_SIM_MARK || !fivebar_same_options(mark + 1, opt)) return FIVEBAR_ERR_ARGUMENT;
   } else {
     /* Start: assemble the tree from the independent state; the lagged loop starts from the exact
      * accelerations there (scdd). */
@@ -271,18 +294,16 @@ int fivebar_simulate(const fivebar_sim_options *opt, size_t n_steps, double dt, 
       memcpy(y, q_ind0, FIVEBAR_NI * sizeof(double));
       memcpy(y + FIVEBAR_NI, dq_ind0, FIVEBAR_NI * sizeof(double));
     }
-    if (opt->method == FIVEBAR_SIM_SCDD_LAGGED) {
+    if (opt->method == FIVEBAR_METHOD_SCDD_LAGGED) {
       status = fivebar_forward_scdd(c.q, c.dq, tau, f_ext, c.ddq, NULL, work);
       if (status != FIVEBAR_OK) return status;
       for (k = 0; k < FIVEBAR_NI; ++k) c.lag[k] = c.ddq[fivebar_independent[k]];
     }
-    if (opt->integrator == FIVEBAR_SIM_IMEX_EULER) {
+    if (opt->integrator == FIVEBAR_INTEGRATOR_IMEX_EULER) {
       if ((status = fivebar_spring_matrices(c.q, K, D, work)) != FIVEBAR_OK) return status;
     }
+    fivebar_save_options(mark + 1, opt);
     mark[0] = FIVEBAR_SIM_MARK;
-    mark[1] = (double)opt->state;
-    mark[2] = (double)opt->method;
-    mark[3] = (double)opt->integrator;
   }
   for (step = 0; step <= n_steps; ++step) {
     const double *u = tau + (n_tau == 1 ? 0 : (step < n_steps ? step : n_steps - 1)) * FIVEBAR_NU;
@@ -304,7 +325,7 @@ int fivebar_simulate(const fivebar_sim_options *opt, size_t n_steps, double dt, 
       memcpy(c.lag, lag_keep, FIVEBAR_NI * sizeof(double)); /* a resumed call evaluates this state again */
       break;
     }
-    if (opt->integrator == FIVEBAR_SIM_IMEX_EULER) {
+    if (opt->integrator == FIVEBAR_INTEGRATOR_IMEX_EULER) {
       if ((status = fivebar_imex_step(&c, y, k1, dt, K, D, Mc, rhs)) != FIVEBAR_OK) goto fail;
     } else {
       for (k = 0; k < (int)ny; ++k) yt[k] = y[k] + 0.5 * dt * k1[k];

@@ -189,7 +189,7 @@ int rrr3_elastic_energy_batch(size_t n, const double *q, const double *dq, doubl
  * chapter does: the closure then drifts at the integrator's accuracy unless opt->baumgarte = {alpha,
  * beta} (1/s; scdd only) replaces c'' = 0 by c'' + 2 alpha c' + beta^2 c = 0, or opt->project = 1
  * re-assembles the tree from its independent coordinates after every step.
- * Integrators (opt->integrator): RRR3_ELASTIC_SIM_RK4 (classical, 4th order) or RRR3_ELASTIC_SIM_IMEX_EULER
+ * Integrators (opt->integrator): RRR3_ELASTIC_INTEGRATOR_RK4 (classical, 4th order) or RRR3_ELASTIC_INTEGRATOR_IMEX_EULER
  * (independent state only, 1st order: the constant spring and damper forces implicit, the rest
  * explicit, so a stiff elastic model stays stable at any step; one mass-matrix solve per step).
  * scdd_lagged closes its loop as opt->lag says: RRR3_ELASTIC_LAG_PREVIOUS (the previous evaluation's
@@ -205,16 +205,19 @@ int rrr3_elastic_energy_batch(size_t n, const double *q, const double *dq, doubl
  * (n_steps / record_every + 1 rows): q_out, dq_out the tree state (RRR3_ELASTIC_NQ per row); f_out (NULL:
  * not wanted) the cut forces (RRR3_ELASTIC_NCUT per row); lag_out (NULL: not wanted) 2 per row: the lagged
  * loop's passes and its last relative change (0, 0 for other methods). work: RRR3_ELASTIC_SIMULATE_WORK_SIZE
- * doubles. On failure *failed_step is the step being taken (rows recorded before it are written).
+ * doubles. The torque table and f_ext are checked for NaN and inf before the first step. On failure
+ * *failed_step is the step being taken: the rows of the steps before it are written (the row of that
+ * step itself may be, depending on which stage failed), and the work array holds nothing to resume.
+ * Resuming (opt->resume = 1) needs the same options as the run that left the state.
  * Returns RRR3_ELASTIC_OK, RRR3_ELASTIC_ERR_ARGUMENT (dt <= 0, record_every = 0, n_tau neither 1 nor n_steps, an
  * option out of range or not available for this state), RRR3_ELASTIC_ERR_DIVERGED (the state became
  * non-finite), or the status of the failing evaluation. */
-#define RRR3_ELASTIC_SIMULATE_WORK_SIZE (RRR3_ELASTIC_WORK_SIZE + 15 * RRR3_ELASTIC_NQ + 6 * RRR3_ELASTIC_NI + 4 * RRR3_ELASTIC_NI * RRR3_ELASTIC_NI + 4)
-#define RRR3_ELASTIC_SIM_LDA 0
-#define RRR3_ELASTIC_SIM_SCDD 1
-#define RRR3_ELASTIC_SIM_SCDD_LAGGED 2
-#define RRR3_ELASTIC_SIM_RK4 0
-#define RRR3_ELASTIC_SIM_IMEX_EULER 1
+#define RRR3_ELASTIC_SIMULATE_WORK_SIZE (RRR3_ELASTIC_WORK_SIZE + 15 * RRR3_ELASTIC_NQ + 6 * RRR3_ELASTIC_NI + 4 * RRR3_ELASTIC_NI * RRR3_ELASTIC_NI + 11)
+#define RRR3_ELASTIC_METHOD_LDA 0
+#define RRR3_ELASTIC_METHOD_SCDD 1
+#define RRR3_ELASTIC_METHOD_SCDD_LAGGED 2
+#define RRR3_ELASTIC_INTEGRATOR_RK4 0
+#define RRR3_ELASTIC_INTEGRATOR_IMEX_EULER 1
 #define RRR3_ELASTIC_LAG_PREVIOUS 0
 #define RRR3_ELASTIC_LAG_FIXED_POINT 1
 #define RRR3_ELASTIC_LAG_RELAXED 2
@@ -223,9 +226,9 @@ int rrr3_elastic_energy_batch(size_t n, const double *q, const double *dq, doubl
 #define RRR3_ELASTIC_STATE_TREE 1
 
 typedef struct {
-  int method;          /* RRR3_ELASTIC_SIM_LDA, ... */
+  int method;          /* RRR3_ELASTIC_METHOD_LDA, ... */
   int state;           /* RRR3_ELASTIC_STATE_INDEPENDENT or RRR3_ELASTIC_STATE_TREE */
-  int integrator;      /* RRR3_ELASTIC_SIM_RK4 or RRR3_ELASTIC_SIM_IMEX_EULER */
+  int integrator;      /* RRR3_ELASTIC_INTEGRATOR_RK4 or RRR3_ELASTIC_INTEGRATOR_IMEX_EULER */
   double baumgarte[2]; /* alpha, beta in 1/s; {0, 0}: none */
   int project;         /* 1: back onto the closure after every step (tree state) */
   int lag;             /* RRR3_ELASTIC_LAG_PREVIOUS, ... (scdd_lagged) */

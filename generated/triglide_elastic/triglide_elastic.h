@@ -187,7 +187,7 @@ int triglide_elastic_energy_batch(size_t n, const double *q, const double *dq, d
  * chapter does: the closure then drifts at the integrator's accuracy unless opt->baumgarte = {alpha,
  * beta} (1/s; scdd only) replaces c'' = 0 by c'' + 2 alpha c' + beta^2 c = 0, or opt->project = 1
  * re-assembles the tree from its independent coordinates after every step.
- * Integrators (opt->integrator): TRIGLIDE_ELASTIC_SIM_RK4 (classical, 4th order) or TRIGLIDE_ELASTIC_SIM_IMEX_EULER
+ * Integrators (opt->integrator): TRIGLIDE_ELASTIC_INTEGRATOR_RK4 (classical, 4th order) or TRIGLIDE_ELASTIC_INTEGRATOR_IMEX_EULER
  * (independent state only, 1st order: the constant spring and damper forces implicit, the rest
  * explicit, so a stiff elastic model stays stable at any step; one mass-matrix solve per step).
  * scdd_lagged closes its loop as opt->lag says: TRIGLIDE_ELASTIC_LAG_PREVIOUS (the previous evaluation's
@@ -203,16 +203,19 @@ int triglide_elastic_energy_batch(size_t n, const double *q, const double *dq, d
  * (n_steps / record_every + 1 rows): q_out, dq_out the tree state (TRIGLIDE_ELASTIC_NQ per row); f_out (NULL:
  * not wanted) the cut forces (TRIGLIDE_ELASTIC_NCUT per row); lag_out (NULL: not wanted) 2 per row: the lagged
  * loop's passes and its last relative change (0, 0 for other methods). work: TRIGLIDE_ELASTIC_SIMULATE_WORK_SIZE
- * doubles. On failure *failed_step is the step being taken (rows recorded before it are written).
+ * doubles. The torque table and f_ext are checked for NaN and inf before the first step. On failure
+ * *failed_step is the step being taken: the rows of the steps before it are written (the row of that
+ * step itself may be, depending on which stage failed), and the work array holds nothing to resume.
+ * Resuming (opt->resume = 1) needs the same options as the run that left the state.
  * Returns TRIGLIDE_ELASTIC_OK, TRIGLIDE_ELASTIC_ERR_ARGUMENT (dt <= 0, record_every = 0, n_tau neither 1 nor n_steps, an
  * option out of range or not available for this state), TRIGLIDE_ELASTIC_ERR_DIVERGED (the state became
  * non-finite), or the status of the failing evaluation. */
-#define TRIGLIDE_ELASTIC_SIMULATE_WORK_SIZE (TRIGLIDE_ELASTIC_WORK_SIZE + 15 * TRIGLIDE_ELASTIC_NQ + 6 * TRIGLIDE_ELASTIC_NI + 4 * TRIGLIDE_ELASTIC_NI * TRIGLIDE_ELASTIC_NI + 4)
-#define TRIGLIDE_ELASTIC_SIM_LDA 0
-#define TRIGLIDE_ELASTIC_SIM_SCDD 1
-#define TRIGLIDE_ELASTIC_SIM_SCDD_LAGGED 2
-#define TRIGLIDE_ELASTIC_SIM_RK4 0
-#define TRIGLIDE_ELASTIC_SIM_IMEX_EULER 1
+#define TRIGLIDE_ELASTIC_SIMULATE_WORK_SIZE (TRIGLIDE_ELASTIC_WORK_SIZE + 15 * TRIGLIDE_ELASTIC_NQ + 6 * TRIGLIDE_ELASTIC_NI + 4 * TRIGLIDE_ELASTIC_NI * TRIGLIDE_ELASTIC_NI + 11)
+#define TRIGLIDE_ELASTIC_METHOD_LDA 0
+#define TRIGLIDE_ELASTIC_METHOD_SCDD 1
+#define TRIGLIDE_ELASTIC_METHOD_SCDD_LAGGED 2
+#define TRIGLIDE_ELASTIC_INTEGRATOR_RK4 0
+#define TRIGLIDE_ELASTIC_INTEGRATOR_IMEX_EULER 1
 #define TRIGLIDE_ELASTIC_LAG_PREVIOUS 0
 #define TRIGLIDE_ELASTIC_LAG_FIXED_POINT 1
 #define TRIGLIDE_ELASTIC_LAG_RELAXED 2
@@ -221,9 +224,9 @@ int triglide_elastic_energy_batch(size_t n, const double *q, const double *dq, d
 #define TRIGLIDE_ELASTIC_STATE_TREE 1
 
 typedef struct {
-  int method;          /* TRIGLIDE_ELASTIC_SIM_LDA, ... */
+  int method;          /* TRIGLIDE_ELASTIC_METHOD_LDA, ... */
   int state;           /* TRIGLIDE_ELASTIC_STATE_INDEPENDENT or TRIGLIDE_ELASTIC_STATE_TREE */
-  int integrator;      /* TRIGLIDE_ELASTIC_SIM_RK4 or TRIGLIDE_ELASTIC_SIM_IMEX_EULER */
+  int integrator;      /* TRIGLIDE_ELASTIC_INTEGRATOR_RK4 or TRIGLIDE_ELASTIC_INTEGRATOR_IMEX_EULER */
   double baumgarte[2]; /* alpha, beta in 1/s; {0, 0}: none */
   int project;         /* 1: back onto the closure after every step (tree state) */
   int lag;             /* TRIGLIDE_ELASTIC_LAG_PREVIOUS, ... (scdd_lagged) */

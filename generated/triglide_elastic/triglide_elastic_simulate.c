@@ -16,9 +16,9 @@ size_t triglide_elastic_simulate_work_size(void) { return TRIGLIDE_ELASTIC_SIMUL
 void triglide_elastic_sim_options_default(triglide_elastic_sim_options *opt) {
   if (!opt) return;
   memset(opt, 0, sizeof(*opt));
-  opt->method = TRIGLIDE_ELASTIC_SIM_LDA;
+  opt->method = TRIGLIDE_ELASTIC_METHOD_LDA;
   opt->state = TRIGLIDE_ELASTIC_STATE_INDEPENDENT;
-  opt->integrator = TRIGLIDE_ELASTIC_SIM_RK4;
+  opt->integrator = TRIGLIDE_ELASTIC_INTEGRATOR_RK4;
   opt->lag = TRIGLIDE_ELASTIC_LAG_PREVIOUS;
   opt->lag_max_iter = 50;
   opt->lag_tol = 1e-12;
@@ -34,6 +34,32 @@ typedef struct {
   double *work;
   double lag_iterations, lag_residual;
 } triglide_elastic_ctx;
+
+#define TRIGLIDE_ELASTIC_SIM_NOPT 10 /* options saved with a resumable state */
+
+static void triglide_elastic_save_options(double *o, const triglide_elastic_sim_options *opt) {
+  o[0] = opt->method;
+  o[1] = opt->state;
+  o[2] = opt->integrator;
+  o[3] = opt->baumgarte[0];
+  o[4] = opt->baumgarte[1];
+  o[5] = opt->project;
+  o[6] = opt->lag;
+  o[7] = opt->lag_max_iter;
+  o[8] = opt->lag_tol;
+  o[9] = opt->lag_relax;
+}
+
+/* 1 when opt equals the options saved in o (a resumed run must continue the same run). */
+static int triglide_elastic_same_options(const double *o, const triglide_elastic_sim_options *opt) {
+  double now[TRIGLIDE_ELASTIC_SIM_NOPT];
+  int k;
+  triglide_elastic_save_options(now, opt);
+  for (k = 0; k < TRIGLIDE_ELASTIC_SIM_NOPT; ++k) {
+    if (now[k] != o[k]) return 0;
+  }
+  return 1;
+}
 
 /* 1 when every x[i] is finite. */
 static int triglide_elastic_sim_finite(const double *x, size_t n) {
@@ -152,14 +178,14 @@ static int triglide_elastic_lagged(triglide_elastic_ctx *c, const double *tau, d
 static int triglide_elastic_accel(triglide_elastic_ctx *c, const double *tau, double *f_cut) {
   const triglide_elastic_sim_options *o = c->opt;
   switch (o->method) {
-    case TRIGLIDE_ELASTIC_SIM_LDA:
+    case TRIGLIDE_ELASTIC_METHOD_LDA:
       return triglide_elastic_forward_lda(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->work);
-    case TRIGLIDE_ELASTIC_SIM_SCDD:
+    case TRIGLIDE_ELASTIC_METHOD_SCDD:
       if (o->state == TRIGLIDE_ELASTIC_STATE_TREE && (o->baumgarte[0] != 0.0 || o->baumgarte[1] != 0.0)) {
         return triglide_elastic_forward_scdd_stab(c->q, c->dq, tau, c->f_ext, o->baumgarte, c->ddq, f_cut, c->work);
       }
       return triglide_elastic_forward_scdd(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->work);
-    case TRIGLIDE_ELASTIC_SIM_SCDD_LAGGED:
+    case TRIGLIDE_ELASTIC_METHOD_SCDD_LAGGED:
       return triglide_elastic_lagged(c, tau, c->ddq, f_cut);
     default:
       return TRIGLIDE_ELASTIC_ERR_ARGUMENT;
@@ -216,25 +242,25 @@ int triglide_elastic_simulate(const triglide_elastic_sim_options *opt, size_t n_
   double *k4 = k3 + TRIGLIDE_ELASTIC_NY, *yt = k4 + TRIGLIDE_ELASTIC_NY, *buf = yt + TRIGLIDE_ELASTIC_NY;
   double *K = buf + 3 * TRIGLIDE_ELASTIC_NQ + 3 * TRIGLIDE_ELASTIC_NI + TRIGLIDE_ELASTIC_NI * TRIGLIDE_ELASTIC_NI + TRIGLIDE_ELASTIC_NI, *D = K + TRIGLIDE_ELASTIC_NI * TRIGLIDE_ELASTIC_NI;
   double *Mc = D + TRIGLIDE_ELASTIC_NI * TRIGLIDE_ELASTIC_NI, *rhs = Mc + TRIGLIDE_ELASTIC_NI * TRIGLIDE_ELASTIC_NI, *lag_keep = rhs + TRIGLIDE_ELASTIC_NI;
-  double *mark = lag_keep + TRIGLIDE_ELASTIC_NI; /* 4 doubles: a marker and the options the state belongs to */
+  double *mark = lag_keep + TRIGLIDE_ELASTIC_NI; /* a marker and the options the saved state belongs to */
   triglide_elastic_ctx c;
   size_t step, rec = 0, ny;
   int k, status, tree;
   if (failed_step) *failed_step = 0;
   if (!opt || (!opt->resume && (!q_ind0 || !dq_ind0)) || !tau || !q_out || !dq_out || !work) return TRIGLIDE_ELASTIC_ERR_NULL;
   tree = opt->state == TRIGLIDE_ELASTIC_STATE_TREE;
-  if (opt->method != TRIGLIDE_ELASTIC_SIM_LDA && opt->method != TRIGLIDE_ELASTIC_SIM_SCDD && opt->method != TRIGLIDE_ELASTIC_SIM_SCDD_LAGGED) return TRIGLIDE_ELASTIC_ERR_ARGUMENT;
+  if (opt->method != TRIGLIDE_ELASTIC_METHOD_LDA && opt->method != TRIGLIDE_ELASTIC_METHOD_SCDD && opt->method != TRIGLIDE_ELASTIC_METHOD_SCDD_LAGGED) return TRIGLIDE_ELASTIC_ERR_ARGUMENT;
   if (!(dt > 0.0) || !isfinite(dt) || record_every == 0 || n_tau == 0 || !(n_tau == 1 || n_tau == n_steps)) {
     return TRIGLIDE_ELASTIC_ERR_ARGUMENT;
   }
   if ((opt->state != TRIGLIDE_ELASTIC_STATE_INDEPENDENT && !tree) || (opt->project && !tree) ||
-      (opt->integrator != TRIGLIDE_ELASTIC_SIM_RK4 && opt->integrator != TRIGLIDE_ELASTIC_SIM_IMEX_EULER) ||
-      (opt->integrator == TRIGLIDE_ELASTIC_SIM_IMEX_EULER && tree) || !isfinite(opt->baumgarte[0]) ||
-      !isfinite(opt->baumgarte[1]) || ((opt->baumgarte[0] != 0.0 || opt->baumgarte[1] != 0.0) &&
-      !(tree && opt->method == TRIGLIDE_ELASTIC_SIM_SCDD))) {
+      (opt->integrator != TRIGLIDE_ELASTIC_INTEGRATOR_RK4 && opt->integrator != TRIGLIDE_ELASTIC_INTEGRATOR_IMEX_EULER) ||
+      (opt->integrator == TRIGLIDE_ELASTIC_INTEGRATOR_IMEX_EULER && tree) || !(opt->baumgarte[0] >= 0.0) ||
+      !(opt->baumgarte[1] >= 0.0) || !isfinite(opt->baumgarte[0]) || !isfinite(opt->baumgarte[1]) || ((opt->baumgarte[0] != 0.0 || opt->baumgarte[1] != 0.0) &&
+      !(tree && opt->method == TRIGLIDE_ELASTIC_METHOD_SCDD))) {
     return TRIGLIDE_ELASTIC_ERR_ARGUMENT;
   }
-  if (opt->method == TRIGLIDE_ELASTIC_SIM_SCDD_LAGGED && (opt->lag < TRIGLIDE_ELASTIC_LAG_PREVIOUS || opt->lag > TRIGLIDE_ELASTIC_LAG_NEWTON ||
+  if (opt->method == TRIGLIDE_ELASTIC_METHOD_SCDD_LAGGED && (opt->lag < TRIGLIDE_ELASTIC_LAG_PREVIOUS || opt->lag > TRIGLIDE_ELASTIC_LAG_NEWTON ||
       opt->lag_max_iter < 1 || !(opt->lag_tol >= 0.0) || !(opt->lag_relax > 0.0 && opt->lag_relax <= 2.0))) {
     return TRIGLIDE_ELASTIC_ERR_ARGUMENT;
   }
@@ -255,10 +281,7 @@ int triglide_elastic_simulate(const triglide_elastic_sim_options *opt, size_t n_
   c.lag_residual = 0.0;
   ny = tree ? 2 * TRIGLIDE_ELASTIC_NQ : 2 * TRIGLIDE_ELASTIC_NI;
   if (opt->resume) { /* continue from the state the last call left in this work array */
-    if (mark[0] != TRIGLIDE_ELASTIC_SIM_MARK || mark[1] != (double)opt->state || mark[2] != (double)opt->method ||
-        mark[3] != (double)opt->integrator) {
-      return TRIGLIDE_ELASTIC_ERR_ARGUMENT;
-    }
+    if (mark[0] != TRIGLIDE_ELASTIC_SIM_MARK || !triglide_elastic_same_options(mark + 1, opt)) return TRIGLIDE_ELASTIC_ERR_ARGUMENT;
   } else {
     /* Start: assemble the tree from the independent state; the lagged loop starts from the exact
      * accelerations there (scdd). */
@@ -271,18 +294,16 @@ int triglide_elastic_simulate(const triglide_elastic_sim_options *opt, size_t n_
       memcpy(y, q_ind0, TRIGLIDE_ELASTIC_NI * sizeof(double));
       memcpy(y + TRIGLIDE_ELASTIC_NI, dq_ind0, TRIGLIDE_ELASTIC_NI * sizeof(double));
     }
-    if (opt->method == TRIGLIDE_ELASTIC_SIM_SCDD_LAGGED) {
+    if (opt->method == TRIGLIDE_ELASTIC_METHOD_SCDD_LAGGED) {
       status = triglide_elastic_forward_scdd(c.q, c.dq, tau, f_ext, c.ddq, NULL, work);
       if (status != TRIGLIDE_ELASTIC_OK) return status;
       for (k = 0; k < TRIGLIDE_ELASTIC_NI; ++k) c.lag[k] = c.ddq[triglide_elastic_independent[k]];
     }
-    if (opt->integrator == TRIGLIDE_ELASTIC_SIM_IMEX_EULER) {
+    if (opt->integrator == TRIGLIDE_ELASTIC_INTEGRATOR_IMEX_EULER) {
       if ((status = triglide_elastic_spring_matrices(c.q, K, D, work)) != TRIGLIDE_ELASTIC_OK) return status;
     }
+    triglide_elastic_save_options(mark + 1, opt);
     mark[0] = TRIGLIDE_ELASTIC_SIM_MARK;
-    mark[1] = (double)opt->state;
-    mark[2] = (double)opt->method;
-    mark[3] = (double)opt->integrator;
   }
   for (step = 0; step <= n_steps; ++step) {
     const double *u = tau + (n_tau == 1 ? 0 : (step < n_steps ? step : n_steps - 1)) * TRIGLIDE_ELASTIC_NU;
@@ -304,7 +325,7 @@ int triglide_elastic_simulate(const triglide_elastic_sim_options *opt, size_t n_
       memcpy(c.lag, lag_keep, TRIGLIDE_ELASTIC_NI * sizeof(double)); /* a resumed call evaluates this state again */
       break;
     }
-    if (opt->integrator == TRIGLIDE_ELASTIC_SIM_IMEX_EULER) {
+    if (opt->integrator == TRIGLIDE_ELASTIC_INTEGRATOR_IMEX_EULER) {
       if ((status = triglide_elastic_imex_step(&c, y, k1, dt, K, D, Mc, rhs)) != TRIGLIDE_ELASTIC_OK) goto fail;
     } else {
       for (k = 0; k < (int)ny; ++k) yt[k] = y[k] + 0.5 * dt * k1[k];

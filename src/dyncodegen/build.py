@@ -61,7 +61,8 @@ def compiler() -> tuple[str, str]:
 # Modules that do not take part in generating or compiling the C (the Python runtime, the CLI,
 # reports, peers): editing them must not invalidate every cached build.
 NOT_GENERATOR = {"__init__.py", "__main__.py", "cli.py", "runtime.py", "bench.py", "report.py", "opcount.py",
-                 "pinocchio_export.py", "errors.py"}
+                 "pinocchio_export.py", "errors.py", "simulation.py", "trajectory.py", "statics.py", "verify.py",
+                 "lagstudy.py", "simbench.py"}
 
 
 def generator_digest() -> str:

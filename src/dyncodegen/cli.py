@@ -218,7 +218,7 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--dq0", help="independent start rates, comma-separated (default: at rest)")
     s.add_argument("--tau", help="constant drive torques, comma-separated (default: those holding the start pose)")
     s.add_argument("--baumgarte", help="'off', or alpha,beta in 1/s (default: scdd on the tree is stabilised "
-                   "with alpha = beta = 0.05/dt)")
+                   "with alpha = beta = 0.02/dt)")
     s.add_argument("--project", choices=["auto", "on", "off"], default="auto",
                    help="re-assemble the tree after every step (default: on for scdd_lagged only)")
     s.add_argument("--lag", choices=["previous", "fixed_point", "relaxed", "newton"],

@@ -205,7 +205,7 @@ class Mechanism:
                  record_every: int = 1, baumgarte: Any = "auto", project: Any = "auto", state: str | None = None,
                  lag: str | None = None, lag_max_iter: int = 50, lag_tol: float = 1e-12, lag_relax: float = 0.5,
                  faithful: bool = False, record_forces: bool = False, f_ext: Any = None,
-                 progress: Any = None) -> SimulationResult:
+                 progress: Any = None, closure_limit: Any = "auto") -> SimulationResult:
         """Integrate from the independent state (q0, dq0) for t_end seconds in fixed steps of dt in C.
 
         ``tau``: a constant vector of drive torques or a table with one row per step (held during the
@@ -213,6 +213,8 @@ class Mechanism:
         ``record_forces``). Which state each method integrates, the Baumgarte/projection defaults and
         ``faithful`` are described in ``dyncodegen.simulation``. ``progress(t_done, t_end)``, if given,
         is called between chunks of about a tenth of the run (the C resumes exactly where it stopped).
+        ``closure_limit`` (m; 'auto': 1e-6 on the tree state unless faithful, None: off) stops a run
+        whose recorded closure error exceeds it.
         A run that diverges or fails raises SimulationError with the step, the time and the rows
         recorded before it (``.partial``).
         """
@@ -220,7 +222,7 @@ class Mechanism:
         if not (isinstance(record_every, int) and record_every >= 1):
             raise ValueError(f"record_every: must be a whole number >= 1, got {record_every!r}")
         opt = _sim.resolve(self, method, dt, integrator, state, baumgarte, project, lag, lag_max_iter, lag_tol,
-                           lag_relax, faithful)
+                           lag_relax, faithful, closure_limit)
         q0, dq0 = _vec(q0, self.ni, "q0"), _vec(dq0, self.ni, "dq0")
         for name, v in (("q0", q0), ("dq0", dq0)):
             if not np.all(np.isfinite(v)):

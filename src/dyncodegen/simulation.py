@@ -6,9 +6,10 @@ The state a method integrates by default:
   the closure holds to rounding and never drifts.
 - ``scdd`` and ``scdd_lagged``: the tree, chains as separate states, the way the chapter does; the
   closure drifts at the integrator's accuracy. Defaults keep it bounded: Baumgarte gains for
-  ``scdd`` (alpha = beta = BAUMGARTE_RATE / dt = 0.05 / dt) and, for ``scdd_lagged`` (which has no stabilised
+  ``scdd`` (alpha = beta = BAUMGARTE_RATE / dt = 0.02 / dt) and, for ``scdd_lagged`` (which has no stabilised
   variant), projection back onto the closure after every step plus the affine-exact ``newton``
-  closing of its loop. ``faithful=True`` switches all of that off: the chapter's behaviour.
+  closing of its loop; a tree-state run whose closure error passes CLOSURE_LIMIT stops with
+  SimulationError. ``faithful=True`` switches all of that off: the chapter's behaviour.
 
 For the FIVE-BAR's point end effector, X is chain 1's tip: the Baumgarte terms pull chain 2's end
 towards chain 1's (c = r_2 - r_1), and chain 1's own end is the reported end-effector position.
@@ -31,9 +32,14 @@ STATES = ("independent", "tree")
 # double pole at -BAUMGARTE_RATE / dt, far inside RK4's stability region (-2.78 / dt) at any step.
 # Measured on the five-bars (docs/simulation.md): larger gains hold a truncation-driven drift
 # tighter but amplify the RK4 stages' own off-closure excursions (error ~ gain^2 where the faithful
-# drift is at rounding level); 0.05 keeps both below 4e-13 m at dt = 1e-4 and 2e-4.
-BAUMGARTE_RATE = 0.05
-_STATUS = {"ERR_NONFINITE_INPUT": 2, "ERR_NO_ASSEMBLY": 4, "ERR_ARGUMENT": 7, "ERR_DIVERGED": 8}
+# drift is at rounding level), and they cost velocity accuracy, about as gain^3 (tests/c/main.c runs:
+# dq error 9e-13 at 0.02/dt, 1.2e-11 at 0.05/dt, 8e-10 at 0.2/dt). 0.02 keeps the closure below
+# 2e-13 m at dt = 1e-4 and 2e-4 and the velocities within about 1e-12 of lda's.
+BAUMGARTE_RATE = 0.02
+# Tree-state runs stop (SimulationError) when a recorded state's closure error exceeds this, unless
+# faithful=True or closure_limit=None: a drifting tree is reported, never returned silently.
+CLOSURE_LIMIT = 1e-6  # m
+_STATUS = {"ERR_NONFINITE_INPUT": 2, "ERR_NO_ASSEMBLY": 4, "ERR_CLOSURE": 5, "ERR_ARGUMENT": 7, "ERR_DIVERGED": 8}
 
 
 @dataclass
@@ -65,6 +71,7 @@ class Options:
     lag_max_iter: int
     lag_tol: float
     lag_relax: float
+    closure_limit: float | None = None
 
     def as_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -72,7 +79,7 @@ class Options:
 
 def resolve(mech: Any, method: str, dt: float, integrator: str, state: str | None, baumgarte: Any,
             project: Any, lag: str | None, lag_max_iter: int, lag_tol: float, lag_relax: float,
-            faithful: bool) -> Options:
+            faithful: bool, closure_limit: Any = "auto") -> Options:
     """Defaults per method (module docstring), then every choice checked against what is generated."""
     have = mech.description["simulate"]
     if method not in have:
@@ -121,8 +128,12 @@ def resolve(mech: Any, method: str, dt: float, integrator: str, state: str | Non
         raise ValueError(f"lag_tol: must be >= 0, got {lag_tol!r}")
     if not (isinstance(lag_relax, (int, float)) and 0 < lag_relax <= 2):
         raise ValueError(f"lag_relax: must lie in (0, 2], got {lag_relax!r}")
+    if closure_limit == "auto":
+        closure_limit = CLOSURE_LIMIT if tree and not faithful else None
+    elif closure_limit is not None and not (isinstance(closure_limit, (int, float)) and closure_limit > 0):
+        raise ValueError(f"closure_limit: expected None, 'auto' or a positive distance in m, got {closure_limit!r}")
     return Options(method, state, integrator, baumgarte, bool(project), lag, lag_max_iter, float(lag_tol),
-                   float(lag_relax))
+                   float(lag_relax), None if closure_limit is None else float(closure_limit))
 
 
 def steps(t_end: float, dt: float) -> int:
@@ -186,8 +197,25 @@ class Runner:
         t0 = self.steps_done * dt
         if st:
             self._fail(st, int(failed[0]), q0, dq0, dt, t0, record_every, qo, dqo, fo, lo)
+        res = self._result(dt, t0, record_every, qo, dqo, fo, lo)
+        self._check_closure(res, dt, record_every)
         self.steps_done += n
-        return self._result(dt, t0, record_every, qo, dqo, fo, lo)
+        return res
+
+    def _check_closure(self, res: SimulationResult, dt: float, every: int) -> None:
+        """SimulationError at the first recorded state whose closure error passes the limit."""
+        limit = self.opt.closure_limit
+        if limit is None or res.closure_error.max(initial=0.0) <= limit:
+            return
+        k = int(np.argmax(res.closure_error > limit))
+        partial = SimulationResult(res.method, res.dt, res.t[:k], res.q[:k], res.dq[:k], res.closure_error[:k],
+                                   _head(res.f_cut, k), _head(res.lag_passes, k), _head(res.lag_change, k),
+                                   res.options)
+        step = self.steps_done + k * every
+        raise SimulationError(_STATUS["ERR_CLOSURE"], f"{self.opt.method} ({self.opt.state} state): the closure error "
+                              f"{res.closure_error[k]:.3g} m at t = {step * dt:.6g} s exceeds closure_limit = "
+                              f"{limit:g} m (the chains drifted apart; closure_limit=None or faithful=True lets the "
+                              "run go on)", step, step * dt, partial)
 
     def _result(self, dt: float, t0: float, every: int, qo: np.ndarray, dqo: np.ndarray, fo: np.ndarray | None,
                 lo: np.ndarray | None) -> SimulationResult:
@@ -208,7 +236,11 @@ class Runner:
             m._raise("simulate", st, {"q0": q0, "dq0": dq0})
         rows = 0 if k == 0 else (k - 1) // every + 1
         partial = self._result(dt, t0, every, qo[:rows], dqo[:rows], _head(fo, rows), _head(lo, rows))
+        self._check_closure(partial, dt, every)  # a drift past the limit came first: report that
         msg = m._ffi.string(getattr(m._lib, f"{m.name}_status_string")(st)).decode()
+        if st == 3 and self.opt.method == "scdd_lagged" and self.opt.lag == "newton":
+            msg += (" (with lag='newton' this includes I - A of the lag map, singular where the map has an "
+                    "eigenvalue 1, as on robots whose platform coordinates are independent: docs/lagged.md)")
         when = self.steps_done + k
         where = ""
         if rows:

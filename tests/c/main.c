@@ -7,7 +7,10 @@
  * did not write), compares results at known states with the values the Python API computed
  * (expected.h, written by tests/test_c_consumer.py), and checks the error paths: NULL pointers,
  * non-finite inputs, no assembly, inconsistent accelerations, a singular configuration, batch
- * failures, and that outputs are left untouched whenever a call fails.
+ * failures, and that outputs are left untouched whenever a call fails. Then runs the simulator
+ * (<p>_simulate with options from <p>_sim_options_default and work of <P>_SIMULATE_WORK_SIZE
+ * doubles): recorded rows against Python's Mechanism.simulate, the tree-state SCDD with Baumgarte
+ * against the L-D'A run, resuming, bad arguments and a run that stops part way.
  *
  * Prints one line per check ("PASS ..." / "FAIL ...") and exits 1 if any check failed.
  * Build: gcc -std=c99 -I<dir of expected.h> -Igenerated/fivebar -Igenerated/fivebar_elastic
@@ -82,7 +85,49 @@ typedef struct {
   const double *mc, *mc_b, *energy, *energy_b, *no_assembly_q_ind, *singular_q, *singular_q_ind;
   size_t work_size, py_work_size;
   const char *const *status_doc;
+  int n_status;
 } Expected;
+
+/* The simulator behind a model-independent view: SimOpt has every field of <p>_sim_options, and
+ * the adapters below (one pair per model) fill the model's own struct with <p>_sim_options_default,
+ * copy the fields over and call <p>_simulate, so every check uses the real types and entry points. */
+typedef struct {
+  int method, state, integrator;
+  double baumgarte[2];
+  int project, lag, lag_max_iter;
+  double lag_tol, lag_relax;
+  int resume;
+} SimOpt;
+
+typedef int (*simulate_fn)(const SimOpt *, size_t, double, const double *, const double *, const double *, size_t,
+                           const double *, size_t, double *, double *, double *, double *, double *, size_t *);
+
+/* Recorded rows of one run as Python computed them (row-major), with per-coordinate scales. */
+typedef struct {
+  const double *q, *dq, *f, *q_scale, *dq_scale, *f_scale;
+} Rows;
+
+typedef struct {
+  double dt, baumgarte[2];
+  size_t n_steps, every, rows;
+  Rows lda, scdd, lagged, imex, table, fail;
+  const double *lagged_passes, *table_tau, *fail_tau;
+  size_t fail_from, fail_every, fail_rows, fail_step;
+  int fail_status;
+  int noconv_passes, noconv_status;
+  size_t noconv_step;
+} SimExpected;
+
+typedef struct {
+  double *work; /* caller-owned, exactly work_len doubles */
+  size_t work_len;
+  size_t (*work_size)(void);
+  void (*options_default)(SimOpt *);
+  simulate_fn simulate;
+  int lda, scdd, scdd_lagged, rk4, imex, independent, tree, lag_previous, lag_fixed_point, lag_newton;
+  int err_argument, err_no_assembly, err_no_convergence;
+  SimExpected x;
+} Sim;
 
 typedef struct {
   const char *name;
@@ -104,6 +149,7 @@ typedef struct {
   energy_fn energy;
   energy_batch_fn energy_batch;
   Expected e;
+  Sim sim;
 } Model;
 
 /* The rigid model has no residual output; adapt its inverse to the common signature. */
@@ -120,6 +166,34 @@ static int fb_inverse_batch(size_t n, const double *q, const double *dq, const d
 }
 
 static void poison_work(const Model *m) { fill(m->work, m->work_len, NAN); }
+
+/* SimOpt <-> <p>_sim_options, and <p>_simulate through SimOpt (opt NULL stays NULL). */
+#define SIM_ADAPTERS(p)                                                                                         \
+  static void p##_opt_default(SimOpt *o) {                                                                      \
+    p##_sim_options opt;                                                                                        \
+    p##_sim_options_default(&opt);                                                                              \
+    o->method = opt.method, o->state = opt.state, o->integrator = opt.integrator;                              \
+    o->baumgarte[0] = opt.baumgarte[0], o->baumgarte[1] = opt.baumgarte[1], o->project = opt.project;          \
+    o->lag = opt.lag, o->lag_max_iter = opt.lag_max_iter, o->lag_tol = opt.lag_tol;                            \
+    o->lag_relax = opt.lag_relax, o->resume = opt.resume;                                                      \
+  }                                                                                                             \
+  static int p##_run(const SimOpt *o, size_t n_steps, double dt, const double *q_ind0, const double *dq_ind0,   \
+                     const double *tau, size_t n_tau, const double *f_ext, size_t record_every, double *q_out, \
+                     double *dq_out, double *f_out, double *lag_out, double *work, size_t *failed_step) {      \
+    p##_sim_options opt;                                                                                        \
+    p##_sim_options_default(&opt);                                                                              \
+    if (o) {                                                                                                    \
+      opt.method = o->method, opt.state = o->state, opt.integrator = o->integrator;                            \
+      opt.baumgarte[0] = o->baumgarte[0], opt.baumgarte[1] = o->baumgarte[1], opt.project = o->project;        \
+      opt.lag = o->lag, opt.lag_max_iter = o->lag_max_iter, opt.lag_tol = o->lag_tol;                          \
+      opt.lag_relax = o->lag_relax, opt.resume = o->resume;                                                    \
+    }                                                                                                           \
+    return p##_simulate(o ? &opt : NULL, n_steps, dt, q_ind0, dq_ind0, tau, n_tau, f_ext, record_every, q_out, \
+                        dq_out, f_out, lag_out, work, failed_step);                                            \
+  }
+
+SIM_ADAPTERS(fivebar)
+SIM_ADAPTERS(fivebar_elastic)
 
 /* ---------------------------------------------------------------------------------------------
  * Comparisons. */
@@ -279,7 +353,7 @@ static void check_meta(const Model *m) {
   }
   snprintf(detail, sizeof detail, "API_VERSION %d", m->api_version);
   check_true(m, "API_VERSION", m->api_version == 1, detail);
-  for (k = 0; k <= 6; ++k) {
+  for (k = 0; k < m->e.n_status; ++k) {
     const char *s = m->status_string(k);
     snprintf(what, sizeof what, "status_string(%d)", k);
     snprintf(detail, sizeof detail, "\"%s\"", s ? s : "(NULL)");
@@ -288,7 +362,7 @@ static void check_meta(const Model *m) {
   {
     const char *s = m->status_string(99), *t = m->status_string(-1);
     int distinct = s != NULL && t != NULL;
-    for (k = 0; k <= 6 && distinct; ++k) distinct = strcmp(s, m->e.status_doc[k]) != 0;
+    for (k = 0; k < m->e.n_status && distinct; ++k) distinct = strcmp(s, m->e.status_doc[k]) != 0;
     snprintf(detail, sizeof detail, "99 -> \"%s\", -1 -> \"%s\"", s ? s : "(NULL)", t ? t : "(NULL)");
     check_true(m, "status_string(unknown)", distinct, detail);
   }
@@ -624,18 +698,482 @@ static void check_domain_errors(const Model *m) {
     for (i = 0; i < m->ncut; ++i) finite = finite && isfinite(b[i]);
     check_true(m, "forward_scdd at the singular configuration writes finite ddq, f_cut", finite, "");
   }
-  /* Known bug (see the report of tests/test_c_consumer.py): inverse projects with W, which
-   * inverts the dependent block of the closure Jacobian, but drops that solve's condition
-   * estimate, so it returns OK with a round-off-driven tau here instead of ERR_SINGULAR. */
+  /* inverse projects with W, which inverts the dependent block of the closure Jacobian: it must
+   * keep that solve's condition estimate and refuse here (it once returned OK with a
+   * round-off-driven tau). */
   fill(a, MAXN, SENTINEL), fill(b, MAXN, SENTINEL), poison_work(m);
   st = m->inverse(e->singular_q, zero, zero, e->f_ext, a, m->ne ? b : NULL, m->work);
   {
     char detail[200];
-    snprintf(detail, sizeof detail, "status %d (%s), tau = %.17g, %.17g; expected %d: inverse drops the condition "
-             "estimate of W", st, m->status_string(st), a[0], a[1], m->err_singular);
+    snprintf(detail, sizeof detail, "status %d (%s), tau = %.17g, %.17g; expected %d (the condition estimate of W)",
+             st, m->status_string(st), a[0], a[1], m->err_singular);
     report(st == m->err_singular && untouched(a, m->nu) && untouched(b, m->ne), m->name,
               "inverse at the singular configuration gives ERR_SINGULAR", detail);
   }
+}
+
+/* ---------------------------------------------------------------------------------------------
+ * The simulator: <p>_simulate with work of <P>_SIMULATE_WORK_SIZE doubles owned here. */
+
+#define SIM_MAXROWS 24        /* more rows than any run below records (21), so overruns show */
+#define SIM_MAXSTEPS 200      /* longest torque table */
+#define SIM_METHOD_RTOL 1e-10 /* tree-state SCDD + Baumgarte (or lagged) vs L-D'A, on the run's scales */
+#define SIM_LAG_TOL 1e-12     /* the Newton-closed lagged loop's last relative change: round-off */
+#define SIM_CLOSURE_TOL 1e-12 /* m, closure error of the tree-state SCDD + Baumgarte rows */
+
+typedef struct {
+  double q[SIM_MAXROWS * MAXN], dq[SIM_MAXROWS * MAXN], f[SIM_MAXROWS * MAXN], lag[SIM_MAXROWS * 2];
+  size_t failed;
+  int status;
+} SimOut;
+
+static SimOut sim_a, sim_b, sim_c; /* static: a few of these are too large to want on the stack */
+
+static void sim_clear(SimOut *o) {
+  fill(o->q, SIM_MAXROWS * MAXN, SENTINEL), fill(o->dq, SIM_MAXROWS * MAXN, SENTINEL);
+  fill(o->f, SIM_MAXROWS * MAXN, SENTINEL), fill(o->lag, SIM_MAXROWS * 2, SENTINEL);
+  o->failed = NOT_SET;
+  o->status = -1;
+}
+
+/* One call with every output set to SENTINEL first and, unless it resumes, the work poisoned with
+ * NaN (the simulator must not read work it did not write). f_out and lag_out are passed when asked. */
+static int sim_call(const Model *m, const SimOpt *o, size_t n, double dt, const double *q0, const double *dq0,
+                    const double *tau, size_t n_tau, const double *f_ext, size_t every, SimOut *out, int want_f,
+                    int want_lag) {
+  sim_clear(out);
+  if (!o || !o->resume) fill(m->sim.work, m->sim.work_len, NAN);
+  out->status = m->sim.simulate(o, n, dt, q0, dq0, tau, n_tau, f_ext, every, out->q, out->dq, want_f ? out->f : NULL,
+                                want_lag ? out->lag : NULL, m->sim.work, &out->failed);
+  return out->status;
+}
+
+static int sim_untouched(const SimOut *o, size_t nq, size_t ncut, size_t from_row) {
+  size_t n = SIM_MAXROWS - from_row;
+  return untouched(o->q + from_row * nq, n * nq) && untouched(o->dq + from_row * nq, n * nq) &&
+         untouched(o->f + from_row * ncut, n * ncut) && untouched(o->lag + from_row * 2, n * 2);
+}
+
+/* rows x n values, row-major: |got - want| <= rtol * max(|want|, scale[column]) elementwise. */
+static void check_rows(const Model *m, const char *what, const double *got, const double *want, const double *scale,
+                       size_t rows, size_t n, double rtol) {
+  char detail[200];
+  size_t i, worst_i = 0;
+  double worst = 0.0;
+  int ok = 1;
+  for (i = 0; i < rows * n; ++i) {
+    double ref = fmax(fabs(want[i]), scale[i % n]);
+    double rel = fabs(got[i] - want[i]) / ref;
+    if (!(rel <= rtol)) ok = 0;
+    if (!(rel <= worst)) { /* also catches NaN */
+      worst = isnan(rel) ? INFINITY : rel;
+      worst_i = i;
+    }
+  }
+  if (ok) {
+    snprintf(detail, sizeof detail, "%lu rows x %lu, max rel err %.2e (tol %.0e, on the run's scales)",
+             (unsigned long)rows, (unsigned long)n, worst, rtol);
+  } else {
+    snprintf(detail, sizeof detail, "row %lu col %lu: got %.17g want %.17g, rel err %.2e > %.0e",
+             (unsigned long)(worst_i / n), (unsigned long)(worst_i % n), got[worst_i], want[worst_i], worst, rtol);
+  }
+  report(ok, m->name, what, detail);
+}
+
+/* q, dq (and f) rows of a run against Python's. */
+static void check_run(const Model *m, const char *run, const SimOut *o, const Rows *want, size_t rows, int with_f) {
+  char what[128];
+  snprintf(what, sizeof what, "simulate %s: recorded q", run);
+  check_rows(m, what, o->q, want->q, want->q_scale, rows, m->nq, RTOL);
+  snprintf(what, sizeof what, "simulate %s: recorded dq", run);
+  check_rows(m, what, o->dq, want->dq, want->dq_scale, rows, m->nq, RTOL);
+  if (with_f) {
+    snprintf(what, sizeof what, "simulate %s: recorded f_cut", run);
+    check_rows(m, what, o->f, want->f, want->f_scale, rows, m->ncut, RTOL);
+  }
+}
+
+static void sim_status(const Model *m, const char *what, const SimOut *o, int want) {
+  check_status(m, what, o->status, want);
+}
+
+/* After a failure in step k (*failed_step): the rows recorded at steps before k are written (equal
+ * to `want` when given), those at steps after k untouched. A row recorded at step k itself may be
+ * either: the step can fail before or after recording its start state. */
+static void check_failure_rows(const Model *m, const char *what, const SimOut *o, size_t every, const Rows *want,
+                               int with_f) {
+  char w[160], detail[96];
+  size_t k = o->failed, written, first_untouched;
+  snprintf(detail, sizeof detail, "*failed_step = %ld", o->failed == NOT_SET ? -1L : (long)o->failed);
+  snprintf(w, sizeof w, "simulate, %s: *failed_step is set", what);
+  check_true(m, w, o->failed != NOT_SET, detail);
+  if (o->failed == NOT_SET) return;
+  written = k == 0 ? 0 : (k - 1) / every + 1;
+  first_untouched = k / every + 1;
+  snprintf(w, sizeof w, "simulate, %s: rows after the failing step untouched", what);
+  snprintf(detail, sizeof detail, "failed in step %lu, rows %lu.. untouched", (unsigned long)k,
+           (unsigned long)first_untouched);
+  check_true(m, w, first_untouched <= SIM_MAXROWS && sim_untouched(o, m->nq, m->ncut, first_untouched), detail);
+  if (written && want) {
+    snprintf(w, sizeof w, "%s, the %lu rows before the failing step", what, (unsigned long)written);
+    check_run(m, w, o, want, written, with_f);
+  }
+}
+
+/* Returns 0 when the expected runs do not fit the buffers here (the run checks are skipped). */
+static int check_sim_meta(const Model *m) {
+  const Sim *s = &m->sim;
+  SimOpt o;
+  char detail[240];
+  int ok, fits;
+  snprintf(detail, sizeof detail, "simulate_work_size() = %lu, SIMULATE_WORK_SIZE %lu", (unsigned long)s->work_size(),
+           (unsigned long)s->work_len);
+  check_true(m, "simulate_work_size", s->work_size() == s->work_len && s->work_len > m->work_len, detail);
+  snprintf(detail, sizeof detail, "%lu steps, %lu rows (buffers: %d, %d)", (unsigned long)s->x.n_steps,
+           (unsigned long)(s->x.n_steps / s->x.fail_every + 1), SIM_MAXSTEPS, SIM_MAXROWS);
+  fits = s->x.n_steps <= SIM_MAXSTEPS && s->x.n_steps / s->x.fail_every + 1 < SIM_MAXROWS && s->x.rows < SIM_MAXROWS;
+  check_true(m, "the expected runs fit this program's buffers", fits, detail);
+  memset(&o, 0xff, sizeof o); /* the defaults must overwrite every field */
+  s->options_default(&o);
+  ok = o.method == s->lda && o.state == s->independent && o.integrator == s->rk4 && o.baumgarte[0] == 0.0 &&
+       o.baumgarte[1] == 0.0 && o.project == 0 && o.lag == s->lag_previous && o.lag_max_iter == 50 &&
+       o.lag_tol == 1e-12 && o.lag_relax == 0.5 && o.resume == 0;
+  snprintf(detail, sizeof detail, "method %d state %d integrator %d baumgarte {%g, %g} project %d lag %d "
+           "lag_max_iter %d lag_tol %g lag_relax %g resume %d", o.method, o.state, o.integrator, o.baumgarte[0],
+           o.baumgarte[1], o.project, o.lag, o.lag_max_iter, o.lag_tol, o.lag_relax, o.resume);
+  check_true(m, "sim_options_default gives the documented defaults", ok, detail);
+  return fits;
+}
+
+static void check_sim_values(const Model *m) {
+  const Sim *s = &m->sim;
+  const SimExpected *x = &s->x;
+  const Expected *e = &m->e;
+  const size_t nq = m->nq, rows = x->rows;
+  double zero[MAXN], err[SIM_MAXROWS], lda_q[SIM_MAXROWS * MAXN], lda_dq[SIM_MAXROWS * MAXN];
+  SimOpt o;
+  size_t i;
+  int passes_ok, closed, zero_lag = 1;
+  char detail[160];
+  fill(zero, MAXN, 0.0);
+
+  /* L-D'A, the defaults: independent state, RK4 */
+  s->options_default(&o);
+  sim_call(m, &o, x->n_steps, x->dt, e->q_ind, zero, e->tau, 1, NULL, x->every, &sim_a, 1, 1);
+  sim_status(m, "simulate lda (defaults) from state A at rest", &sim_a, m->ok);
+  check_run(m, "lda", &sim_a, &x->lda, rows, 1);
+  check_true(m, "simulate lda writes exactly n_steps / record_every + 1 rows", sim_untouched(&sim_a, nq, m->ncut, rows),
+             "");
+  for (i = 0; i < 2 * rows; ++i) zero_lag = zero_lag && sim_a.lag[i] == 0.0;
+  check_true(m, "simulate lda: lag_out rows are (0, 0)", zero_lag && untouched(sim_a.lag + 2 * rows, 2), "");
+  memcpy(lda_q, sim_a.q, rows * nq * sizeof(double)), memcpy(lda_dq, sim_a.dq, rows * nq * sizeof(double));
+
+  /* SCDD on the tree state with Baumgarte: Python's run, and the L-D'A run (another method) */
+  o.method = s->scdd, o.state = s->tree, o.baumgarte[0] = x->baumgarte[0], o.baumgarte[1] = x->baumgarte[1];
+  sim_call(m, &o, x->n_steps, x->dt, e->q_ind, zero, e->tau, 1, NULL, x->every, &sim_b, 0, 0);
+  sim_status(m, "simulate scdd (tree state, Baumgarte)", &sim_b, m->ok);
+  check_run(m, "scdd (tree, Baumgarte)", &sim_b, &x->scdd, rows, 0);
+  check_rows(m, "simulate scdd (tree, Baumgarte) vs the lda run: q", sim_b.q, lda_q, x->lda.q_scale, rows, nq,
+             SIM_METHOD_RTOL);
+  check_rows(m, "simulate scdd (tree, Baumgarte) vs the lda run: dq", sim_b.dq, lda_dq, x->lda.dq_scale, rows, nq,
+             SIM_METHOD_RTOL);
+  check_rows(m, "simulate scdd (tree, Baumgarte) vs the lda run: final q", sim_b.q + (rows - 1) * nq,
+             lda_q + (rows - 1) * nq, x->lda.q_scale, 1, nq, SIM_METHOD_RTOL);
+  check_rows(m, "simulate scdd (tree, Baumgarte) vs the lda run: final dq", sim_b.dq + (rows - 1) * nq,
+             lda_dq + (rows - 1) * nq, x->lda.dq_scale, 1, nq, SIM_METHOD_RTOL);
+  fill(err, SIM_MAXROWS, NAN), poison_work(m);
+  closed = m->closure_error_batch(rows, sim_b.q, err, m->work, NULL) == m->ok;
+  {
+    double worst = 0.0;
+    size_t r;
+    for (r = 0; r < rows; ++r) worst = err[r] > worst || isnan(err[r]) ? err[r] : worst;
+    snprintf(detail, sizeof detail, "largest %.2e m (tol %.0e m)", worst, SIM_CLOSURE_TOL);
+    check_true(m, "simulate scdd (tree, Baumgarte): rows stay on the closure", closed && worst <= SIM_CLOSURE_TOL,
+               detail);
+  }
+
+  /* lagged SCDD, tree state, projection, loop closed by Newton: passes and last change in lag_out */
+  s->options_default(&o);
+  o.method = s->scdd_lagged, o.state = s->tree, o.project = 1, o.lag = s->lag_newton;
+  sim_call(m, &o, x->n_steps, x->dt, e->q_ind, zero, e->tau, 1, NULL, x->every, &sim_c, 0, 1);
+  sim_status(m, "simulate scdd_lagged (tree, project, newton)", &sim_c, m->ok);
+  check_run(m, "scdd_lagged (tree, project, newton)", &sim_c, &x->lagged, rows, 0);
+  passes_ok = 1;
+  for (i = 0; i < rows; ++i) passes_ok = passes_ok && sim_c.lag[2 * i] == x->lagged_passes[i];
+  snprintf(detail, sizeof detail, "row 0: %g passes (Python %g)", sim_c.lag[0], x->lagged_passes[0]);
+  check_true(m, "simulate scdd_lagged: lag_out passes per row as Python's", passes_ok, detail);
+  passes_ok = 1;
+  for (i = 0; i < rows; ++i) {
+    passes_ok = passes_ok && sim_c.lag[2 * i + 1] >= 0.0 && sim_c.lag[2 * i + 1] <= SIM_LAG_TOL;
+  }
+  snprintf(detail, sizeof detail, "final row: %.2e (tol %.0e)", sim_c.lag[2 * rows - 1], SIM_LAG_TOL);
+  check_true(m, "simulate scdd_lagged: lag_out last change is round-off", passes_ok, detail);
+  check_rows(m, "simulate scdd_lagged (tree, project, newton) vs the lda run: q", sim_c.q, lda_q, x->lda.q_scale, rows,
+             nq, SIM_METHOD_RTOL);
+  check_rows(m, "simulate scdd_lagged (tree, project, newton) vs the lda run: dq", sim_c.dq, lda_dq, x->lda.dq_scale,
+             rows, nq, SIM_METHOD_RTOL);
+
+  /* IMEX Euler on the independent state */
+  s->options_default(&o);
+  o.integrator = s->imex;
+  sim_call(m, &o, x->n_steps, x->dt, e->q_ind, zero, e->tau, 1, NULL, x->every, &sim_a, 0, 0);
+  sim_status(m, "simulate lda, IMEX Euler", &sim_a, m->ok);
+  check_run(m, "lda, IMEX Euler", &sim_a, &x->imex, rows, 0);
+
+  /* a torque table (one row per step) and an external force */
+  s->options_default(&o);
+  sim_call(m, &o, x->n_steps, x->dt, e->q_ind, zero, x->table_tau, x->n_steps, e->f_ext, x->every, &sim_a, 1, 0);
+  sim_status(m, "simulate lda with a torque table and f_ext", &sim_a, m->ok);
+  check_run(m, "lda, torque table, f_ext", &sim_a, &x->table, rows, 1);
+
+  /* no steps: one row, the assembled start */
+  sim_call(m, &o, 0, x->dt, e->q_ind, zero, e->tau, 1, NULL, x->every, &sim_a, 1, 0);
+  sim_status(m, "simulate with n_steps = 0", &sim_a, m->ok);
+  check_run(m, "n_steps = 0 (row 0)", &sim_a, &x->lda, 1, 1);
+  check_true(m, "simulate with n_steps = 0 writes one row", sim_untouched(&sim_a, nq, m->ncut, 1), "");
+
+  /* failed_step is optional */
+  sim_clear(&sim_b), fill(s->work, s->work_len, NAN);
+  sim_b.status = s->simulate(&o, x->n_steps, x->dt, e->q_ind, zero, e->tau, 1, NULL, x->every, sim_b.q, sim_b.dq,
+                             NULL, NULL, s->work, NULL);
+  sim_status(m, "simulate with failed_step = NULL", &sim_b, m->ok);
+  check_rows(m, "simulate with failed_step = NULL: q", sim_b.q, x->lda.q, x->lda.q_scale, rows, nq, RTOL);
+}
+
+/* One call of n steps equals n/2 steps then n/2 more with opt.resume = 1 in the same work array,
+ * bit for bit: the state, the lagged loop's memory and (for a table) the torque rows carry over.
+ * The chapter's lagged loop (previous lag) diverges on the elastic model within ~26 steps
+ * (tests/test_simulate_methods.py), so its case runs 20 steps, a row every 5. */
+static void check_sim_resume(const Model *m) {
+  static const char *const name[5] = {"lda", "scdd (tree, Baumgarte)", "lda (torque table, f_ext)",
+                                      "scdd_lagged (tree, project, newton)", "scdd_lagged (tree, previous lag)"};
+  const Sim *s = &m->sim;
+  const SimExpected *x = &s->x;
+  const Expected *e = &m->e;
+  const size_t nq = m->nq, nc = m->ncut;
+  double zero[MAXN];
+  char what[160];
+  int cfg;
+  fill(zero, MAXN, 0.0);
+  for (cfg = 0; cfg < 5; ++cfg) {
+    const int table = cfg == 2;
+    const size_t n = cfg == 4 ? 20 : x->n_steps, every = cfg == 4 ? 5 : x->every, half = n / 2;
+    const size_t rows = n / every + 1, hrows = half / every + 1;
+    const double *tau = table ? x->table_tau : e->tau, *fe = table ? e->f_ext : NULL;
+    SimOpt o;
+    int same;
+    s->options_default(&o);
+    if (cfg == 1) o.method = s->scdd, o.state = s->tree, o.baumgarte[0] = x->baumgarte[0];
+    if (cfg == 1) o.baumgarte[1] = x->baumgarte[1];
+    if (cfg == 3) o.method = s->scdd_lagged, o.state = s->tree, o.project = 1, o.lag = s->lag_newton;
+    if (cfg == 4) o.method = s->scdd_lagged, o.state = s->tree, o.lag = s->lag_previous;
+    sim_call(m, &o, n, x->dt, e->q_ind, zero, tau, table ? n : 1, fe, every, &sim_a, 1, 1);
+    sim_call(m, &o, half, x->dt, e->q_ind, zero, tau, table ? half : 1, fe, every, &sim_b, 1, 1);
+    o.resume = 1;
+    sim_call(m, &o, n - half, x->dt, NULL, NULL, table ? tau + half * m->nu : tau, table ? n - half : 1, fe, every,
+             &sim_c, 1, 1);
+    snprintf(what, sizeof what, "resume %s: one call, first half, second half (q_ind0 = dq_ind0 = NULL) all OK",
+             name[cfg]);
+    {
+      char detail[96];
+      snprintf(detail, sizeof detail, "statuses %d, %d, %d", sim_a.status, sim_b.status, sim_c.status);
+      check_true(m, what, sim_a.status == m->ok && sim_b.status == m->ok && sim_c.status == m->ok, detail);
+    }
+    same = memcmp(sim_b.q, sim_a.q, hrows * nq * sizeof(double)) == 0 &&
+           memcmp(sim_b.dq, sim_a.dq, hrows * nq * sizeof(double)) == 0;
+    snprintf(what, sizeof what, "resume %s: the first half's rows are the one call's, bit for bit", name[cfg]);
+    check_true(m, what, same, "");
+    same = memcmp(sim_c.q + (hrows - 1) * nq, sim_a.q + (rows - 1) * nq, nq * sizeof(double)) == 0 &&
+           memcmp(sim_c.dq + (hrows - 1) * nq, sim_a.dq + (rows - 1) * nq, nq * sizeof(double)) == 0 &&
+           memcmp(sim_c.f + (hrows - 1) * nc, sim_a.f + (rows - 1) * nc, nc * sizeof(double)) == 0 &&
+           memcmp(sim_c.lag + 2 * (hrows - 1), sim_a.lag + 2 * (rows - 1), 2 * sizeof(double)) == 0;
+    snprintf(what, sizeof what, "resume %s: the final row equals the one call's, bit for bit", name[cfg]);
+    check_true(m, what, same, "");
+    same = memcmp(sim_c.q, sim_a.q + (hrows - 1) * nq, hrows * nq * sizeof(double)) == 0 &&
+           memcmp(sim_c.dq, sim_a.dq + (hrows - 1) * nq, hrows * nq * sizeof(double)) == 0 &&
+           memcmp(sim_c.f, sim_a.f + (hrows - 1) * nc, hrows * nc * sizeof(double)) == 0 &&
+           memcmp(sim_c.lag, sim_a.lag + 2 * (hrows - 1), 2 * hrows * sizeof(double)) == 0;
+    snprintf(what, sizeof what, "resume %s: every row of the second half (its row 0 repeats the first half's last)",
+             name[cfg]);
+    check_true(m, what, same && sim_untouched(&sim_c, nq, nc, hrows), "");
+  }
+}
+
+/* The change bad-argument case k makes to the base call (L-D'A, a torque table of n_steps rows), or
+ * NULL past the last case. */
+static const char *bad_argument(const Sim *s, int k, SimOpt *o, double *dt, size_t *n_tau, size_t *every) {
+  const double gain = s->x.baumgarte[0];
+  switch (k) {
+    case 0: *dt = 0.0; return "dt = 0";
+    case 1: *dt = -*dt; return "dt < 0";
+    case 2: *dt = NAN; return "dt = NaN";
+    case 3: *dt = INFINITY; return "dt = inf";
+    case 4: *every = 0; return "record_every = 0";
+    case 5: *n_tau = 0; return "n_tau = 0";
+    case 6: *n_tau = 2; return "n_tau = 2 (neither 1 nor n_steps)";
+    case 7: *n_tau = s->x.n_steps - 1; return "n_tau = n_steps - 1";
+    case 8: *n_tau = s->x.n_steps + 1; return "n_tau = n_steps + 1";
+    case 9: o->method = -1; return "method = -1";
+    case 10: o->method = s->scdd_lagged + 1; return "method one past METHOD_SCDD_LAGGED";
+    case 11: o->state = -1; return "state = -1";
+    case 12: o->state = s->tree + 1; return "state one past STATE_TREE";
+    case 13: o->integrator = -1; return "integrator = -1";
+    case 14: o->integrator = s->imex + 1; return "integrator one past INTEGRATOR_IMEX_EULER";
+    case 15: o->method = s->scdd, o->state = s->tree, o->integrator = s->imex; return "IMEX Euler on the tree state";
+    case 16: o->method = s->scdd, o->baumgarte[0] = o->baumgarte[1] = gain; return "baumgarte on the independent state";
+    case 17: o->baumgarte[0] = o->baumgarte[1] = gain; return "baumgarte with lda";
+    case 18: o->method = s->scdd, o->state = s->tree, o->baumgarte[0] = NAN; return "baumgarte alpha = NaN";
+    case 19: o->method = s->scdd, o->state = s->tree, o->baumgarte[1] = INFINITY; return "baumgarte beta = inf";
+    case 20: o->project = 1; return "project on the independent state";
+    case 21: o->method = s->scdd_lagged, o->state = s->tree, o->lag = -1; return "lag = -1 (scdd_lagged)";
+    case 22: o->method = s->scdd_lagged, o->state = s->tree, o->lag = s->lag_newton + 1; return "lag past LAG_NEWTON";
+    case 23: o->method = s->scdd_lagged, o->state = s->tree, o->lag_max_iter = 0; return "lag_max_iter = 0";
+    case 24: o->method = s->scdd_lagged, o->state = s->tree, o->lag_tol = -1.0; return "lag_tol < 0";
+    case 25: o->method = s->scdd_lagged, o->state = s->tree, o->lag_tol = NAN; return "lag_tol = NaN";
+    case 26: o->method = s->scdd_lagged, o->state = s->tree, o->lag_relax = 0.0; return "lag_relax = 0";
+    case 27: o->method = s->scdd_lagged, o->state = s->tree, o->lag_relax = 2.5; return "lag_relax = 2.5";
+    default: return NULL;
+  }
+}
+
+static void check_sim_errors(const Model *m) {
+  const Sim *s = &m->sim;
+  const SimExpected *x = &s->x;
+  const Expected *e = &m->e;
+  const size_t nq = m->nq, nc = m->ncut;
+  double zero[MAXN], bad[MAXN], table[SIM_MAXSTEPS * MAXN];
+  char what[160];
+  const char *name;
+  SimOpt o;
+  int k;
+  fill(zero, MAXN, 0.0);
+
+  /* arguments out of range: ERR_ARGUMENT before anything is written */
+  for (k = 0;; ++k) {
+    double dt = x->dt;
+    size_t n_tau = x->n_steps, every = x->every;
+    s->options_default(&o);
+    name = bad_argument(s, k, &o, &dt, &n_tau, &every);
+    if (!name) break;
+    sim_call(m, &o, x->n_steps, dt, e->q_ind, zero, x->table_tau, n_tau, NULL, every, &sim_a, 1, 1);
+    snprintf(what, sizeof what, "simulate with %s", name);
+    sim_status(m, what, &sim_a, s->err_argument);
+    snprintf(what, sizeof what, "simulate with %s leaves every output untouched", name);
+    check_true(m, what, sim_untouched(&sim_a, nq, nc, 0), "");
+  }
+
+  /* required pointers */
+  s->options_default(&o);
+  for (k = 0; k < 7; ++k) {
+    static const char *const arg[7] = {"opt", "work", "q_out", "dq_out", "tau", "q_ind0", "dq_ind0"};
+    sim_clear(&sim_a), fill(s->work, s->work_len, NAN);
+    sim_a.status = s->simulate(k == 0 ? NULL : &o, x->n_steps, x->dt, k == 5 ? NULL : e->q_ind, k == 6 ? NULL : zero,
+                               k == 4 ? NULL : e->tau, 1, NULL, x->every, k == 2 ? NULL : sim_a.q,
+                               k == 3 ? NULL : sim_a.dq, sim_a.f, sim_a.lag, k == 1 ? NULL : s->work, &sim_a.failed);
+    snprintf(what, sizeof what, "simulate with %s = NULL", arg[k]);
+    sim_status(m, what, &sim_a, m->err_null);
+    snprintf(what, sizeof what, "simulate with %s = NULL leaves every output untouched", arg[k]);
+    check_true(m, what, sim_untouched(&sim_a, nq, nc, 0), "");
+  }
+
+  /* resuming without a state to resume from, or with other options than the state's */
+  memset(s->work, 0, s->work_len * sizeof(double));
+  o.resume = 1;
+  sim_clear(&sim_a);
+  sim_a.status = s->simulate(&o, x->n_steps, x->dt, NULL, NULL, e->tau, 1, NULL, x->every, sim_a.q, sim_a.dq,
+                             sim_a.f, sim_a.lag, s->work, &sim_a.failed);
+  sim_status(m, "simulate with resume = 1 on a zeroed work array", &sim_a, s->err_argument);
+  check_true(m, "simulate resume on a zeroed work array leaves every output untouched",
+             sim_untouched(&sim_a, nq, nc, 0), "");
+  s->options_default(&o);
+  sim_call(m, &o, x->n_steps, x->dt, e->q_ind, zero, e->tau, 1, NULL, x->every, &sim_b, 0, 0); /* lda, independent */
+  for (k = 0; k < 3; ++k) {
+    static const char *const other[3] = {"scdd on the tree state", "scdd on the independent state",
+                                         "lda with IMEX Euler"};
+    s->options_default(&o);
+    if (k == 0) o.method = s->scdd, o.state = s->tree;
+    if (k == 1) o.method = s->scdd;
+    if (k == 2) o.integrator = s->imex;
+    o.resume = 1;
+    sim_call(m, &o, x->n_steps, x->dt, NULL, NULL, e->tau, 1, NULL, x->every, &sim_a, 1, 1);
+    snprintf(what, sizeof what, "simulate resuming an lda run as %s", other[k]);
+    sim_status(m, what, &sim_a, s->err_argument);
+    snprintf(what, sizeof what, "simulate resuming an lda run as %s leaves every output untouched", other[k]);
+    check_true(m, what, sim_untouched(&sim_a, nq, nc, 0), "");
+  }
+  s->options_default(&o);
+  o.resume = 1;
+  sim_call(m, &o, x->n_steps, x->dt, NULL, NULL, e->tau, 1, NULL, x->every, &sim_a, 0, 0);
+  sim_status(m, "simulate resuming with the right options after refused resumes", &sim_a, m->ok);
+  check_true(m, "the refused resumes kept the state: row 0 is the last run's final row, bit for bit",
+             memcmp(sim_a.q, sim_b.q + (x->rows - 1) * nq, nq * sizeof(double)) == 0 &&
+             memcmp(sim_a.dq, sim_b.dq + (x->rows - 1) * nq, nq * sizeof(double)) == 0, "");
+
+  /* non-finite inputs */
+  s->options_default(&o);
+  memcpy(table, x->table_tau, x->n_steps * m->nu * sizeof(double));
+  table[x->fail_from * m->nu + 1] = NAN;
+  sim_call(m, &o, x->n_steps, x->dt, e->q_ind, zero, table, x->n_steps, e->f_ext, x->every, &sim_a, 1, 0);
+  snprintf(what, sizeof what, "simulate with NaN in row %lu of the torque table", (unsigned long)x->fail_from);
+  sim_status(m, what, &sim_a, m->err_nonfinite_input);
+  check_failure_rows(m, "NaN in the torque table", &sim_a, x->every, &x->table, 1);
+  memcpy(bad, e->tau, m->nu * sizeof(double));
+  bad[0] = INFINITY;
+  sim_call(m, &o, x->n_steps, x->dt, e->q_ind, zero, bad, 1, NULL, x->every, &sim_a, 1, 1);
+  sim_status(m, "simulate with a constant torque of +inf", &sim_a, m->err_nonfinite_input);
+  check_true(m, "simulate with tau = inf leaves every output untouched", sim_untouched(&sim_a, nq, nc, 0), "");
+  memcpy(bad, e->f_ext, m->nf * sizeof(double));
+  bad[m->nf - 1] = NAN;
+  sim_call(m, &o, x->n_steps, x->dt, e->q_ind, zero, e->tau, 1, bad, x->every, &sim_a, 1, 1);
+  sim_status(m, "simulate with NaN in f_ext", &sim_a, m->err_nonfinite_input);
+  check_true(m, "simulate with NaN in f_ext leaves every output untouched", sim_untouched(&sim_a, nq, nc, 0), "");
+  for (k = 0; k < 2; ++k) {
+    memcpy(bad, k ? zero : e->q_ind, m->ni * sizeof(double));
+    bad[m->ni - 1] = NAN;
+    sim_call(m, &o, x->n_steps, x->dt, k ? e->q_ind : bad, k ? bad : zero, e->tau, 1, NULL, x->every, &sim_a, 1, 1);
+    snprintf(what, sizeof what, "simulate with NaN in %s", k ? "dq_ind0" : "q_ind0");
+    sim_status(m, what, &sim_a, m->err_nonfinite_input);
+    snprintf(what, sizeof what, "simulate with NaN in %s: failed in step 0, every output untouched",
+             k ? "dq_ind0" : "q_ind0");
+    check_true(m, what, sim_a.failed == 0 && sim_untouched(&sim_a, nq, nc, 0), "");
+  }
+  sim_call(m, &o, x->n_steps, x->dt, e->no_assembly_q_ind, zero, e->tau, 1, NULL, x->every, &sim_a, 1, 1);
+  sim_status(m, "simulate from a start that does not assemble", &sim_a, s->err_no_assembly);
+  check_true(m, "simulate with no assembly at the start: failed in step 0, every output untouched",
+             sim_a.failed == 0 && sim_untouched(&sim_a, nq, nc, 0), "");
+
+  /* a run that stops part way: the torques fling the arms out of the workspace from step fail_from */
+  sim_call(m, &o, x->n_steps, x->dt, e->q_ind, zero, x->fail_tau, x->n_steps, NULL, x->fail_every, &sim_a, 1, 0);
+  sim_status(m, "simulate flung part way: the status Python saw", &sim_a, x->fail_status);
+  {
+    char detail[96];
+    snprintf(detail, sizeof detail, "*failed_step = %ld, Python's step %lu (%lu rows before it)",
+             sim_a.failed == NOT_SET ? -1L : (long)sim_a.failed, (unsigned long)x->fail_step,
+             (unsigned long)x->fail_rows);
+    check_true(m, "simulate flung part way stops in Python's step", sim_a.failed == x->fail_step, detail);
+  }
+  check_failure_rows(m, "flung part way", &sim_a, x->fail_every, &x->fail, 1);
+
+  /* the lagged loop closed by the plain fixed point with too few passes: ERR_NO_CONVERGENCE */
+  s->options_default(&o);
+  o.method = s->scdd_lagged, o.state = s->tree, o.lag = s->lag_fixed_point, o.lag_max_iter = x->noconv_passes;
+  sim_call(m, &o, x->n_steps, x->dt, e->q_ind, zero, e->tau, 1, NULL, x->every, &sim_a, 1, 1);
+  snprintf(what, sizeof what, "simulate scdd_lagged, fixed point with %d passes", x->noconv_passes);
+  sim_status(m, what, &sim_a, s->err_no_convergence);
+  {
+    char detail[96];
+    snprintf(detail, sizeof detail, "*failed_step = %ld, Python's step %lu",
+             sim_a.failed == NOT_SET ? -1L : (long)sim_a.failed, (unsigned long)x->noconv_step);
+    check_true(m, "simulate scdd_lagged, fixed point: stops in Python's step, with Python's status",
+               sim_a.failed == x->noconv_step && x->noconv_status == s->err_no_convergence, detail);
+  }
+  check_failure_rows(m, "scdd_lagged not converging", &sim_a, x->every, NULL, 1);
+  o.resume = 1;
+  sim_call(m, &o, x->n_steps, x->dt, NULL, NULL, e->tau, 1, NULL, x->every, &sim_b, 1, 1);
+  /* not in the header: the simulator clears its resume marker when a run fails */
+  sim_status(m, "simulate resuming after a failed run (nothing to resume from)", &sim_b, s->err_argument);
+  check_true(m, "simulate resuming after a failed run leaves every output untouched",
+             sim_untouched(&sim_b, nq, nc, 0), "");
 }
 
 /* ---------------------------------------------------------------------------------------------
@@ -647,6 +1185,11 @@ static void run_all(const Model *m) {
   check_batches(m);
   check_null_and_nonfinite(m);
   check_domain_errors(m);
+  if (check_sim_meta(m)) {
+    check_sim_values(m);
+    check_sim_resume(m);
+    check_sim_errors(m);
+  }
 }
 
 static void check_interleaved(const Model *rigid, const Model *elastic) {
@@ -661,9 +1204,25 @@ static void check_interleaved(const Model *rigid, const Model *elastic) {
   check_close(elastic, "forward_scdd ddq after the rigid call", b, elastic->e.ddq[1], elastic->nq, RTOL, 0.0);
 }
 
+/* The expected runs of one model (prefix FB or FE in expected.h). */
+#define ROWS(pre, key) \
+  {pre##_SIM_##key##_Q, pre##_SIM_##key##_DQ, NULL, pre##_SIM_##key##_Q_SCALE, pre##_SIM_##key##_DQ_SCALE, NULL}
+#define ROWS_F(pre, key)                                                                                         \
+  {pre##_SIM_##key##_Q, pre##_SIM_##key##_DQ, pre##_SIM_##key##_F, pre##_SIM_##key##_Q_SCALE,                   \
+   pre##_SIM_##key##_DQ_SCALE, pre##_SIM_##key##_F_SCALE}
+#define SIM_EXPECTED(pre)                                                                                        \
+  {pre##_SIM_DT[0], {pre##_SIM_BAUMGARTE[0], pre##_SIM_BAUMGARTE[1]}, pre##_SIM_STEPS, pre##_SIM_EVERY,          \
+   pre##_SIM_ROWS, ROWS_F(pre, LDA), ROWS(pre, SCDD), ROWS(pre, LAGGED), ROWS(pre, IMEX), ROWS_F(pre, TABLE),   \
+   ROWS_F(pre, FAIL), pre##_SIM_LAGGED_PASSES, pre##_SIM_TABLE, pre##_SIM_FAIL_TABLE, pre##_SIM_FAIL_FROM,       \
+   pre##_SIM_FAIL_EVERY, pre##_SIM_FAIL_ROWS, pre##_SIM_FAIL_STEP, pre##_SIM_FAIL_STATUS, pre##_SIM_NOCONV_PASSES, \
+   pre##_SIM_NOCONV_STATUS, pre##_SIM_NOCONV_STEP}
+
 int main(void) {
   double fb_work[FIVEBAR_WORK_SIZE];
   double fe_work[FIVEBAR_ELASTIC_WORK_SIZE];
+  double fb_sim_work[FIVEBAR_SIMULATE_WORK_SIZE];
+  double fe_sim_work[FIVEBAR_ELASTIC_SIMULATE_WORK_SIZE];
+  const SimExpected fb_x = SIM_EXPECTED(FB), fe_x = SIM_EXPECTED(FE);
   Model fb, fe;
 
   setvbuf(stdout, NULL, _IOLBF, 0); /* keep every line if a sanitizer aborts the program */
@@ -697,6 +1256,18 @@ int main(void) {
   fb.e.no_assembly_q_ind = FB_NO_ASSEMBLY_Q_IND, fb.e.singular_q = FB_SINGULAR_Q;
   fb.e.singular_q_ind = FB_SINGULAR_Q_IND;
   fb.e.work_size = FB_WORK_SIZE, fb.e.py_work_size = FB_PY_WORK_SIZE, fb.e.status_doc = FB_STATUS_DOC;
+  fb.e.n_status = (int)(sizeof FB_STATUS_DOC / sizeof FB_STATUS_DOC[0]);
+  fb.sim.work = fb_sim_work, fb.sim.work_len = FIVEBAR_SIMULATE_WORK_SIZE;
+  fb.sim.work_size = fivebar_simulate_work_size, fb.sim.options_default = fivebar_opt_default;
+  fb.sim.simulate = fivebar_run;
+  fb.sim.lda = FIVEBAR_METHOD_LDA, fb.sim.scdd = FIVEBAR_METHOD_SCDD, fb.sim.scdd_lagged = FIVEBAR_METHOD_SCDD_LAGGED;
+  fb.sim.rk4 = FIVEBAR_INTEGRATOR_RK4, fb.sim.imex = FIVEBAR_INTEGRATOR_IMEX_EULER;
+  fb.sim.independent = FIVEBAR_STATE_INDEPENDENT, fb.sim.tree = FIVEBAR_STATE_TREE;
+  fb.sim.lag_previous = FIVEBAR_LAG_PREVIOUS, fb.sim.lag_fixed_point = FIVEBAR_LAG_FIXED_POINT;
+  fb.sim.lag_newton = FIVEBAR_LAG_NEWTON;
+  fb.sim.err_argument = FIVEBAR_ERR_ARGUMENT, fb.sim.err_no_assembly = FIVEBAR_ERR_NO_ASSEMBLY;
+  fb.sim.err_no_convergence = FIVEBAR_ERR_NO_CONVERGENCE;
+  fb.sim.x = fb_x;
 
   memset(&fe, 0, sizeof fe);
   fe.name = "fivebar_elastic";
@@ -731,6 +1302,19 @@ int main(void) {
   fe.e.no_assembly_q_ind = FE_NO_ASSEMBLY_Q_IND, fe.e.singular_q = FE_SINGULAR_Q;
   fe.e.singular_q_ind = FE_SINGULAR_Q_IND;
   fe.e.work_size = FE_WORK_SIZE, fe.e.py_work_size = FE_PY_WORK_SIZE, fe.e.status_doc = FE_STATUS_DOC;
+  fe.e.n_status = (int)(sizeof FE_STATUS_DOC / sizeof FE_STATUS_DOC[0]);
+  fe.sim.work = fe_sim_work, fe.sim.work_len = FIVEBAR_ELASTIC_SIMULATE_WORK_SIZE;
+  fe.sim.work_size = fivebar_elastic_simulate_work_size, fe.sim.options_default = fivebar_elastic_opt_default;
+  fe.sim.simulate = fivebar_elastic_run;
+  fe.sim.lda = FIVEBAR_ELASTIC_METHOD_LDA, fe.sim.scdd = FIVEBAR_ELASTIC_METHOD_SCDD;
+  fe.sim.scdd_lagged = FIVEBAR_ELASTIC_METHOD_SCDD_LAGGED;
+  fe.sim.rk4 = FIVEBAR_ELASTIC_INTEGRATOR_RK4, fe.sim.imex = FIVEBAR_ELASTIC_INTEGRATOR_IMEX_EULER;
+  fe.sim.independent = FIVEBAR_ELASTIC_STATE_INDEPENDENT, fe.sim.tree = FIVEBAR_ELASTIC_STATE_TREE;
+  fe.sim.lag_previous = FIVEBAR_ELASTIC_LAG_PREVIOUS, fe.sim.lag_fixed_point = FIVEBAR_ELASTIC_LAG_FIXED_POINT;
+  fe.sim.lag_newton = FIVEBAR_ELASTIC_LAG_NEWTON;
+  fe.sim.err_argument = FIVEBAR_ELASTIC_ERR_ARGUMENT, fe.sim.err_no_assembly = FIVEBAR_ELASTIC_ERR_NO_ASSEMBLY;
+  fe.sim.err_no_convergence = FIVEBAR_ELASTIC_ERR_NO_CONVERGENCE;
+  fe.sim.x = fe_x;
 
   run_all(&fb);
   run_all(&fe);
