@@ -28,9 +28,10 @@ The runs:
   stretch.
 - ``fall``: from rest under gravity, no torque. At t ~ 0.33 s the arms swing through the fully
   spread pose: SCDD stops there (ERR_SINGULAR), L-D'A passes it accurately. At t ~ 0.46 s the
-  elbows meet (the arms cross). L-D'A loses accuracy there and stops with ERR_NONFINITE_OUTPUT.
-  Its last rows before the stop are garbage, recorded as successful steps (the strict xfail
-  below).
+  elbows meet (the arms cross). L-D'A loses accuracy there: no solve is refused, but the step no
+  longer resolves the motion, and the simulator's step-resolution check stops it with
+  ERR_DIVERGED before any garbage row is recorded (before that check it ran on to
+  ERR_NONFINITE_OUTPUT through rows off in energy by up to 1e25).
 
 SCDD runs in two forms: on the tree state with the default Baumgarte gains, and faithful (no
 Baumgarte). The default gains (alpha = beta = 0.05 / dt) hold the closure, but at speed they leave
@@ -59,7 +60,7 @@ simbench = pytest.importorskip("dyncodegen.simbench")
 pin_fb = pytest.importorskip("dyncodegen.peers.pinocchio_fivebar")
 
 DT = 1e-4
-SINGULAR, NONFINITE_OUTPUT = 3, 6
+SINGULAR, NONFINITE_OUTPUT, DIVERGED = 3, 6, 8
 PASS_DELTA = 1e-4  # rad: the plan's closest approach of chain 1 to stretched (qp_1 = 0)
 CROSS_RATE = 0.05  # rad/s: how fast the plan's qp_1 goes through 0
 FALL_SPREAD_END = 0.40  # s: the fall cut after the spread pose (~0.33 s), before the elbows meet (~0.46 s)
@@ -344,19 +345,15 @@ def test_fall_lda_stops_where_the_elbows_meet(fivebar: dc.runtime.Mechanism, fal
     3e-10 there. L-D'A stops with a status and the time, within ~0.5 ms of the meeting. Its rows
     are accurate up to a few ms before the stop. Measured: the reference's elbows are closest
     (8.9e-5 m) at 0.4643 s; L-D'A stops in step 4646 (0.4646 s) with ERR_NONFINITE_OUTPUT, the
-    reference's elbows then 1.5e-3 m apart."""
+    reference's elbows then 1.5e-3 m apart; with the step-resolution check it stops a few steps
+    earlier with ERR_DIVERGED."""
     out = simulate(fivebar, fall_case, "lda")
     check_accurate_or_clear_stop(fivebar, out, fall_case, "lda", grace=FALL_GRACE)
     e = out.stop
-    assert e is not None and e.status in (SINGULAR, NONFINITE_OUTPUT), e
+    assert e is not None and e.status in (SINGULAR, NONFINITE_OUTPUT, DIVERGED), e
     assert _elbow_distance(fivebar.params, fall_case.ref.q[e.step])[0] < 5e-3
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "simulator: near the meeting elbows the fixed RK4 step stops resolving L-D'A's dynamics while no solve "
-    "is refused (cond below COND_MAX), so the last rows before ERR_NONFINITE_OUTPUT are recorded as successful "
-    "steps with garbage states (measured: energy off by 2.6e-2 relative 0.4 ms before the stop, then 2e4, "
-    "2e5 and 1e25, |dq| up to 3.8e13 rad/s; the error message quotes that last state)"))
 def test_fall_lda_rows_before_the_stop_are_physical(fivebar: dc.runtime.Mechanism, fall_case: Case) -> None:
     """With no torque and no damping, every row a run records must conserve energy. A step that
     cannot be taken accurately should stop the run instead of being recorded."""

@@ -75,7 +75,7 @@ extern "C" {
 #define FIVEBAR_ELASTIC_ERR_CLOSURE 5 /* the accelerations violate the closure constraint */
 #define FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT 6 /* a result is NaN or infinite */
 #define FIVEBAR_ELASTIC_ERR_ARGUMENT 7 /* an argument is out of range (a step that is not positive, a count of zero) */
-#define FIVEBAR_ELASTIC_ERR_DIVERGED 8 /* the simulated state became NaN or infinite: the run diverged */
+#define FIVEBAR_ELASTIC_ERR_DIVERGED 8 /* the run diverged: the state became NaN or infinite, or a step no longer resolved the motion */
 #define FIVEBAR_ELASTIC_ERR_NO_CONVERGENCE 9 /* the lagged loop did not converge within its iteration limit */
 
 /* Number of doubles the caller provides as `work` to any function below. */
@@ -211,6 +211,12 @@ int fivebar_elastic_energy_batch(size_t n, const double *q, const double *dq, do
  * Returns FIVEBAR_ELASTIC_OK, FIVEBAR_ELASTIC_ERR_ARGUMENT (dt <= 0, record_every = 0, n_tau neither 1 nor n_steps, an
  * option out of range or not available for this state), FIVEBAR_ELASTIC_ERR_DIVERGED (the state became
  * non-finite), or the status of the failing evaluation. */
+/* An RK4 step whose rate changes by more than STEP_RESOLUTION (1 + |y|) / dt (max norms) stops the
+ * run with FIVEBAR_ELASTIC_ERR_DIVERGED: the step no longer resolves the motion (seen on the five-bar falling
+ * into its meeting elbows, where every solve is still accepted). Smooth runs stay far below. */
+#ifndef FIVEBAR_ELASTIC_STEP_RESOLUTION
+#define FIVEBAR_ELASTIC_STEP_RESOLUTION 0.5
+#endif
 #define FIVEBAR_ELASTIC_SIMULATE_WORK_SIZE (FIVEBAR_ELASTIC_WORK_SIZE + 15 * FIVEBAR_ELASTIC_NQ + 6 * FIVEBAR_ELASTIC_NI + 4 * FIVEBAR_ELASTIC_NI * FIVEBAR_ELASTIC_NI + 11)
 #define FIVEBAR_ELASTIC_METHOD_LDA 0
 #define FIVEBAR_ELASTIC_METHOD_SCDD 1

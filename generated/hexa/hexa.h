@@ -77,7 +77,7 @@ extern "C" {
 #define HEXA_ERR_CLOSURE 5 /* the accelerations violate the closure constraint */
 #define HEXA_ERR_NONFINITE_OUTPUT 6 /* a result is NaN or infinite */
 #define HEXA_ERR_ARGUMENT 7 /* an argument is out of range (a step that is not positive, a count of zero) */
-#define HEXA_ERR_DIVERGED 8 /* the simulated state became NaN or infinite: the run diverged */
+#define HEXA_ERR_DIVERGED 8 /* the run diverged: the state became NaN or infinite, or a step no longer resolved the motion */
 #define HEXA_ERR_NO_CONVERGENCE 9 /* the lagged loop did not converge within its iteration limit */
 
 /* Number of doubles the caller provides as `work` to any function below. */
@@ -212,6 +212,12 @@ int hexa_energy_batch(size_t n, const double *q, const double *dq, double *energ
  * Returns HEXA_OK, HEXA_ERR_ARGUMENT (dt <= 0, record_every = 0, n_tau neither 1 nor n_steps, an
  * option out of range or not available for this state), HEXA_ERR_DIVERGED (the state became
  * non-finite), or the status of the failing evaluation. */
+/* An RK4 step whose rate changes by more than STEP_RESOLUTION (1 + |y|) / dt (max norms) stops the
+ * run with HEXA_ERR_DIVERGED: the step no longer resolves the motion (seen on the five-bar falling
+ * into its meeting elbows, where every solve is still accepted). Smooth runs stay far below. */
+#ifndef HEXA_STEP_RESOLUTION
+#define HEXA_STEP_RESOLUTION 0.5
+#endif
 #define HEXA_SIMULATE_WORK_SIZE (HEXA_WORK_SIZE + 15 * HEXA_NQ + 6 * HEXA_NI + 4 * HEXA_NI * HEXA_NI + 11)
 #define HEXA_METHOD_LDA 0
 #define HEXA_METHOD_SCDD 1

@@ -74,7 +74,7 @@ extern "C" {
 #define RRR3_ERR_CLOSURE 5 /* the accelerations violate the closure constraint */
 #define RRR3_ERR_NONFINITE_OUTPUT 6 /* a result is NaN or infinite */
 #define RRR3_ERR_ARGUMENT 7 /* an argument is out of range (a step that is not positive, a count of zero) */
-#define RRR3_ERR_DIVERGED 8 /* the simulated state became NaN or infinite: the run diverged */
+#define RRR3_ERR_DIVERGED 8 /* the run diverged: the state became NaN or infinite, or a step no longer resolved the motion */
 #define RRR3_ERR_NO_CONVERGENCE 9 /* the lagged loop did not converge within its iteration limit */
 
 /* Number of doubles the caller provides as `work` to any function below. */
@@ -209,6 +209,12 @@ int rrr3_energy_batch(size_t n, const double *q, const double *dq, double *energ
  * Returns RRR3_OK, RRR3_ERR_ARGUMENT (dt <= 0, record_every = 0, n_tau neither 1 nor n_steps, an
  * option out of range or not available for this state), RRR3_ERR_DIVERGED (the state became
  * non-finite), or the status of the failing evaluation. */
+/* An RK4 step whose rate changes by more than STEP_RESOLUTION (1 + |y|) / dt (max norms) stops the
+ * run with RRR3_ERR_DIVERGED: the step no longer resolves the motion (seen on the five-bar falling
+ * into its meeting elbows, where every solve is still accepted). Smooth runs stay far below. */
+#ifndef RRR3_STEP_RESOLUTION
+#define RRR3_STEP_RESOLUTION 0.5
+#endif
 #define RRR3_SIMULATE_WORK_SIZE (RRR3_WORK_SIZE + 15 * RRR3_NQ + 6 * RRR3_NI + 4 * RRR3_NI * RRR3_NI + 11)
 #define RRR3_METHOD_LDA 0
 #define RRR3_METHOD_SCDD 1

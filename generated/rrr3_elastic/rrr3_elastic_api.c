@@ -19,7 +19,7 @@ const char *rrr3_elastic_status_string(int status) {
     case RRR3_ELASTIC_ERR_CLOSURE: return "the accelerations violate the closure constraint";
     case RRR3_ELASTIC_ERR_NONFINITE_OUTPUT: return "a result is NaN or infinite";
     case RRR3_ELASTIC_ERR_ARGUMENT: return "an argument is out of range (a step that is not positive, a count of zero)";
-    case RRR3_ELASTIC_ERR_DIVERGED: return "the simulated state became NaN or infinite: the run diverged";
+    case RRR3_ELASTIC_ERR_DIVERGED: return "the run diverged: the state became NaN or infinite, or a step no longer resolved the motion";
     case RRR3_ELASTIC_ERR_NO_CONVERGENCE: return "the lagged loop did not converge within its iteration limit";
     default: return "unknown status";
   }

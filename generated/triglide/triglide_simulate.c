@@ -69,6 +69,20 @@ static int triglide_sim_finite(const double *x, size_t n) {
   return s == 0.0;
 }
 
+/* 0 when one RK4 step no longer resolves the motion: the rate changed over the step by more than
+ * TRIGLIDE_STEP_RESOLUTION times (1 + |y|) / dt (max norms over the state). A resolved step changes
+ * it by a small fraction of that (dt times the rate's own rate of change); a blow-up that every
+ * solve still accepts changes it by orders of magnitude more, and its states would be garbage. */
+static int triglide_resolved(const double *y, const double *k1, const double *k4, size_t n, double dt) {
+  double dk = 0.0, ys = 0.0;
+  size_t i;
+  for (i = 0; i < n; ++i) {
+    if (fabs(k4[i] - k1[i]) > dk) dk = fabs(k4[i] - k1[i]);
+    if (fabs(y[i]) > ys) ys = fabs(y[i]);
+  }
+  return dt * dk <= TRIGLIDE_STEP_RESOLUTION * (1.0 + ys);
+}
+
 /* Solve A x = b in place (A: n x n column-major, overwritten; b becomes x) by Gaussian elimination
  * with partial pivoting; nonzero when a pivot is zero or not finite. */
 static int triglide_sim_solve(double *A, double *b, int n) {
@@ -335,6 +349,10 @@ int triglide_simulate(const triglide_sim_options *opt, size_t n_steps, double dt
       for (k = 0; k < (int)ny; ++k) yt[k] = y[k] + dt * k3[k];
       if ((status = triglide_rhs(&c, yt, u, k4, NULL)) != TRIGLIDE_OK) goto fail;
       for (k = 0; k < (int)ny; ++k) y[k] += dt / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k]);
+      if (!triglide_resolved(y, k1, k4, ny, dt)) {
+        status = TRIGLIDE_ERR_DIVERGED;
+        goto fail;
+      }
     }
     if (!triglide_sim_finite(y, ny)) {
       status = TRIGLIDE_ERR_DIVERGED;

@@ -34,7 +34,7 @@ STATUSES = [
     ("ERR_CLOSURE", 5, "the accelerations violate the closure constraint"),
     ("ERR_NONFINITE_OUTPUT", 6, "a result is NaN or infinite"),
     ("ERR_ARGUMENT", 7, "an argument is out of range (a step that is not positive, a count of zero)"),
-    ("ERR_DIVERGED", 8, "the simulated state became NaN or infinite: the run diverged"),
+    ("ERR_DIVERGED", 8, "the run diverged: the state became NaN or infinite, or a step no longer resolved the motion"),
     ("ERR_NO_CONVERGENCE", 9, "the lagged loop did not converge within its iteration limit"),
 ]
 # Simulation choices, as C enumerations (values are part of the API).

@@ -942,8 +942,9 @@ static void check_sim_values(const Model *m) {
 
 /* One call of n steps equals n/2 steps then n/2 more with opt.resume = 1 in the same work array,
  * bit for bit: the state, the lagged loop's memory and (for a table) the torque rows carry over.
- * The chapter's lagged loop (previous lag) diverges on the elastic model within ~26 steps
- * (tests/test_simulate_methods.py), so its case runs 20 steps, a row every 5. */
+ * The chapter's lagged loop (previous lag) diverges on the elastic model from state A: the
+ * simulator stops it in step 12 (the step no longer resolves the motion), so its case runs 8 steps,
+ * a row every 2. */
 static void check_sim_resume(const Model *m) {
   static const char *const name[5] = {"lda", "scdd (tree, Baumgarte)", "lda (torque table, f_ext)",
                                       "scdd_lagged (tree, project, newton)", "scdd_lagged (tree, previous lag)"};
@@ -957,7 +958,7 @@ static void check_sim_resume(const Model *m) {
   fill(zero, MAXN, 0.0);
   for (cfg = 0; cfg < 5; ++cfg) {
     const int table = cfg == 2;
-    const size_t n = cfg == 4 ? 20 : x->n_steps, every = cfg == 4 ? 5 : x->every, half = n / 2;
+    const size_t n = cfg == 4 ? 8 : x->n_steps, every = cfg == 4 ? 2 : x->every, half = n / 2;
     const size_t rows = n / every + 1, hrows = half / every + 1;
     const double *tau = table ? x->table_tau : e->tau, *fe = table ? e->f_ext : NULL;
     SimOpt o;
