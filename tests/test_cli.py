@@ -90,3 +90,33 @@ def test_simulate_writes_the_run(tmp_path: Path) -> None:
     assert np.allclose(data["t"], ref.t) and np.array_equal(data["q"], ref.q)
     bad = run("simulate", "fivebar", "--t-end", "0.2", "--dt", "1e-4", "--q0", "2.0", "--out", str(out))
     assert bad.returncode == 1 and "--q0: expected 2" in bad.stderr
+
+
+def test_simulate_tree_state_options(tmp_path: Path) -> None:
+    """--method scdd (tree state, Baumgarte by default), --faithful, --record-forces reach the run."""
+    import json
+
+    import numpy as np
+
+    import dyncodegen as dc
+
+    out = tmp_path / "fb.npz"
+    res = run("simulate", "fivebar_elastic", "--method", "scdd", "--t-end", "0.002", "--dt", "1e-5",
+              "--record-every", "20", "--record-forces", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    data = np.load(out)
+    opts = json.loads(str(data["options"]))
+    assert opts["state"] == "tree" and np.allclose(opts["baumgarte"], [0.02 / 1e-5] * 2, rtol=1e-12)
+    assert data["f_cut"].shape == (11, 4) and data["q"].shape == (11, 6)
+    m = dc.load("fivebar_elastic")
+    q, dq = m.assemble(m.home, np.zeros(m.ni))
+    tau = m.inverse(q, dq, np.zeros(m.nq))
+    ref = m.simulate("scdd", m.home, np.zeros(m.ni), tau, 0.002, 1e-5, record_every=20)
+    assert np.abs(data["q"] - ref.q).max() < 1e-9  # the printed torques are rounded to 6 digits
+    res = run("simulate", "fivebar_elastic", "--method", "scdd_lagged", "--faithful", "--t-end", "0.002", "--dt",
+              "1e-5", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    assert json.loads(str(np.load(out)["options"]))["lag"] == "previous"
+    bad = run("simulate", "fivebar_elastic", "--method", "lda", "--baumgarte", "1,1", "--t-end", "0.002", "--dt",
+              "1e-5", "--out", str(out))
+    assert bad.returncode == 1 and "baumgarte: only scdd on the tree state" in bad.stderr
