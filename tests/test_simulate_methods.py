@@ -144,19 +144,18 @@ def test_imex_stays_stable_where_rk4_fails() -> None:
 
 
 def test_drifting_tree_is_not_returned_silently(fivebar_elastic: dc.runtime.Mechanism) -> None:
-    """Torques far beyond the model's range fling the tree apart: with the defaults the run stops
-    at the first recorded state beyond closure_limit; the rows before it are within it."""
+    """Torques far beyond the model's range (3e4 N m) whip the tree apart faster than dt = 1e-5
+    resolves the closure (measured: 9.5e-6 m within 0.01 s, every step still resolved): with the
+    defaults the run stops at the first recorded state beyond closure_limit; the rows before it are
+    within it. (Far larger torques trip the step-resolution check first, ERR_DIVERGED.)"""
     m = fivebar_elastic
-    tau = _hold(m, Q0_E) + np.array([1e8, -1e8])
+    tau = _hold(m, Q0_E) + np.array([3e4, -3e4])
     with pytest.raises(SimulationError, match="exceeds closure_limit") as exc:
         m.simulate("scdd", Q0_E, np.zeros(4), tau, 0.01, 1e-5, record_every=10)
     part = exc.value.partial
     assert part.closure_error.max(initial=0.0) <= 1e-6 and exc.value.time > 0
-    # switched off, the same run goes on (or stops on another status), and what it returns has drifted
-    try:
-        res = m.simulate("scdd", Q0_E, np.zeros(4), tau, 0.01, 1e-5, record_every=10, closure_limit=None)
-        assert res.closure_error.max() > 1e-6
-    except SimulationError as e:
-        assert "closure_limit" not in str(e)
+    # switched off, the same run goes on, and what it returns has drifted: that is what the limit reports
+    res = m.simulate("scdd", Q0_E, np.zeros(4), tau, 0.01, 1e-5, record_every=10, closure_limit=None)
+    assert res.closure_error.max() > 1e-6
     with pytest.raises(ValueError, match="closure_limit: expected None"):
         m.simulate("scdd", Q0_E, np.zeros(4), tau, 0.01, 1e-5, closure_limit=-1.0)
