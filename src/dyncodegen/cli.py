@@ -144,8 +144,11 @@ def _simulate(args: argparse.Namespace) -> int:
     np.savez(out, t=res.t, q=res.q, dq=res.dq, closure_error=res.closure_error, coordinates=np.array(m.coordinates),
              method=args.method, options=json.dumps(res.options), **extra)
     n = len(res.t)
-    opts = ", ".join(f"{k} {v}" for k, v in res.options.items() if k in ("state", "integrator", "baumgarte", "project")
-                     or (k == "lag" and args.method == "scdd_lagged"))
+    def show(v: object) -> str:
+        return f"({', '.join(f'{x:.6g}' for x in v)})" if isinstance(v, tuple) else str(v)
+
+    shown = ("state", "integrator", "baumgarte", "project") + (("lag",) if args.method == "scdd_lagged" else ())
+    opts = ", ".join(f"{k} {show(v)}" for k, v in res.options.items() if k in shown)
     print(f"{m.name}: {int(round(args.t_end / args.dt))} steps of {args.dt:g} s by {args.method} ({opts}) in "
           f"{wall:.3f} s ({args.t_end / wall:.0f}x real time); largest closure error {res.closure_error.max():.2e} m; "
           f"{n} records in {out}")
