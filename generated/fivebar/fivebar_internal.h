@@ -2,6 +2,10 @@
 #ifndef FIVEBAR_INTERNAL_H
 #define FIVEBAR_INTERNAL_H
 
+#include <stddef.h>
+
+/* 1 when every x[i] is finite (defined in fivebar_api.c). */
+int fivebar_finite(const double *x, size_t n);
 void fivebar_kernel_forward_lda(const double *const *arg, double *const *res, double *w);
 void fivebar_kernel_forward_lda_lean(const double *const *arg, double *const *res, double *w);
 void fivebar_kernel_forward_lda_pair(const double *const *arg, double *const *res, const double *const *arg2,

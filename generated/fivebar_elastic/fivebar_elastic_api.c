@@ -25,8 +25,9 @@ const char *fivebar_elastic_status_string(int status) {
   }
 }
 
-/* 1 when every x[i] is finite: x * 0 is 0 for finite x and NaN for inf or NaN (branch-free). */
-static int fivebar_elastic_finite(const double *x, size_t n) {
+/* 1 when every x[i] is finite: x * 0 is 0 for finite x and NaN for inf or NaN (branch-free).
+ * Shared with fivebar_elastic_simulate.c through fivebar_elastic_internal.h. */
+int fivebar_elastic_finite(const double *x, size_t n) {
   double s = 0.0;
   size_t i;
   for (i = 0; i < n; ++i) s += x[i] * 0.0;

@@ -2,6 +2,10 @@
 #ifndef FIVEBAR_ELASTIC_INTERNAL_H
 #define FIVEBAR_ELASTIC_INTERNAL_H
 
+#include <stddef.h>
+
+/* 1 when every x[i] is finite (defined in fivebar_elastic_api.c). */
+int fivebar_elastic_finite(const double *x, size_t n);
 void fivebar_elastic_kernel_forward_lda(const double *const *arg, double *const *res, double *w);
 void fivebar_elastic_kernel_forward_lda_lean(const double *const *arg, double *const *res, double *w);
 void fivebar_elastic_kernel_forward_lda_pair(const double *const *arg, double *const *res, const double *const *arg2,

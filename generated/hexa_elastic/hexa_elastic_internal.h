@@ -2,6 +2,10 @@
 #ifndef HEXA_ELASTIC_INTERNAL_H
 #define HEXA_ELASTIC_INTERNAL_H
 
+#include <stddef.h>
+
+/* 1 when every x[i] is finite (defined in hexa_elastic_api.c). */
+int hexa_elastic_finite(const double *x, size_t n);
 void hexa_elastic_kernel_forward_lda(const double *const *arg, double *const *res, double *w);
 void hexa_elastic_kernel_forward_lda_pair(const double *const *arg, double *const *res, const double *const *arg2,
     double *const *res2, double *w);

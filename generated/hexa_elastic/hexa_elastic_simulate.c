@@ -5,6 +5,7 @@
 #include <string.h>
 
 #include "hexa_elastic.h"
+#include "hexa_elastic_internal.h"
 
 #define HEXA_ELASTIC_NY (2 * HEXA_ELASTIC_NQ) /* the largest state: the tree's q and dq */
 #define HEXA_ELASTIC_SIM_MARK 7.0e77     /* written into work once a run has a state to resume from */
@@ -59,14 +60,6 @@ static int hexa_elastic_same_options(const double *o, const hexa_elastic_sim_opt
     if (now[k] != o[k]) return 0;
   }
   return 1;
-}
-
-/* 1 when every x[i] is finite. */
-static int hexa_elastic_sim_finite(const double *x, size_t n) {
-  double s = 0.0;
-  size_t i;
-  for (i = 0; i < n; ++i) s += x[i] * 0.0;
-  return s == 0.0;
 }
 
 /* 0 when one RK4 step no longer resolves the motion: the rate changed over the step by more than
@@ -278,7 +271,7 @@ int hexa_elastic_simulate(const hexa_elastic_sim_options *opt, size_t n_steps, d
       opt->lag_max_iter < 1 || !(opt->lag_tol >= 0.0) || !(opt->lag_relax > 0.0 && opt->lag_relax <= 2.0))) {
     return HEXA_ELASTIC_ERR_ARGUMENT;
   }
-  if (!hexa_elastic_sim_finite(tau, n_tau * HEXA_ELASTIC_NU) || (f_ext && !hexa_elastic_sim_finite(f_ext, HEXA_ELASTIC_NF))) {
+  if (!hexa_elastic_finite(tau, n_tau * HEXA_ELASTIC_NU) || (f_ext && !hexa_elastic_finite(f_ext, HEXA_ELASTIC_NF))) {
     return HEXA_ELASTIC_ERR_NONFINITE_INPUT;
   }
   c.opt = opt;
@@ -354,7 +347,7 @@ int hexa_elastic_simulate(const hexa_elastic_sim_options *opt, size_t n_steps, d
         goto fail;
       }
     }
-    if (!hexa_elastic_sim_finite(y, ny)) {
+    if (!hexa_elastic_finite(y, ny)) {
       status = HEXA_ELASTIC_ERR_DIVERGED;
       goto fail;
     }

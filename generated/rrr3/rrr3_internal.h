@@ -2,6 +2,10 @@
 #ifndef RRR3_INTERNAL_H
 #define RRR3_INTERNAL_H
 
+#include <stddef.h>
+
+/* 1 when every x[i] is finite (defined in rrr3_api.c). */
+int rrr3_finite(const double *x, size_t n);
 void rrr3_kernel_forward_lda(const double *const *arg, double *const *res, double *w);
 void rrr3_kernel_forward_lda_lean(const double *const *arg, double *const *res, double *w);
 void rrr3_kernel_forward_lda_pair(const double *const *arg, double *const *res, const double *const *arg2,

@@ -5,6 +5,7 @@
 #include <string.h>
 
 #include "rrr3_elastic.h"
+#include "rrr3_elastic_internal.h"
 
 #define RRR3_ELASTIC_NY (2 * RRR3_ELASTIC_NQ) /* the largest state: the tree's q and dq */
 #define RRR3_ELASTIC_SIM_MARK 7.0e77     /* written into work once a run has a state to resume from */
@@ -59,14 +60,6 @@ static int rrr3_elastic_same_options(const double *o, const rrr3_elastic_sim_opt
     if (now[k] != o[k]) return 0;
   }
   return 1;
-}
-
-/* 1 when every x[i] is finite. */
-static int rrr3_elastic_sim_finite(const double *x, size_t n) {
-  double s = 0.0;
-  size_t i;
-  for (i = 0; i < n; ++i) s += x[i] * 0.0;
-  return s == 0.0;
 }
 
 /* 0 when one RK4 step no longer resolves the motion: the rate changed over the step by more than
@@ -278,7 +271,7 @@ int rrr3_elastic_simulate(const rrr3_elastic_sim_options *opt, size_t n_steps, d
       opt->lag_max_iter < 1 || !(opt->lag_tol >= 0.0) || !(opt->lag_relax > 0.0 && opt->lag_relax <= 2.0))) {
     return RRR3_ELASTIC_ERR_ARGUMENT;
   }
-  if (!rrr3_elastic_sim_finite(tau, n_tau * RRR3_ELASTIC_NU) || (f_ext && !rrr3_elastic_sim_finite(f_ext, RRR3_ELASTIC_NF))) {
+  if (!rrr3_elastic_finite(tau, n_tau * RRR3_ELASTIC_NU) || (f_ext && !rrr3_elastic_finite(f_ext, RRR3_ELASTIC_NF))) {
     return RRR3_ELASTIC_ERR_NONFINITE_INPUT;
   }
   c.opt = opt;
@@ -354,7 +347,7 @@ int rrr3_elastic_simulate(const rrr3_elastic_sim_options *opt, size_t n_steps, d
         goto fail;
       }
     }
-    if (!rrr3_elastic_sim_finite(y, ny)) {
+    if (!rrr3_elastic_finite(y, ny)) {
       status = RRR3_ELASTIC_ERR_DIVERGED;
       goto fail;
     }

@@ -2,6 +2,10 @@
 #ifndef TRIGLIDE_INTERNAL_H
 #define TRIGLIDE_INTERNAL_H
 
+#include <stddef.h>
+
+/* 1 when every x[i] is finite (defined in triglide_api.c). */
+int triglide_finite(const double *x, size_t n);
 void triglide_kernel_forward_lda(const double *const *arg, double *const *res, double *w);
 void triglide_kernel_forward_lda_lean(const double *const *arg, double *const *res, double *w);
 void triglide_kernel_forward_lda_pair(const double *const *arg, double *const *res, const double *const *arg2,

@@ -2,6 +2,10 @@
 #ifndef TRIGLIDE_ELASTIC_INTERNAL_H
 #define TRIGLIDE_ELASTIC_INTERNAL_H
 
+#include <stddef.h>
+
+/* 1 when every x[i] is finite (defined in triglide_elastic_api.c). */
+int triglide_elastic_finite(const double *x, size_t n);
 void triglide_elastic_kernel_forward_lda(const double *const *arg, double *const *res, double *w);
 void triglide_elastic_kernel_forward_lda_lean(const double *const *arg, double *const *res, double *w);
 void triglide_elastic_kernel_forward_lda_pair(const double *const *arg, double *const *res, const double *const *arg2,

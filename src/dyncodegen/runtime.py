@@ -24,9 +24,6 @@ from .simulation import SimulationResult
 __all__ = ["Mechanism", "SimulationResult", "load"]
 
 
-_STATUS_NONFINITE_INPUT = 2
-_STATUS_NO_ASSEMBLY = 4
-_STATUS_CLOSURE = 5
 
 
 def load(name: str | Path, params: Mapping[str, Any] | None = None, log: Any = None) -> "Mechanism":
@@ -79,6 +76,8 @@ class Mechanism:
         self._fn.update({f["name"] + "_batch": getattr(self._lib, f"{self.name}_{f['name']}_batch")
                          for f in d["functions"]})
         self._symbolic: Any = None
+        # status codes by name, from the generated description (the C's own macros)
+        self.status: dict[str, int] = {st["name"]: st["code"] for st in d["statuses"]}
         # methods whose C forward takes exactly (q, dq, tau, f_ext): the fast path of forward()
         self._direct = {m: self._fn[f"forward_{m}"] for m in self.methods if m != "scdd_lagged"}
 
@@ -91,13 +90,13 @@ class Mechanism:
 
     def _raise(self, fn: str, status: int, named: dict[str, np.ndarray], index: int | None = None) -> None:
         msg = self._ffi.string(getattr(self._lib, f"{self.name}_status_string")(status)).decode()
-        if status == _STATUS_NONFINITE_INPUT:
+        if status == self.status["ERR_NONFINITE_INPUT"]:
             bad = [k for k, v in named.items() if v is not None and not np.all(np.isfinite(v))]
             at = f" (state {index})" if index is not None else ""
             raise ValueError(f"{fn}: {', '.join(bad) or 'an input'} contains NaN or inf{at}")
-        if status == _STATUS_NO_ASSEMBLY:
+        if status == self.status["ERR_NO_ASSEMBLY"]:
             raise AssemblyError(f"{fn}: {msg}" + (f" (state {index})" if index is not None else ""))
-        if status == _STATUS_CLOSURE:
+        if status == self.status["ERR_CLOSURE"]:
             raise ValueError(f"{fn}: ddq {msg}" + (f" (state {index})" if index is not None else ""))
         raise StatusError(fn, status, msg, index)
 

@@ -39,7 +39,6 @@ BAUMGARTE_RATE = 0.02
 # Tree-state runs stop (SimulationError) when a recorded state's closure error exceeds this, unless
 # faithful=True or closure_limit=None: a drifting tree is reported, never returned silently.
 CLOSURE_LIMIT = 1e-6  # m
-_STATUS = {"ERR_NONFINITE_INPUT": 2, "ERR_NO_ASSEMBLY": 4, "ERR_CLOSURE": 5, "ERR_ARGUMENT": 7, "ERR_DIVERGED": 8}
 
 
 @dataclass
@@ -212,10 +211,10 @@ class Runner:
                                    _head(res.f_cut, k), _head(res.lag_passes, k), _head(res.lag_change, k),
                                    res.options)
         step = self.steps_done + k * every
-        raise SimulationError(_STATUS["ERR_CLOSURE"], f"{self.opt.method} ({self.opt.state} state): the closure error "
-                              f"{res.closure_error[k]:.3g} m at t = {step * dt:.6g} s exceeds closure_limit = "
-                              f"{limit:g} m (the chains drifted apart; closure_limit=None or faithful=True lets the "
-                              "run go on)", step, step * dt, partial)
+        raise SimulationError(self.m.status["ERR_CLOSURE"], f"{self.opt.method} ({self.opt.state} state): the "
+                              f"closure error {res.closure_error[k]:.3g} m at t = {step * dt:.6g} s exceeds "
+                              f"closure_limit = {limit:g} m (the chains drifted apart; closure_limit=None or "
+                              "faithful=True lets the run go on)", step, step * dt, partial)
 
     def _result(self, dt: float, t0: float, every: int, qo: np.ndarray, dqo: np.ndarray, fo: np.ndarray | None,
                 lo: np.ndarray | None) -> SimulationResult:
@@ -228,17 +227,18 @@ class Runner:
     def _fail(self, st: int, k: int, q0: Any, dq0: Any, dt: float, t0: float, every: int, qo: np.ndarray,
               dqo: np.ndarray, fo: np.ndarray | None, lo: np.ndarray | None) -> None:
         m = self.m
-        if st == _STATUS["ERR_ARGUMENT"]:
+        code = m.status
+        if st == code["ERR_ARGUMENT"]:
             raise ValueError(f"simulate: the C simulator refused the options {self.opt.as_dict()}")
-        if k == 0 and self.steps_done == 0 and st in (_STATUS["ERR_NO_ASSEMBLY"], _STATUS["ERR_NONFINITE_INPUT"]):
-            if st == _STATUS["ERR_NO_ASSEMBLY"]:
+        if k == 0 and self.steps_done == 0 and st in (code["ERR_NO_ASSEMBLY"], code["ERR_NONFINITE_INPUT"]):
+            if st == code["ERR_NO_ASSEMBLY"]:
                 raise AssemblyError(f"simulate: the start state q0 = {np.asarray(q0).tolist()} does not assemble")
             m._raise("simulate", st, {"q0": q0, "dq0": dq0})
         rows = 0 if k == 0 else (k - 1) // every + 1
         partial = self._result(dt, t0, every, qo[:rows], dqo[:rows], _head(fo, rows), _head(lo, rows))
         self._check_closure(partial, dt, every)  # a drift past the limit came first: report that
         msg = m._ffi.string(getattr(m._lib, f"{m.name}_status_string")(st)).decode()
-        if st == 3 and self.opt.method == "scdd_lagged" and self.opt.lag == "newton":
+        if st == code["ERR_SINGULAR"] and self.opt.method == "scdd_lagged" and self.opt.lag == "newton":
             msg += (" (with lag='newton' this includes I - A of the lag map, singular where the map has an "
                     "eigenvalue 1, as on robots whose platform coordinates are independent: docs/lagged.md)")
         when = self.steps_done + k

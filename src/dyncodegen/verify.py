@@ -14,7 +14,6 @@ run that diverges is recorded with the step and time at which it stopped.
 from __future__ import annotations
 
 import argparse
-import inspect
 import json
 import math
 import sys
@@ -180,20 +179,16 @@ def _every(m: trajectory.Motion, r: int) -> trajectory.Motion:
 
 
 def _simulate(mech: Any, spec: RunSpec, q0: np.ndarray, tau: np.ndarray, t_end: float, every: int) -> Any:
-    """mech.simulate with the options this run needs: no projection, Baumgarte only where asked. Options
-    the simulator does not take are left out (record_forces) or make the run unavailable (lag)."""
+    """mech.simulate with the options this run needs: no projection, Baumgarte only where asked; a
+    method the recipe does not simulate makes the run unavailable."""
     if spec.method not in mech.description.get("simulate", [spec.method]):
         raise NotImplementedError(f"method: {spec.method!r} is not simulated for {mech.name} "
                                   f"(have: {', '.join(mech.description['simulate'])})")
-    accepted = inspect.signature(mech.simulate).parameters
-    anything = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in accepted.values())
-    kw: dict[str, Any] = {"integrator": "rk4", "record_every": every, "baumgarte": spec.baumgarte}
     # the chapter's runs as far as they go: no projection, no closure limit
-    for name, value in (("project", False), ("record_forces", True), ("closure_limit", None)):
-        if anything or name in accepted:
-            kw[name] = value
+    kw: dict[str, Any] = {"integrator": "rk4", "record_every": every, "baumgarte": spec.baumgarte,
+                          "project": False, "record_forces": True, "closure_limit": None}
     if spec.lag is not None:
-        kw["lag"] = spec.lag  # a TypeError if the simulator cannot close the loop that way: not available
+        kw["lag"] = spec.lag
     return mech.simulate(spec.method, q0, np.zeros(mech.ni), tau, t_end, spec.dt, **kw)
 
 
@@ -309,7 +304,7 @@ def run(recipe: str | Path = RECIPE, out_dir: Path | None = None, p_a: Sequence[
         res: Any = None
         try:
             res = _simulate(elastic, spec, q0, tables[spec.dt], t_end, every)
-        except (NotImplementedError, TypeError) as exc:
+        except NotImplementedError as exc:
             tr.status, tr.message = "not available", str(exc)
         except StatusError as exc:  # SimulationError: the step, and the rows recorded before it
             tr.status, tr.message, tr.failed_step = "diverged", str(exc), getattr(exc, "step", exc.index)
