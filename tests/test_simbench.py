@@ -64,6 +64,20 @@ def test_pinocchio_rk4_agrees_with_ours(setup: dict[str, Any]) -> None:
     assert ours.closure_error.max() < 1e-13
 
 
+def test_pinocchio_rk4_agrees_with_ours_scdd(setup: dict[str, Any]) -> None:
+    """The benchmark's fastest run of ours (scdd on the tree, default Baumgarte, the RK4 stages'
+    sin and cos by angle addition) against the same Pinocchio loop: 1e-9 at 0.3 s and 1 s
+    (measured 5e-15 / 2e-13 in q)."""
+    s = setup
+    pino = simbench.pinocchio_rk4(s["mech"], s["q0"], s["dq0"], s["tau"], s["dt"], s["n"], REC)
+    q0i = s["q0"][[s["mech"].coordinates.index(c) for c in s["mech"].independent]]
+    ours = s["mech"].simulate("scdd", q0i, np.zeros(2), s["tau"], s["n"] * s["dt"], s["dt"], record_every=REC)
+    for tc in simbench.COMPARE_AT:
+        i = _at(ours, tc)
+        assert np.abs(pino.q[i] - ours.q[i]).max() < 1e-9 and np.abs(pino.dq[i] - ours.dq[i]).max() < 1e-9
+    assert ours.closure_error.max() < 1e-12
+
+
 def test_mujoco_trajectory_close_to_ours(setup: dict[str, Any]) -> None:
     """Soft constraint: within 5e-9 rad (q) and 5e-6 rad/s (dq) of ours over the whole run
     (measured 4e-10, 5e-7); its closure error (measured 6.6e-11 m) is reported, below 1e-9 m,

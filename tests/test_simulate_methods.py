@@ -159,3 +159,48 @@ def test_drifting_tree_is_not_returned_silently(fivebar_elastic: dc.runtime.Mech
     assert res.closure_error.max() > 1e-6
     with pytest.raises(ValueError, match="closure_limit: expected None"):
         m.simulate("scdd", Q0_E, np.zeros(4), tau, 0.01, 1e-5, closure_limit=-1.0)
+
+
+def _python_rk4_tree(m: dc.runtime.Mechanism, method: str, q: np.ndarray, dq: np.ndarray, tau: np.ndarray,
+                     dt: float, n: int) -> np.ndarray:
+    """Classic RK4 in Python on the tree state over the public ``forward`` (libm's sin and cos at
+    every stage). scdd_lagged closes its loop through the previous evaluation, as the C does."""
+    nq, ind = m.nq, [m.coordinates.index(c) for c in m.independent]
+    lag = m.forward("scdd", q, dq, tau)[ind]
+
+    def f(y: np.ndarray) -> np.ndarray:
+        nonlocal lag
+        if method == "scdd_lagged":
+            ddq = m.forward(method, y[:nq], y[nq:], tau, ddq_lagged=lag)
+            lag = ddq[ind]
+        else:
+            ddq = m.forward(method, y[:nq], y[nq:], tau)
+        return np.concatenate([y[nq:], ddq])
+
+    y, out = np.concatenate([q, dq]), []
+    for _ in range(n):
+        k1 = f(y)
+        k2 = f(y + 0.5 * dt * k1)
+        k3 = f(y + 0.5 * dt * k2)
+        k4 = f(y + dt * k3)
+        y = y + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        out.append(y)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("method", ["scdd", "scdd_lagged"])
+@pytest.mark.parametrize("dt, dq_ind, n", [(1e-4, [0.5, -0.3], 20), (2e-2, [12.0, -10.0], 3)])
+def test_tree_stages_match_a_python_rk4(fivebar: dc.runtime.Mechanism, method: str, dt: float,
+                                        dq_ind: list[float], n: int) -> None:
+    """The C integrator gives its tree-state kernels sin and cos of q at the RK4 stages by the
+    angle-addition formula from the step's start; a Python RK4 over forward() (libm at every stage)
+    reproduces its states to rounding. In the second case some stage increments exceed the
+    series' 0.1 rad bound (dt/2 * 12 rad/s), where the C falls back to libm, and others do not."""
+    tau = _hold(fivebar, Q0_R)
+    q, dq = fivebar.assemble(Q0_R, dq_ind)
+    ref = _python_rk4_tree(fivebar, method, q, dq, tau, dt, n)
+    assert np.abs(ref[-1, :fivebar.nq] - ref[0, :fivebar.nq]).max() > (0.1 if dt > 1e-3 else 1e-5)  # it moves
+    res = fivebar.simulate(method, Q0_R, dq_ind, tau, n * dt, dt, faithful=True)
+    got = np.hstack([res.q[1:], res.dq[1:]])
+    scale = 1.0 + np.abs(ref).max(axis=0)
+    assert np.abs(got - ref).max(axis=0).max() / scale.max() < 1e-13, np.abs(got - ref).max()

@@ -26,13 +26,16 @@ const char *fivebar_status_string(int status) {
 }
 
 /* 1 when every x[i] is finite: x * 0 is 0 for finite x and NaN for inf or NaN (branch-free).
- * Shared with fivebar_simulate.c through fivebar_internal.h. */
-int fivebar_finite(const double *x, size_t n) {
+ * Static here so the compiler inlines it for the constant sizes below (measured 6 % of a
+ * simulation step when called out of line); fivebar_finite shares it with fivebar_simulate.c. */
+static int fivebar_finite_here(const double *x, size_t n) {
   double s = 0.0;
   size_t i;
   for (i = 0; i < n; ++i) s += x[i] * 0.0;
   return s == 0.0;
 }
+
+int fivebar_finite(const double *x, size_t n) { return fivebar_finite_here(x, n); }
 
 static int fivebar_cond_ok(const double *c, size_t n) {
   size_t i;
@@ -59,8 +62,8 @@ static const double fivebar_zero_f_ext[2] = {0.0};
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int fivebar_forward_lda_finish(double *const *res, double *ddq, double *f_cut) {
   if (!fivebar_cond_ok(res[2], 4)) return FIVEBAR_ERR_SINGULAR;
-  if (!fivebar_finite(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
-  if (f_cut && !fivebar_finite(res[1], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_finite_here(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !fivebar_finite_here(res[1], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
   memcpy(ddq, res[0], 4 * sizeof(double));
   if (f_cut) memcpy(f_cut, res[1], 4 * sizeof(double));
   return FIVEBAR_OK;
@@ -74,7 +77,7 @@ int fivebar_forward_lda(const double *q, const double *dq, const double *tau, co
   arg[1] = dq;
   arg[2] = tau;
   arg[3] = f_ext ? f_ext : fivebar_zero_f_ext;
-  if (!fivebar_finite(arg[0], 4) || !fivebar_finite(arg[1], 4) || !fivebar_finite(arg[2], 2) || !fivebar_finite(arg[3], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
+  if (!fivebar_finite_here(arg[0], 4) || !fivebar_finite_here(arg[1], 4) || !fivebar_finite_here(arg[2], 2) || !fivebar_finite_here(arg[3], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
   res[0] = work + 104;
   res[1] = work + 108;
   res[2] = work + 112;
@@ -82,6 +85,28 @@ int fivebar_forward_lda(const double *q, const double *dq, const double *tau, co
     fivebar_kernel_forward_lda(arg, res, work);
   } else {
     fivebar_kernel_forward_lda_lean(arg, res, work);
+  }
+  return fivebar_forward_lda_finish(res, ddq, f_cut);
+}
+
+
+int fivebar_forward_lda_sc(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[4];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq || !work || !sn || !cs) return FIVEBAR_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : fivebar_zero_f_ext;
+  if (!fivebar_finite_here(arg[0], 4) || !fivebar_finite_here(arg[1], 4) || !fivebar_finite_here(arg[2], 2) || !fivebar_finite_here(arg[3], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
+  res[0] = work + 104;
+  res[1] = work + 108;
+  res[2] = work + 112;
+  if (f_cut) {
+    fivebar_kernel_forward_lda(arg, res, work);
+  } else {
+    fivebar_kernel_forward_lda_sc(arg, res, sn, cs, work);
   }
   return fivebar_forward_lda_finish(res, ddq, f_cut);
 }
@@ -112,8 +137,8 @@ int fivebar_forward_lda_batch(size_t n, const double *q, const double *dq, const
       arg2[1] = dq + (k + 1) * 4;
       arg2[2] = tau + (k + 1) * 2;
       arg2[3] = f_ext ? f_ext + (k + 1) * 2 : fivebar_zero_f_ext;
-      if (!fivebar_finite(arg[0], 4) || !fivebar_finite(arg[1], 4) || !fivebar_finite(arg[2], 2) || !fivebar_finite(arg[3], 2) ||
-          !fivebar_finite(arg2[0], 4) || !fivebar_finite(arg2[1], 4) || !fivebar_finite(arg2[2], 2) || !fivebar_finite(arg2[3], 2)) break;
+      if (!fivebar_finite_here(arg[0], 4) || !fivebar_finite_here(arg[1], 4) || !fivebar_finite_here(arg[2], 2) || !fivebar_finite_here(arg[3], 2) ||
+          !fivebar_finite_here(arg2[0], 4) || !fivebar_finite_here(arg2[1], 4) || !fivebar_finite_here(arg2[2], 2) || !fivebar_finite_here(arg2[3], 2)) break;
       fivebar_kernel_forward_lda_pair(arg, res, arg2, res2, work);
       status = fivebar_forward_lda_finish(res, ddq + k * 4, f_cut ? f_cut + k * 4 : NULL);
       if (status != FIVEBAR_OK) {
@@ -140,8 +165,8 @@ int fivebar_forward_lda_batch(size_t n, const double *q, const double *dq, const
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int fivebar_forward_scdd_finish(double *const *res, double *ddq, double *f_cut) {
   if (!fivebar_cond_ok(res[2], 5)) return FIVEBAR_ERR_SINGULAR;
-  if (!fivebar_finite(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
-  if (f_cut && !fivebar_finite(res[1], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_finite_here(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !fivebar_finite_here(res[1], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
   memcpy(ddq, res[0], 4 * sizeof(double));
   if (f_cut) memcpy(f_cut, res[1], 4 * sizeof(double));
   return FIVEBAR_OK;
@@ -155,11 +180,29 @@ int fivebar_forward_scdd(const double *q, const double *dq, const double *tau, c
   arg[1] = dq;
   arg[2] = tau;
   arg[3] = f_ext ? f_ext : fivebar_zero_f_ext;
-  if (!fivebar_finite(arg[0], 4) || !fivebar_finite(arg[1], 4) || !fivebar_finite(arg[2], 2) || !fivebar_finite(arg[3], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
+  if (!fivebar_finite_here(arg[0], 4) || !fivebar_finite_here(arg[1], 4) || !fivebar_finite_here(arg[2], 2) || !fivebar_finite_here(arg[3], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
   res[0] = work + 108;
   res[1] = work + 112;
   res[2] = work + 116;
   fivebar_kernel_forward_scdd(arg, res, work);
+  return fivebar_forward_scdd_finish(res, ddq, f_cut);
+}
+
+
+int fivebar_forward_scdd_sc(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[4];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq || !work || !sn || !cs) return FIVEBAR_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : fivebar_zero_f_ext;
+  if (!fivebar_finite_here(arg[0], 4) || !fivebar_finite_here(arg[1], 4) || !fivebar_finite_here(arg[2], 2) || !fivebar_finite_here(arg[3], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
+  res[0] = work + 108;
+  res[1] = work + 112;
+  res[2] = work + 116;
+  fivebar_kernel_forward_scdd_sc(arg, res, sn, cs, work);
   return fivebar_forward_scdd_finish(res, ddq, f_cut);
 }
 
@@ -189,8 +232,8 @@ int fivebar_forward_scdd_batch(size_t n, const double *q, const double *dq, cons
       arg2[1] = dq + (k + 1) * 4;
       arg2[2] = tau + (k + 1) * 2;
       arg2[3] = f_ext ? f_ext + (k + 1) * 2 : fivebar_zero_f_ext;
-      if (!fivebar_finite(arg[0], 4) || !fivebar_finite(arg[1], 4) || !fivebar_finite(arg[2], 2) || !fivebar_finite(arg[3], 2) ||
-          !fivebar_finite(arg2[0], 4) || !fivebar_finite(arg2[1], 4) || !fivebar_finite(arg2[2], 2) || !fivebar_finite(arg2[3], 2)) break;
+      if (!fivebar_finite_here(arg[0], 4) || !fivebar_finite_here(arg[1], 4) || !fivebar_finite_here(arg[2], 2) || !fivebar_finite_here(arg[3], 2) ||
+          !fivebar_finite_here(arg2[0], 4) || !fivebar_finite_here(arg2[1], 4) || !fivebar_finite_here(arg2[2], 2) || !fivebar_finite_here(arg2[3], 2)) break;
       fivebar_kernel_forward_scdd_pair(arg, res, arg2, res2, work);
       status = fivebar_forward_scdd_finish(res, ddq + k * 4, f_cut ? f_cut + k * 4 : NULL);
       if (status != FIVEBAR_OK) {
@@ -217,8 +260,8 @@ int fivebar_forward_scdd_batch(size_t n, const double *q, const double *dq, cons
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int fivebar_forward_scdd_lagged_finish(double *const *res, double *ddq, double *f_cut) {
   if (!fivebar_cond_ok(res[2], 8)) return FIVEBAR_ERR_SINGULAR;
-  if (!fivebar_finite(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
-  if (f_cut && !fivebar_finite(res[1], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_finite_here(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !fivebar_finite_here(res[1], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
   memcpy(ddq, res[0], 4 * sizeof(double));
   if (f_cut) memcpy(f_cut, res[1], 4 * sizeof(double));
   return FIVEBAR_OK;
@@ -233,11 +276,30 @@ int fivebar_forward_scdd_lagged(const double *q, const double *dq, const double 
   arg[2] = tau;
   arg[3] = f_ext ? f_ext : fivebar_zero_f_ext;
   arg[4] = ddq_lagged;
-  if (!fivebar_finite(arg[0], 4) || !fivebar_finite(arg[1], 4) || !fivebar_finite(arg[2], 2) || !fivebar_finite(arg[3], 2) || !fivebar_finite(arg[4], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
+  if (!fivebar_finite_here(arg[0], 4) || !fivebar_finite_here(arg[1], 4) || !fivebar_finite_here(arg[2], 2) || !fivebar_finite_here(arg[3], 2) || !fivebar_finite_here(arg[4], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
   res[0] = work + 112;
   res[1] = work + 116;
   res[2] = work + 120;
   fivebar_kernel_forward_scdd_lagged(arg, res, work);
+  return fivebar_forward_scdd_lagged_finish(res, ddq, f_cut);
+}
+
+
+int fivebar_forward_scdd_lagged_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[5];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq_lagged || !ddq || !work || !sn || !cs) return FIVEBAR_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : fivebar_zero_f_ext;
+  arg[4] = ddq_lagged;
+  if (!fivebar_finite_here(arg[0], 4) || !fivebar_finite_here(arg[1], 4) || !fivebar_finite_here(arg[2], 2) || !fivebar_finite_here(arg[3], 2) || !fivebar_finite_here(arg[4], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
+  res[0] = work + 112;
+  res[1] = work + 116;
+  res[2] = work + 120;
+  fivebar_kernel_forward_scdd_lagged_sc(arg, res, sn, cs, work);
   return fivebar_forward_scdd_lagged_finish(res, ddq, f_cut);
 }
 
@@ -269,8 +331,8 @@ int fivebar_forward_scdd_lagged_batch(size_t n, const double *q, const double *d
       arg2[2] = tau + (k + 1) * 2;
       arg2[3] = f_ext ? f_ext + (k + 1) * 2 : fivebar_zero_f_ext;
       arg2[4] = ddq_lagged + (k + 1) * 2;
-      if (!fivebar_finite(arg[0], 4) || !fivebar_finite(arg[1], 4) || !fivebar_finite(arg[2], 2) || !fivebar_finite(arg[3], 2) || !fivebar_finite(arg[4], 2) ||
-          !fivebar_finite(arg2[0], 4) || !fivebar_finite(arg2[1], 4) || !fivebar_finite(arg2[2], 2) || !fivebar_finite(arg2[3], 2) || !fivebar_finite(arg2[4], 2)) break;
+      if (!fivebar_finite_here(arg[0], 4) || !fivebar_finite_here(arg[1], 4) || !fivebar_finite_here(arg[2], 2) || !fivebar_finite_here(arg[3], 2) || !fivebar_finite_here(arg[4], 2) ||
+          !fivebar_finite_here(arg2[0], 4) || !fivebar_finite_here(arg2[1], 4) || !fivebar_finite_here(arg2[2], 2) || !fivebar_finite_here(arg2[3], 2) || !fivebar_finite_here(arg2[4], 2)) break;
       fivebar_kernel_forward_scdd_lagged_pair(arg, res, arg2, res2, work);
       status = fivebar_forward_scdd_lagged_finish(res, ddq + k * 4, f_cut ? f_cut + k * 4 : NULL);
       if (status != FIVEBAR_OK) {
@@ -297,8 +359,8 @@ int fivebar_forward_scdd_lagged_batch(size_t n, const double *q, const double *d
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int fivebar_forward_scdd_stab_finish(double *const *res, double *ddq, double *f_cut) {
   if (!fivebar_cond_ok(res[2], 5)) return FIVEBAR_ERR_SINGULAR;
-  if (!fivebar_finite(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
-  if (f_cut && !fivebar_finite(res[1], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_finite_here(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !fivebar_finite_here(res[1], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
   memcpy(ddq, res[0], 4 * sizeof(double));
   if (f_cut) memcpy(f_cut, res[1], 4 * sizeof(double));
   return FIVEBAR_OK;
@@ -313,11 +375,30 @@ int fivebar_forward_scdd_stab(const double *q, const double *dq, const double *t
   arg[2] = tau;
   arg[3] = f_ext ? f_ext : fivebar_zero_f_ext;
   arg[4] = baumgarte;
-  if (!fivebar_finite(arg[0], 4) || !fivebar_finite(arg[1], 4) || !fivebar_finite(arg[2], 2) || !fivebar_finite(arg[3], 2) || !fivebar_finite(arg[4], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
+  if (!fivebar_finite_here(arg[0], 4) || !fivebar_finite_here(arg[1], 4) || !fivebar_finite_here(arg[2], 2) || !fivebar_finite_here(arg[3], 2) || !fivebar_finite_here(arg[4], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
   res[0] = work + 63;
   res[1] = work + 67;
   res[2] = work + 71;
   fivebar_kernel_forward_scdd_stab(arg, res, work);
+  return fivebar_forward_scdd_stab_finish(res, ddq, f_cut);
+}
+
+
+int fivebar_forward_scdd_stab_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[5];
+  double *res[3];
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work || !sn || !cs) return FIVEBAR_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : fivebar_zero_f_ext;
+  arg[4] = baumgarte;
+  if (!fivebar_finite_here(arg[0], 4) || !fivebar_finite_here(arg[1], 4) || !fivebar_finite_here(arg[2], 2) || !fivebar_finite_here(arg[3], 2) || !fivebar_finite_here(arg[4], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
+  res[0] = work + 63;
+  res[1] = work + 67;
+  res[2] = work + 71;
+  fivebar_kernel_forward_scdd_stab_sc(arg, res, sn, cs, work);
   return fivebar_forward_scdd_stab_finish(res, ddq, f_cut);
 }
 
@@ -341,7 +422,7 @@ int fivebar_forward_scdd_stab_batch(size_t n, const double *q, const double *dq,
 static int fivebar_inverse_finish(double *const *res, double *tau) {
   if (!(res[2][0] <= FIVEBAR_CLOSURE_TOL * res[2][1])) return FIVEBAR_ERR_CLOSURE;
   if (!fivebar_cond_ok(res[3], 3)) return FIVEBAR_ERR_SINGULAR;
-  if (!fivebar_finite(res[0], 2)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_finite_here(res[0], 2)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
   memcpy(tau, res[0], 2 * sizeof(double));
   return FIVEBAR_OK;
 }
@@ -354,7 +435,7 @@ int fivebar_inverse(const double *q, const double *dq, const double *ddq, const 
   arg[1] = dq;
   arg[2] = ddq;
   arg[3] = f_ext ? f_ext : fivebar_zero_f_ext;
-  if (!fivebar_finite(arg[0], 4) || !fivebar_finite(arg[1], 4) || !fivebar_finite(arg[2], 4) || !fivebar_finite(arg[3], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
+  if (!fivebar_finite_here(arg[0], 4) || !fivebar_finite_here(arg[1], 4) || !fivebar_finite_here(arg[2], 4) || !fivebar_finite_here(arg[3], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
   res[0] = work + 44;
   res[1] = work + 46;
   res[2] = work + 46;
@@ -362,6 +443,7 @@ int fivebar_inverse(const double *q, const double *dq, const double *ddq, const 
   fivebar_kernel_inverse(arg, res, work);
   return fivebar_inverse_finish(res, tau);
 }
+
 
 int fivebar_inverse_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *tau, double *work, size_t *failed) {
   size_t k = 0;
@@ -383,8 +465,8 @@ int fivebar_inverse_batch(size_t n, const double *q, const double *dq, const dou
 static int fivebar_assemble_finish(double *const *res, double *q, double *dq) {
   if (!fivebar_margin_ok(res[2], 1)) return FIVEBAR_ERR_NO_ASSEMBLY;
   if (!fivebar_cond_ok(res[3], 1)) return FIVEBAR_ERR_SINGULAR;
-  if (!fivebar_finite(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
-  if (!fivebar_finite(res[1], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_finite_here(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_finite_here(res[1], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
   memcpy(q, res[0], 4 * sizeof(double));
   memcpy(dq, res[1], 4 * sizeof(double));
   return FIVEBAR_OK;
@@ -396,7 +478,7 @@ int fivebar_assemble(const double *q_ind, const double *dq_ind, double *q, doubl
   if (!q_ind || !dq_ind || !q || !dq || !work) return FIVEBAR_ERR_NULL;
   arg[0] = q_ind;
   arg[1] = dq_ind;
-  if (!fivebar_finite(arg[0], 2) || !fivebar_finite(arg[1], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
+  if (!fivebar_finite_here(arg[0], 2) || !fivebar_finite_here(arg[1], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
   res[0] = work + 22;
   res[1] = work + 26;
   res[2] = work + 30;
@@ -404,6 +486,7 @@ int fivebar_assemble(const double *q_ind, const double *dq_ind, double *q, doubl
   fivebar_kernel_assemble(arg, res, work);
   return fivebar_assemble_finish(res, q, dq);
 }
+
 
 int fivebar_assemble_batch(size_t n, const double *q_ind, const double *dq_ind, double *q, double *dq, double *work, size_t *failed) {
   size_t k = 0;
@@ -423,7 +506,7 @@ int fivebar_assemble_batch(size_t n, const double *q_ind, const double *dq_ind, 
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int fivebar_closure_error_finish(double *const *res, double *err) {
-  if (!fivebar_finite(res[0], 1)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_finite_here(res[0], 1)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
   memcpy(err, res[0], 1 * sizeof(double));
   return FIVEBAR_OK;
 }
@@ -433,11 +516,12 @@ int fivebar_closure_error(const double *q, double *err, double *work) {
   double *res[1];
   if (!q || !err || !work) return FIVEBAR_ERR_NULL;
   arg[0] = q;
-  if (!fivebar_finite(arg[0], 4)) return FIVEBAR_ERR_NONFINITE_INPUT;
+  if (!fivebar_finite_here(arg[0], 4)) return FIVEBAR_ERR_NONFINITE_INPUT;
   res[0] = work + 14;
   fivebar_kernel_closure_error(arg, res, work);
   return fivebar_closure_error_finish(res, err);
 }
+
 
 int fivebar_closure_error_batch(size_t n, const double *q, double *err, double *work, size_t *failed) {
   size_t k = 0;
@@ -458,7 +542,7 @@ int fivebar_closure_error_batch(size_t n, const double *q, double *err, double *
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int fivebar_mass_matrix_finish(double *const *res, double *Mc) {
   if (!fivebar_cond_ok(res[1], 1)) return FIVEBAR_ERR_SINGULAR;
-  if (!fivebar_finite(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_finite_here(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
   memcpy(Mc, res[0], 4 * sizeof(double));
   return FIVEBAR_OK;
 }
@@ -468,12 +552,13 @@ int fivebar_mass_matrix(const double *q, double *Mc, double *work) {
   double *res[2];
   if (!q || !Mc || !work) return FIVEBAR_ERR_NULL;
   arg[0] = q;
-  if (!fivebar_finite(arg[0], 4)) return FIVEBAR_ERR_NONFINITE_INPUT;
+  if (!fivebar_finite_here(arg[0], 4)) return FIVEBAR_ERR_NONFINITE_INPUT;
   res[0] = work + 28;
   res[1] = work + 32;
   fivebar_kernel_mass_matrix(arg, res, work);
   return fivebar_mass_matrix_finish(res, Mc);
 }
+
 
 int fivebar_mass_matrix_batch(size_t n, const double *q, double *Mc, double *work, size_t *failed) {
   size_t k = 0;
@@ -493,8 +578,8 @@ int fivebar_mass_matrix_batch(size_t n, const double *q, double *Mc, double *wor
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int fivebar_spring_matrices_finish(double *const *res, double *K, double *D) {
-  if (!fivebar_finite(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
-  if (!fivebar_finite(res[1], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_finite_here(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_finite_here(res[1], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
   memcpy(K, res[0], 4 * sizeof(double));
   memcpy(D, res[1], 4 * sizeof(double));
   return FIVEBAR_OK;
@@ -505,12 +590,13 @@ int fivebar_spring_matrices(const double *q, double *K, double *D, double *work)
   double *res[2];
   if (!q || !K || !D || !work) return FIVEBAR_ERR_NULL;
   arg[0] = q;
-  if (!fivebar_finite(arg[0], 4)) return FIVEBAR_ERR_NONFINITE_INPUT;
+  if (!fivebar_finite_here(arg[0], 4)) return FIVEBAR_ERR_NONFINITE_INPUT;
   res[0] = work + 1;
   res[1] = work + 5;
   fivebar_kernel_spring_matrices(arg, res, work);
   return fivebar_spring_matrices_finish(res, K, D);
 }
+
 
 int fivebar_spring_matrices_batch(size_t n, const double *q, double *K, double *D, double *work, size_t *failed) {
   size_t k = 0;
@@ -530,7 +616,7 @@ int fivebar_spring_matrices_batch(size_t n, const double *q, double *K, double *
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int fivebar_energy_finish(double *const *res, double *energy) {
-  if (!fivebar_finite(res[0], 2)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_finite_here(res[0], 2)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
   memcpy(energy, res[0], 2 * sizeof(double));
   return FIVEBAR_OK;
 }
@@ -541,11 +627,12 @@ int fivebar_energy(const double *q, const double *dq, double *energy, double *wo
   if (!q || !dq || !energy || !work) return FIVEBAR_ERR_NULL;
   arg[0] = q;
   arg[1] = dq;
-  if (!fivebar_finite(arg[0], 4) || !fivebar_finite(arg[1], 4)) return FIVEBAR_ERR_NONFINITE_INPUT;
+  if (!fivebar_finite_here(arg[0], 4) || !fivebar_finite_here(arg[1], 4)) return FIVEBAR_ERR_NONFINITE_INPUT;
   res[0] = work + 24;
   fivebar_kernel_energy(arg, res, work);
   return fivebar_energy_finish(res, energy);
 }
+
 
 int fivebar_energy_batch(size_t n, const double *q, const double *dq, double *energy, double *work, size_t *failed) {
   size_t k = 0;

@@ -8,20 +8,39 @@
 int fivebar_finite(const double *x, size_t n);
 void fivebar_kernel_forward_lda(const double *const *arg, double *const *res, double *w);
 void fivebar_kernel_forward_lda_lean(const double *const *arg, double *const *res, double *w);
+void fivebar_kernel_forward_lda_sc(const double *const *arg, double *const *res, const double *sn,
+    const double *cs, double *w);
 void fivebar_kernel_forward_lda_pair(const double *const *arg, double *const *res, const double *const *arg2,
     double *const *res2, double *w);
 void fivebar_kernel_forward_scdd(const double *const *arg, double *const *res, double *w);
+void fivebar_kernel_forward_scdd_sc(const double *const *arg, double *const *res, const double *sn,
+    const double *cs, double *w);
 void fivebar_kernel_forward_scdd_pair(const double *const *arg, double *const *res, const double *const *arg2,
     double *const *res2, double *w);
 void fivebar_kernel_forward_scdd_lagged(const double *const *arg, double *const *res, double *w);
+void fivebar_kernel_forward_scdd_lagged_sc(const double *const *arg, double *const *res, const double *sn,
+    const double *cs, double *w);
 void fivebar_kernel_forward_scdd_lagged_pair(const double *const *arg, double *const *res, const double *const *arg2,
     double *const *res2, double *w);
 void fivebar_kernel_forward_scdd_stab(const double *const *arg, double *const *res, double *w);
+void fivebar_kernel_forward_scdd_stab_sc(const double *const *arg, double *const *res, const double *sn,
+    const double *cs, double *w);
 void fivebar_kernel_inverse(const double *const *arg, double *const *res, double *w);
 void fivebar_kernel_assemble(const double *const *arg, double *const *res, double *w);
 void fivebar_kernel_closure_error(const double *const *arg, double *const *res, double *w);
 void fivebar_kernel_mass_matrix(const double *const *arg, double *const *res, double *w);
 void fivebar_kernel_spring_matrices(const double *const *arg, double *const *res, double *w);
 void fivebar_kernel_energy(const double *const *arg, double *const *res, double *w);
+
+/* The forward functions with sin and cos of q given (sn[k], cs[k]; only the k of
+ * fivebar_simulate.c's trig list are read): the same checks as the public entry points; for the tree-state simulator. */
+int fivebar_forward_lda_sc(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work);
+int fivebar_forward_scdd_sc(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work);
+int fivebar_forward_scdd_lagged_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work);
+int fivebar_forward_scdd_stab_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work);
 
 #endif /* FIVEBAR_INTERNAL_H */

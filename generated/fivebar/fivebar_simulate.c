@@ -11,6 +11,8 @@
 #define FIVEBAR_SIM_MARK 7.0e77     /* written into work once a run has a state to resume from */
 
 static const int fivebar_independent[FIVEBAR_NI] = {0, 2};
+#define FIVEBAR_NTRIG 4 /* tree coordinates whose sin and cos the forward kernels read */
+static const int fivebar_trig_q[FIVEBAR_NTRIG] = {0, 1, 2, 3};
 
 size_t fivebar_simulate_work_size(void) { return FIVEBAR_SIMULATE_WORK_SIZE; }
 
@@ -34,6 +36,8 @@ typedef struct {
   double *lag, *lag_x, *lag_base, *lag_a; /* scdd_lagged: lagged input, trial, g(lag), the map's matrix */
   double *work;
   double lag_iterations, lag_residual;
+  const double *sn, *cs;   /* sin and cos of q for the tree-state kernels, or NULL (they compute them) */
+  double sn0[FIVEBAR_NQ], cs0[FIVEBAR_NQ], sn1[FIVEBAR_NQ], cs1[FIVEBAR_NQ]; /* at the step's start, at a stage */
 } fivebar_ctx;
 
 #define FIVEBAR_SIM_NOPT 10 /* options saved with a resumable state */
@@ -117,7 +121,8 @@ static int fivebar_sim_solve(double *A, double *b, int n) {
 
 /* One pass of the lagged SCDD from c->lag_x; the new independent accelerations go to out. */
 static int fivebar_lag_pass(fivebar_ctx *c, const double *tau, double *ddq, double *f_cut, double *out) {
-  int k, status = fivebar_forward_scdd_lagged(c->q, c->dq, tau, c->f_ext, c->lag_x, ddq, f_cut, c->work);
+  int k, status = c->sn ? fivebar_forward_scdd_lagged_sc(c->q, c->dq, tau, c->f_ext, c->lag_x, ddq, f_cut, c->sn, c->cs, c->work)
+                        : fivebar_forward_scdd_lagged(c->q, c->dq, tau, c->f_ext, c->lag_x, ddq, f_cut, c->work);
   if (status != FIVEBAR_OK) return status;
   for (k = 0; k < FIVEBAR_NI; ++k) out[k] = ddq[fivebar_independent[k]];
   return FIVEBAR_OK;
@@ -181,17 +186,44 @@ static int fivebar_lagged(fivebar_ctx *c, const double *tau, double *ddq, double
   return FIVEBAR_OK;
 }
 
+/* sin and cos of the tree coordinates y[0..NQ-1] for the kernels. At a step's start (base NULL) from
+ * libm; at an RK4 stage y = base + d from the start's values by the angle-addition formula, with
+ * the series of sin d and cos d to d^9 and d^10 (truncation below 3e-19 for |d| <= 0.1; larger
+ * increments fall back to libm). Saves three of every four rounds of libm calls per step. */
+static void fivebar_trig(const double *y, const double *base, fivebar_ctx *c) {
+  int j;
+  double *sn = base ? c->sn1 : c->sn0, *cs = base ? c->cs1 : c->cs0;
+  for (j = 0; j < FIVEBAR_NTRIG; ++j) {
+    int k = fivebar_trig_q[j];
+    double x = y[k], d = base ? x - base[k] : 0.0, d2 = d * d, sd, cd;
+    if (!base || !(fabs(d) <= 0.1)) {
+      sn[k] = sin(x); /* x, not y[k]: sn may alias y for all the compiler knows, and one */
+      cs[k] = cos(x); /* argument lets it fuse the two calls into one sincos */
+      continue;
+    }
+    sd = d * (1.0 + d2 * (-1.0 / 6.0 + d2 * (1.0 / 120.0 + d2 * (-1.0 / 5040.0 + d2 * (1.0 / 362880.0)))));
+    cd = 1.0 + d2 * (-0.5 + d2 * (1.0 / 24.0 + d2 * (-1.0 / 720.0 + d2 * (1.0 / 40320.0 + d2 * (-1.0 / 3628800.0)))));
+    sn[k] = c->sn0[k] * cd + c->cs0[k] * sd;
+    cs[k] = c->cs0[k] * cd - c->sn0[k] * sd;
+  }
+  c->sn = sn;
+  c->cs = cs;
+}
+
 /* Tree accelerations at the tree state in c->q, c->dq by the chosen method. */
 static int fivebar_accel(fivebar_ctx *c, const double *tau, double *f_cut) {
   const fivebar_sim_options *o = c->opt;
   switch (o->method) {
     case FIVEBAR_METHOD_LDA:
-      return fivebar_forward_lda(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->work);
+      return c->sn ? fivebar_forward_lda_sc(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->sn, c->cs, c->work)
+                   : fivebar_forward_lda(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->work);
     case FIVEBAR_METHOD_SCDD:
       if (o->state == FIVEBAR_STATE_TREE && (o->baumgarte[0] != 0.0 || o->baumgarte[1] != 0.0)) {
-        return fivebar_forward_scdd_stab(c->q, c->dq, tau, c->f_ext, o->baumgarte, c->ddq, f_cut, c->work);
+        return c->sn ? fivebar_forward_scdd_stab_sc(c->q, c->dq, tau, c->f_ext, o->baumgarte, c->ddq, f_cut, c->sn, c->cs, c->work)
+                     : fivebar_forward_scdd_stab(c->q, c->dq, tau, c->f_ext, o->baumgarte, c->ddq, f_cut, c->work);
       }
-      return fivebar_forward_scdd(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->work);
+      return c->sn ? fivebar_forward_scdd_sc(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->sn, c->cs, c->work)
+                   : fivebar_forward_scdd(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->work);
     case FIVEBAR_METHOD_SCDD_LAGGED:
       return fivebar_lagged(c, tau, c->ddq, f_cut);
     default:
@@ -199,10 +231,13 @@ static int fivebar_accel(fivebar_ctx *c, const double *tau, double *f_cut) {
   }
 }
 
-/* The state's rate: y = [q_ind, dq_ind] (independent) or [q, dq] (tree). Leaves the tree state in c. */
-static int fivebar_rhs(fivebar_ctx *c, const double *y, const double *tau, double *dy, double *f_cut) {
+/* The state's rate: y = [q_ind, dq_ind] (independent) or [q, dq] (tree). Leaves the tree state in c.
+ * base: NULL at a step's start, else the step's start state (an RK4 stage; see fivebar_trig). */
+static int fivebar_rhs(fivebar_ctx *c, const double *y, const double *base, const double *tau, double *dy,
+                       double *f_cut) {
   int k, status;
   if (c->opt->state == FIVEBAR_STATE_TREE) {
+    fivebar_trig(y, base, c);
     memcpy(c->q, y, FIVEBAR_NQ * sizeof(double));
     memcpy(c->dq, y + FIVEBAR_NQ, FIVEBAR_NQ * sizeof(double));
     if ((status = fivebar_accel(c, tau, f_cut)) != FIVEBAR_OK) return status;
@@ -210,6 +245,7 @@ static int fivebar_rhs(fivebar_ctx *c, const double *y, const double *tau, doubl
     memcpy(dy + FIVEBAR_NQ, c->ddq, FIVEBAR_NQ * sizeof(double));
     return FIVEBAR_OK;
   }
+  c->sn = c->cs = NULL; /* the kernels take sin and cos of the assembled q themselves */
   if ((status = fivebar_assemble(y, y + FIVEBAR_NI, c->q, c->dq, c->work)) != FIVEBAR_OK) return status;
   if ((status = fivebar_accel(c, tau, f_cut)) != FIVEBAR_OK) return status;
   for (k = 0; k < FIVEBAR_NI; ++k) {
@@ -286,6 +322,7 @@ int fivebar_simulate(const fivebar_sim_options *opt, size_t n_steps, double dt, 
   c.work = work;
   c.lag_iterations = 0.0; /* lag_keep, mark: after rhs */
   c.lag_residual = 0.0;
+  c.sn = c.cs = NULL;
   ny = tree ? 2 * FIVEBAR_NQ : 2 * FIVEBAR_NI;
   if (opt->resume) { /* continue from the state the last call left in this work array */
     if (mark[0] != FIVEBAR_SIM_MARK || !fivebar_same_options(mark + 1, opt)) return FIVEBAR_ERR_ARGUMENT;
@@ -317,7 +354,7 @@ int fivebar_simulate(const fivebar_sim_options *opt, size_t n_steps, double dt, 
     int record = step % record_every == 0;
     if (step == n_steps) memcpy(lag_keep, c.lag, FIVEBAR_NI * sizeof(double));
     if (failed_step) *failed_step = step;
-    status = fivebar_rhs(&c, y, u, k1, record && f_out ? f_out + rec * FIVEBAR_NCUT : NULL);
+    status = fivebar_rhs(&c, y, NULL, u, k1, record && f_out ? f_out + rec * FIVEBAR_NCUT : NULL);
     if (status != FIVEBAR_OK) goto fail;
     if (record) {
       memcpy(q_out + rec * FIVEBAR_NQ, c.q, FIVEBAR_NQ * sizeof(double));
@@ -336,11 +373,11 @@ int fivebar_simulate(const fivebar_sim_options *opt, size_t n_steps, double dt, 
       if ((status = fivebar_imex_step(&c, y, k1, dt, K, D, Mc, rhs)) != FIVEBAR_OK) goto fail;
     } else {
       for (k = 0; k < (int)ny; ++k) yt[k] = y[k] + 0.5 * dt * k1[k];
-      if ((status = fivebar_rhs(&c, yt, u, k2, NULL)) != FIVEBAR_OK) goto fail;
+      if ((status = fivebar_rhs(&c, yt, y, u, k2, NULL)) != FIVEBAR_OK) goto fail;
       for (k = 0; k < (int)ny; ++k) yt[k] = y[k] + 0.5 * dt * k2[k];
-      if ((status = fivebar_rhs(&c, yt, u, k3, NULL)) != FIVEBAR_OK) goto fail;
+      if ((status = fivebar_rhs(&c, yt, y, u, k3, NULL)) != FIVEBAR_OK) goto fail;
       for (k = 0; k < (int)ny; ++k) yt[k] = y[k] + dt * k3[k];
-      if ((status = fivebar_rhs(&c, yt, u, k4, NULL)) != FIVEBAR_OK) goto fail;
+      if ((status = fivebar_rhs(&c, yt, y, u, k4, NULL)) != FIVEBAR_OK) goto fail;
       for (k = 0; k < (int)ny; ++k) y[k] += dt / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k]);
       if (!fivebar_resolved(y, k1, k4, ny, dt)) {
         status = FIVEBAR_ERR_DIVERGED;

@@ -26,13 +26,16 @@ const char *fivebar_elastic_status_string(int status) {
 }
 
 /* 1 when every x[i] is finite: x * 0 is 0 for finite x and NaN for inf or NaN (branch-free).
- * Shared with fivebar_elastic_simulate.c through fivebar_elastic_internal.h. */
-int fivebar_elastic_finite(const double *x, size_t n) {
+ * Static here so the compiler inlines it for the constant sizes below (measured 6 % of a
+ * simulation step when called out of line); fivebar_elastic_finite shares it with fivebar_elastic_simulate.c. */
+static int fivebar_elastic_finite_here(const double *x, size_t n) {
   double s = 0.0;
   size_t i;
   for (i = 0; i < n; ++i) s += x[i] * 0.0;
   return s == 0.0;
 }
+
+int fivebar_elastic_finite(const double *x, size_t n) { return fivebar_elastic_finite_here(x, n); }
 
 static int fivebar_elastic_cond_ok(const double *c, size_t n) {
   size_t i;
@@ -59,8 +62,8 @@ static const double fivebar_elastic_zero_f_ext[2] = {0.0};
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int fivebar_elastic_forward_lda_finish(double *const *res, double *ddq, double *f_cut) {
   if (!fivebar_elastic_cond_ok(res[2], 4)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
-  if (!fivebar_elastic_finite(res[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
-  if (f_cut && !fivebar_elastic_finite(res[1], 4)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_elastic_finite_here(res[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !fivebar_elastic_finite_here(res[1], 4)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
   memcpy(ddq, res[0], 6 * sizeof(double));
   if (f_cut) memcpy(f_cut, res[1], 4 * sizeof(double));
   return FIVEBAR_ELASTIC_OK;
@@ -74,7 +77,7 @@ int fivebar_elastic_forward_lda(const double *q, const double *dq, const double 
   arg[1] = dq;
   arg[2] = tau;
   arg[3] = f_ext ? f_ext : fivebar_elastic_zero_f_ext;
-  if (!fivebar_elastic_finite(arg[0], 6) || !fivebar_elastic_finite(arg[1], 6) || !fivebar_elastic_finite(arg[2], 2) || !fivebar_elastic_finite(arg[3], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
+  if (!fivebar_elastic_finite_here(arg[0], 6) || !fivebar_elastic_finite_here(arg[1], 6) || !fivebar_elastic_finite_here(arg[2], 2) || !fivebar_elastic_finite_here(arg[3], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
   res[0] = work + 176;
   res[1] = work + 182;
   res[2] = work + 186;
@@ -82,6 +85,28 @@ int fivebar_elastic_forward_lda(const double *q, const double *dq, const double 
     fivebar_elastic_kernel_forward_lda(arg, res, work);
   } else {
     fivebar_elastic_kernel_forward_lda_lean(arg, res, work);
+  }
+  return fivebar_elastic_forward_lda_finish(res, ddq, f_cut);
+}
+
+
+int fivebar_elastic_forward_lda_sc(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[4];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq || !work || !sn || !cs) return FIVEBAR_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : fivebar_elastic_zero_f_ext;
+  if (!fivebar_elastic_finite_here(arg[0], 6) || !fivebar_elastic_finite_here(arg[1], 6) || !fivebar_elastic_finite_here(arg[2], 2) || !fivebar_elastic_finite_here(arg[3], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 176;
+  res[1] = work + 182;
+  res[2] = work + 186;
+  if (f_cut) {
+    fivebar_elastic_kernel_forward_lda(arg, res, work);
+  } else {
+    fivebar_elastic_kernel_forward_lda_sc(arg, res, sn, cs, work);
   }
   return fivebar_elastic_forward_lda_finish(res, ddq, f_cut);
 }
@@ -112,8 +137,8 @@ int fivebar_elastic_forward_lda_batch(size_t n, const double *q, const double *d
       arg2[1] = dq + (k + 1) * 6;
       arg2[2] = tau + (k + 1) * 2;
       arg2[3] = f_ext ? f_ext + (k + 1) * 2 : fivebar_elastic_zero_f_ext;
-      if (!fivebar_elastic_finite(arg[0], 6) || !fivebar_elastic_finite(arg[1], 6) || !fivebar_elastic_finite(arg[2], 2) || !fivebar_elastic_finite(arg[3], 2) ||
-          !fivebar_elastic_finite(arg2[0], 6) || !fivebar_elastic_finite(arg2[1], 6) || !fivebar_elastic_finite(arg2[2], 2) || !fivebar_elastic_finite(arg2[3], 2)) break;
+      if (!fivebar_elastic_finite_here(arg[0], 6) || !fivebar_elastic_finite_here(arg[1], 6) || !fivebar_elastic_finite_here(arg[2], 2) || !fivebar_elastic_finite_here(arg[3], 2) ||
+          !fivebar_elastic_finite_here(arg2[0], 6) || !fivebar_elastic_finite_here(arg2[1], 6) || !fivebar_elastic_finite_here(arg2[2], 2) || !fivebar_elastic_finite_here(arg2[3], 2)) break;
       fivebar_elastic_kernel_forward_lda_pair(arg, res, arg2, res2, work);
       status = fivebar_elastic_forward_lda_finish(res, ddq + k * 6, f_cut ? f_cut + k * 4 : NULL);
       if (status != FIVEBAR_ELASTIC_OK) {
@@ -140,8 +165,8 @@ int fivebar_elastic_forward_lda_batch(size_t n, const double *q, const double *d
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int fivebar_elastic_forward_scdd_finish(double *const *res, double *ddq, double *f_cut) {
   if (!fivebar_elastic_cond_ok(res[2], 5)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
-  if (!fivebar_elastic_finite(res[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
-  if (f_cut && !fivebar_elastic_finite(res[1], 4)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_elastic_finite_here(res[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !fivebar_elastic_finite_here(res[1], 4)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
   memcpy(ddq, res[0], 6 * sizeof(double));
   if (f_cut) memcpy(f_cut, res[1], 4 * sizeof(double));
   return FIVEBAR_ELASTIC_OK;
@@ -155,11 +180,29 @@ int fivebar_elastic_forward_scdd(const double *q, const double *dq, const double
   arg[1] = dq;
   arg[2] = tau;
   arg[3] = f_ext ? f_ext : fivebar_elastic_zero_f_ext;
-  if (!fivebar_elastic_finite(arg[0], 6) || !fivebar_elastic_finite(arg[1], 6) || !fivebar_elastic_finite(arg[2], 2) || !fivebar_elastic_finite(arg[3], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
+  if (!fivebar_elastic_finite_here(arg[0], 6) || !fivebar_elastic_finite_here(arg[1], 6) || !fivebar_elastic_finite_here(arg[2], 2) || !fivebar_elastic_finite_here(arg[3], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
   res[0] = work + 144;
   res[1] = work + 150;
   res[2] = work + 154;
   fivebar_elastic_kernel_forward_scdd(arg, res, work);
+  return fivebar_elastic_forward_scdd_finish(res, ddq, f_cut);
+}
+
+
+int fivebar_elastic_forward_scdd_sc(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[4];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq || !work || !sn || !cs) return FIVEBAR_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : fivebar_elastic_zero_f_ext;
+  if (!fivebar_elastic_finite_here(arg[0], 6) || !fivebar_elastic_finite_here(arg[1], 6) || !fivebar_elastic_finite_here(arg[2], 2) || !fivebar_elastic_finite_here(arg[3], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 144;
+  res[1] = work + 150;
+  res[2] = work + 154;
+  fivebar_elastic_kernel_forward_scdd_sc(arg, res, sn, cs, work);
   return fivebar_elastic_forward_scdd_finish(res, ddq, f_cut);
 }
 
@@ -189,8 +232,8 @@ int fivebar_elastic_forward_scdd_batch(size_t n, const double *q, const double *
       arg2[1] = dq + (k + 1) * 6;
       arg2[2] = tau + (k + 1) * 2;
       arg2[3] = f_ext ? f_ext + (k + 1) * 2 : fivebar_elastic_zero_f_ext;
-      if (!fivebar_elastic_finite(arg[0], 6) || !fivebar_elastic_finite(arg[1], 6) || !fivebar_elastic_finite(arg[2], 2) || !fivebar_elastic_finite(arg[3], 2) ||
-          !fivebar_elastic_finite(arg2[0], 6) || !fivebar_elastic_finite(arg2[1], 6) || !fivebar_elastic_finite(arg2[2], 2) || !fivebar_elastic_finite(arg2[3], 2)) break;
+      if (!fivebar_elastic_finite_here(arg[0], 6) || !fivebar_elastic_finite_here(arg[1], 6) || !fivebar_elastic_finite_here(arg[2], 2) || !fivebar_elastic_finite_here(arg[3], 2) ||
+          !fivebar_elastic_finite_here(arg2[0], 6) || !fivebar_elastic_finite_here(arg2[1], 6) || !fivebar_elastic_finite_here(arg2[2], 2) || !fivebar_elastic_finite_here(arg2[3], 2)) break;
       fivebar_elastic_kernel_forward_scdd_pair(arg, res, arg2, res2, work);
       status = fivebar_elastic_forward_scdd_finish(res, ddq + k * 6, f_cut ? f_cut + k * 4 : NULL);
       if (status != FIVEBAR_ELASTIC_OK) {
@@ -217,8 +260,8 @@ int fivebar_elastic_forward_scdd_batch(size_t n, const double *q, const double *
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int fivebar_elastic_forward_scdd_lagged_finish(double *const *res, double *ddq, double *f_cut) {
   if (!fivebar_elastic_cond_ok(res[2], 8)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
-  if (!fivebar_elastic_finite(res[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
-  if (f_cut && !fivebar_elastic_finite(res[1], 4)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_elastic_finite_here(res[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !fivebar_elastic_finite_here(res[1], 4)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
   memcpy(ddq, res[0], 6 * sizeof(double));
   if (f_cut) memcpy(f_cut, res[1], 4 * sizeof(double));
   return FIVEBAR_ELASTIC_OK;
@@ -233,11 +276,30 @@ int fivebar_elastic_forward_scdd_lagged(const double *q, const double *dq, const
   arg[2] = tau;
   arg[3] = f_ext ? f_ext : fivebar_elastic_zero_f_ext;
   arg[4] = ddq_lagged;
-  if (!fivebar_elastic_finite(arg[0], 6) || !fivebar_elastic_finite(arg[1], 6) || !fivebar_elastic_finite(arg[2], 2) || !fivebar_elastic_finite(arg[3], 2) || !fivebar_elastic_finite(arg[4], 4)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
+  if (!fivebar_elastic_finite_here(arg[0], 6) || !fivebar_elastic_finite_here(arg[1], 6) || !fivebar_elastic_finite_here(arg[2], 2) || !fivebar_elastic_finite_here(arg[3], 2) || !fivebar_elastic_finite_here(arg[4], 4)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
   res[0] = work + 148;
   res[1] = work + 154;
   res[2] = work + 158;
   fivebar_elastic_kernel_forward_scdd_lagged(arg, res, work);
+  return fivebar_elastic_forward_scdd_lagged_finish(res, ddq, f_cut);
+}
+
+
+int fivebar_elastic_forward_scdd_lagged_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[5];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq_lagged || !ddq || !work || !sn || !cs) return FIVEBAR_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : fivebar_elastic_zero_f_ext;
+  arg[4] = ddq_lagged;
+  if (!fivebar_elastic_finite_here(arg[0], 6) || !fivebar_elastic_finite_here(arg[1], 6) || !fivebar_elastic_finite_here(arg[2], 2) || !fivebar_elastic_finite_here(arg[3], 2) || !fivebar_elastic_finite_here(arg[4], 4)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 148;
+  res[1] = work + 154;
+  res[2] = work + 158;
+  fivebar_elastic_kernel_forward_scdd_lagged_sc(arg, res, sn, cs, work);
   return fivebar_elastic_forward_scdd_lagged_finish(res, ddq, f_cut);
 }
 
@@ -269,8 +331,8 @@ int fivebar_elastic_forward_scdd_lagged_batch(size_t n, const double *q, const d
       arg2[2] = tau + (k + 1) * 2;
       arg2[3] = f_ext ? f_ext + (k + 1) * 2 : fivebar_elastic_zero_f_ext;
       arg2[4] = ddq_lagged + (k + 1) * 4;
-      if (!fivebar_elastic_finite(arg[0], 6) || !fivebar_elastic_finite(arg[1], 6) || !fivebar_elastic_finite(arg[2], 2) || !fivebar_elastic_finite(arg[3], 2) || !fivebar_elastic_finite(arg[4], 4) ||
-          !fivebar_elastic_finite(arg2[0], 6) || !fivebar_elastic_finite(arg2[1], 6) || !fivebar_elastic_finite(arg2[2], 2) || !fivebar_elastic_finite(arg2[3], 2) || !fivebar_elastic_finite(arg2[4], 4)) break;
+      if (!fivebar_elastic_finite_here(arg[0], 6) || !fivebar_elastic_finite_here(arg[1], 6) || !fivebar_elastic_finite_here(arg[2], 2) || !fivebar_elastic_finite_here(arg[3], 2) || !fivebar_elastic_finite_here(arg[4], 4) ||
+          !fivebar_elastic_finite_here(arg2[0], 6) || !fivebar_elastic_finite_here(arg2[1], 6) || !fivebar_elastic_finite_here(arg2[2], 2) || !fivebar_elastic_finite_here(arg2[3], 2) || !fivebar_elastic_finite_here(arg2[4], 4)) break;
       fivebar_elastic_kernel_forward_scdd_lagged_pair(arg, res, arg2, res2, work);
       status = fivebar_elastic_forward_scdd_lagged_finish(res, ddq + k * 6, f_cut ? f_cut + k * 4 : NULL);
       if (status != FIVEBAR_ELASTIC_OK) {
@@ -297,8 +359,8 @@ int fivebar_elastic_forward_scdd_lagged_batch(size_t n, const double *q, const d
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int fivebar_elastic_forward_scdd_stab_finish(double *const *res, double *ddq, double *f_cut) {
   if (!fivebar_elastic_cond_ok(res[2], 5)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
-  if (!fivebar_elastic_finite(res[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
-  if (f_cut && !fivebar_elastic_finite(res[1], 4)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_elastic_finite_here(res[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !fivebar_elastic_finite_here(res[1], 4)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
   memcpy(ddq, res[0], 6 * sizeof(double));
   if (f_cut) memcpy(f_cut, res[1], 4 * sizeof(double));
   return FIVEBAR_ELASTIC_OK;
@@ -313,11 +375,30 @@ int fivebar_elastic_forward_scdd_stab(const double *q, const double *dq, const d
   arg[2] = tau;
   arg[3] = f_ext ? f_ext : fivebar_elastic_zero_f_ext;
   arg[4] = baumgarte;
-  if (!fivebar_elastic_finite(arg[0], 6) || !fivebar_elastic_finite(arg[1], 6) || !fivebar_elastic_finite(arg[2], 2) || !fivebar_elastic_finite(arg[3], 2) || !fivebar_elastic_finite(arg[4], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
+  if (!fivebar_elastic_finite_here(arg[0], 6) || !fivebar_elastic_finite_here(arg[1], 6) || !fivebar_elastic_finite_here(arg[2], 2) || !fivebar_elastic_finite_here(arg[3], 2) || !fivebar_elastic_finite_here(arg[4], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
   res[0] = work + 84;
   res[1] = work + 90;
   res[2] = work + 94;
   fivebar_elastic_kernel_forward_scdd_stab(arg, res, work);
+  return fivebar_elastic_forward_scdd_stab_finish(res, ddq, f_cut);
+}
+
+
+int fivebar_elastic_forward_scdd_stab_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[5];
+  double *res[3];
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work || !sn || !cs) return FIVEBAR_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : fivebar_elastic_zero_f_ext;
+  arg[4] = baumgarte;
+  if (!fivebar_elastic_finite_here(arg[0], 6) || !fivebar_elastic_finite_here(arg[1], 6) || !fivebar_elastic_finite_here(arg[2], 2) || !fivebar_elastic_finite_here(arg[3], 2) || !fivebar_elastic_finite_here(arg[4], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 84;
+  res[1] = work + 90;
+  res[2] = work + 94;
+  fivebar_elastic_kernel_forward_scdd_stab_sc(arg, res, sn, cs, work);
   return fivebar_elastic_forward_scdd_stab_finish(res, ddq, f_cut);
 }
 
@@ -341,8 +422,8 @@ int fivebar_elastic_forward_scdd_stab_batch(size_t n, const double *q, const dou
 static int fivebar_elastic_inverse_finish(double *const *res, double *tau, double *residual) {
   if (!(res[2][0] <= FIVEBAR_ELASTIC_CLOSURE_TOL * res[2][1])) return FIVEBAR_ELASTIC_ERR_CLOSURE;
   if (!fivebar_elastic_cond_ok(res[3], 5)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
-  if (!fivebar_elastic_finite(res[0], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
-  if (residual && !fivebar_elastic_finite(res[1], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_elastic_finite_here(res[0], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (residual && !fivebar_elastic_finite_here(res[1], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
   memcpy(tau, res[0], 2 * sizeof(double));
   if (residual) memcpy(residual, res[1], 2 * sizeof(double));
   return FIVEBAR_ELASTIC_OK;
@@ -356,7 +437,7 @@ int fivebar_elastic_inverse(const double *q, const double *dq, const double *ddq
   arg[1] = dq;
   arg[2] = ddq;
   arg[3] = f_ext ? f_ext : fivebar_elastic_zero_f_ext;
-  if (!fivebar_elastic_finite(arg[0], 6) || !fivebar_elastic_finite(arg[1], 6) || !fivebar_elastic_finite(arg[2], 6) || !fivebar_elastic_finite(arg[3], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
+  if (!fivebar_elastic_finite_here(arg[0], 6) || !fivebar_elastic_finite_here(arg[1], 6) || !fivebar_elastic_finite_here(arg[2], 6) || !fivebar_elastic_finite_here(arg[3], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
   res[0] = work + 66;
   res[1] = work + 68;
   res[2] = work + 70;
@@ -364,6 +445,7 @@ int fivebar_elastic_inverse(const double *q, const double *dq, const double *ddq
   fivebar_elastic_kernel_inverse(arg, res, work);
   return fivebar_elastic_inverse_finish(res, tau, residual);
 }
+
 
 int fivebar_elastic_inverse_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *tau, double *residual, double *work, size_t *failed) {
   size_t k = 0;
@@ -385,8 +467,8 @@ int fivebar_elastic_inverse_batch(size_t n, const double *q, const double *dq, c
 static int fivebar_elastic_assemble_finish(double *const *res, double *q, double *dq) {
   if (!fivebar_elastic_margin_ok(res[2], 1)) return FIVEBAR_ELASTIC_ERR_NO_ASSEMBLY;
   if (!fivebar_elastic_cond_ok(res[3], 1)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
-  if (!fivebar_elastic_finite(res[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
-  if (!fivebar_elastic_finite(res[1], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_elastic_finite_here(res[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_elastic_finite_here(res[1], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
   memcpy(q, res[0], 6 * sizeof(double));
   memcpy(dq, res[1], 6 * sizeof(double));
   return FIVEBAR_ELASTIC_OK;
@@ -398,7 +480,7 @@ int fivebar_elastic_assemble(const double *q_ind, const double *dq_ind, double *
   if (!q_ind || !dq_ind || !q || !dq || !work) return FIVEBAR_ELASTIC_ERR_NULL;
   arg[0] = q_ind;
   arg[1] = dq_ind;
-  if (!fivebar_elastic_finite(arg[0], 4) || !fivebar_elastic_finite(arg[1], 4)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
+  if (!fivebar_elastic_finite_here(arg[0], 4) || !fivebar_elastic_finite_here(arg[1], 4)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
   res[0] = work + 25;
   res[1] = work + 31;
   res[2] = work + 37;
@@ -406,6 +488,7 @@ int fivebar_elastic_assemble(const double *q_ind, const double *dq_ind, double *
   fivebar_elastic_kernel_assemble(arg, res, work);
   return fivebar_elastic_assemble_finish(res, q, dq);
 }
+
 
 int fivebar_elastic_assemble_batch(size_t n, const double *q_ind, const double *dq_ind, double *q, double *dq, double *work, size_t *failed) {
   size_t k = 0;
@@ -425,7 +508,7 @@ int fivebar_elastic_assemble_batch(size_t n, const double *q_ind, const double *
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int fivebar_elastic_closure_error_finish(double *const *res, double *err) {
-  if (!fivebar_elastic_finite(res[0], 1)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_elastic_finite_here(res[0], 1)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
   memcpy(err, res[0], 1 * sizeof(double));
   return FIVEBAR_ELASTIC_OK;
 }
@@ -435,11 +518,12 @@ int fivebar_elastic_closure_error(const double *q, double *err, double *work) {
   double *res[1];
   if (!q || !err || !work) return FIVEBAR_ELASTIC_ERR_NULL;
   arg[0] = q;
-  if (!fivebar_elastic_finite(arg[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
+  if (!fivebar_elastic_finite_here(arg[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
   res[0] = work + 16;
   fivebar_elastic_kernel_closure_error(arg, res, work);
   return fivebar_elastic_closure_error_finish(res, err);
 }
+
 
 int fivebar_elastic_closure_error_batch(size_t n, const double *q, double *err, double *work, size_t *failed) {
   size_t k = 0;
@@ -460,7 +544,7 @@ int fivebar_elastic_closure_error_batch(size_t n, const double *q, double *err, 
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int fivebar_elastic_mass_matrix_finish(double *const *res, double *Mc) {
   if (!fivebar_elastic_cond_ok(res[1], 1)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
-  if (!fivebar_elastic_finite(res[0], 16)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_elastic_finite_here(res[0], 16)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
   memcpy(Mc, res[0], 16 * sizeof(double));
   return FIVEBAR_ELASTIC_OK;
 }
@@ -470,12 +554,13 @@ int fivebar_elastic_mass_matrix(const double *q, double *Mc, double *work) {
   double *res[2];
   if (!q || !Mc || !work) return FIVEBAR_ELASTIC_ERR_NULL;
   arg[0] = q;
-  if (!fivebar_elastic_finite(arg[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
+  if (!fivebar_elastic_finite_here(arg[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
   res[0] = work + 43;
   res[1] = work + 59;
   fivebar_elastic_kernel_mass_matrix(arg, res, work);
   return fivebar_elastic_mass_matrix_finish(res, Mc);
 }
+
 
 int fivebar_elastic_mass_matrix_batch(size_t n, const double *q, double *Mc, double *work, size_t *failed) {
   size_t k = 0;
@@ -495,8 +580,8 @@ int fivebar_elastic_mass_matrix_batch(size_t n, const double *q, double *Mc, dou
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int fivebar_elastic_spring_matrices_finish(double *const *res, double *K, double *D) {
-  if (!fivebar_elastic_finite(res[0], 16)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
-  if (!fivebar_elastic_finite(res[1], 16)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_elastic_finite_here(res[0], 16)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_elastic_finite_here(res[1], 16)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
   memcpy(K, res[0], 16 * sizeof(double));
   memcpy(D, res[1], 16 * sizeof(double));
   return FIVEBAR_ELASTIC_OK;
@@ -507,12 +592,13 @@ int fivebar_elastic_spring_matrices(const double *q, double *K, double *D, doubl
   double *res[2];
   if (!q || !K || !D || !work) return FIVEBAR_ELASTIC_ERR_NULL;
   arg[0] = q;
-  if (!fivebar_elastic_finite(arg[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
+  if (!fivebar_elastic_finite_here(arg[0], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
   res[0] = work + 2;
   res[1] = work + 18;
   fivebar_elastic_kernel_spring_matrices(arg, res, work);
   return fivebar_elastic_spring_matrices_finish(res, K, D);
 }
+
 
 int fivebar_elastic_spring_matrices_batch(size_t n, const double *q, double *K, double *D, double *work, size_t *failed) {
   size_t k = 0;
@@ -532,7 +618,7 @@ int fivebar_elastic_spring_matrices_batch(size_t n, const double *q, double *K, 
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int fivebar_elastic_energy_finish(double *const *res, double *energy) {
-  if (!fivebar_elastic_finite(res[0], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_elastic_finite_here(res[0], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
   memcpy(energy, res[0], 2 * sizeof(double));
   return FIVEBAR_ELASTIC_OK;
 }
@@ -543,11 +629,12 @@ int fivebar_elastic_energy(const double *q, const double *dq, double *energy, do
   if (!q || !dq || !energy || !work) return FIVEBAR_ELASTIC_ERR_NULL;
   arg[0] = q;
   arg[1] = dq;
-  if (!fivebar_elastic_finite(arg[0], 6) || !fivebar_elastic_finite(arg[1], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
+  if (!fivebar_elastic_finite_here(arg[0], 6) || !fivebar_elastic_finite_here(arg[1], 6)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
   res[0] = work + 31;
   fivebar_elastic_kernel_energy(arg, res, work);
   return fivebar_elastic_energy_finish(res, energy);
 }
+
 
 int fivebar_elastic_energy_batch(size_t n, const double *q, const double *dq, double *energy, double *work, size_t *failed) {
   size_t k = 0;

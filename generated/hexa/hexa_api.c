@@ -26,13 +26,16 @@ const char *hexa_status_string(int status) {
 }
 
 /* 1 when every x[i] is finite: x * 0 is 0 for finite x and NaN for inf or NaN (branch-free).
- * Shared with hexa_simulate.c through hexa_internal.h. */
-int hexa_finite(const double *x, size_t n) {
+ * Static here so the compiler inlines it for the constant sizes below (measured 6 % of a
+ * simulation step when called out of line); hexa_finite shares it with hexa_simulate.c. */
+static int hexa_finite_here(const double *x, size_t n) {
   double s = 0.0;
   size_t i;
   for (i = 0; i < n; ++i) s += x[i] * 0.0;
   return s == 0.0;
 }
+
+int hexa_finite(const double *x, size_t n) { return hexa_finite_here(x, n); }
 
 static int hexa_cond_ok(const double *c, size_t n) {
   size_t i;
@@ -59,8 +62,8 @@ static const double hexa_zero_f_ext[6] = {0.0};
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int hexa_forward_lda_finish(double *const *res, double *ddq, double *f_cut) {
   if (!hexa_cond_ok(res[2], 13)) return HEXA_ERR_SINGULAR;
-  if (!hexa_finite(res[0], 24)) return HEXA_ERR_NONFINITE_OUTPUT;
-  if (f_cut && !hexa_finite(res[1], 18)) return HEXA_ERR_NONFINITE_OUTPUT;
+  if (!hexa_finite_here(res[0], 24)) return HEXA_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !hexa_finite_here(res[1], 18)) return HEXA_ERR_NONFINITE_OUTPUT;
   memcpy(ddq, res[0], 24 * sizeof(double));
   if (f_cut) memcpy(f_cut, res[1], 18 * sizeof(double));
   return HEXA_OK;
@@ -74,11 +77,29 @@ int hexa_forward_lda(const double *q, const double *dq, const double *tau, const
   arg[1] = dq;
   arg[2] = tau;
   arg[3] = f_ext ? f_ext : hexa_zero_f_ext;
-  if (!hexa_finite(arg[0], 24) || !hexa_finite(arg[1], 24) || !hexa_finite(arg[2], 6) || !hexa_finite(arg[3], 6)) return HEXA_ERR_NONFINITE_INPUT;
+  if (!hexa_finite_here(arg[0], 24) || !hexa_finite_here(arg[1], 24) || !hexa_finite_here(arg[2], 6) || !hexa_finite_here(arg[3], 6)) return HEXA_ERR_NONFINITE_INPUT;
   res[0] = work + 1094;
   res[1] = work + 1118;
   res[2] = work + 1136;
   hexa_kernel_forward_lda(arg, res, work);
+  return hexa_forward_lda_finish(res, ddq, f_cut);
+}
+
+
+int hexa_forward_lda_sc(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[4];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq || !work || !sn || !cs) return HEXA_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : hexa_zero_f_ext;
+  if (!hexa_finite_here(arg[0], 24) || !hexa_finite_here(arg[1], 24) || !hexa_finite_here(arg[2], 6) || !hexa_finite_here(arg[3], 6)) return HEXA_ERR_NONFINITE_INPUT;
+  res[0] = work + 1094;
+  res[1] = work + 1118;
+  res[2] = work + 1136;
+  hexa_kernel_forward_lda_sc(arg, res, sn, cs, work);
   return hexa_forward_lda_finish(res, ddq, f_cut);
 }
 
@@ -108,8 +129,8 @@ int hexa_forward_lda_batch(size_t n, const double *q, const double *dq, const do
       arg2[1] = dq + (k + 1) * 24;
       arg2[2] = tau + (k + 1) * 6;
       arg2[3] = f_ext ? f_ext + (k + 1) * 6 : hexa_zero_f_ext;
-      if (!hexa_finite(arg[0], 24) || !hexa_finite(arg[1], 24) || !hexa_finite(arg[2], 6) || !hexa_finite(arg[3], 6) ||
-          !hexa_finite(arg2[0], 24) || !hexa_finite(arg2[1], 24) || !hexa_finite(arg2[2], 6) || !hexa_finite(arg2[3], 6)) break;
+      if (!hexa_finite_here(arg[0], 24) || !hexa_finite_here(arg[1], 24) || !hexa_finite_here(arg[2], 6) || !hexa_finite_here(arg[3], 6) ||
+          !hexa_finite_here(arg2[0], 24) || !hexa_finite_here(arg2[1], 24) || !hexa_finite_here(arg2[2], 6) || !hexa_finite_here(arg2[3], 6)) break;
       hexa_kernel_forward_lda_pair(arg, res, arg2, res2, work);
       status = hexa_forward_lda_finish(res, ddq + k * 24, f_cut ? f_cut + k * 18 : NULL);
       if (status != HEXA_OK) {
@@ -136,8 +157,8 @@ int hexa_forward_lda_batch(size_t n, const double *q, const double *dq, const do
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int hexa_forward_scdd_finish(double *const *res, double *ddq, double *f_cut) {
   if (!hexa_cond_ok(res[2], 13)) return HEXA_ERR_SINGULAR;
-  if (!hexa_finite(res[0], 24)) return HEXA_ERR_NONFINITE_OUTPUT;
-  if (f_cut && !hexa_finite(res[1], 18)) return HEXA_ERR_NONFINITE_OUTPUT;
+  if (!hexa_finite_here(res[0], 24)) return HEXA_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !hexa_finite_here(res[1], 18)) return HEXA_ERR_NONFINITE_OUTPUT;
   memcpy(ddq, res[0], 24 * sizeof(double));
   if (f_cut) memcpy(f_cut, res[1], 18 * sizeof(double));
   return HEXA_OK;
@@ -151,11 +172,29 @@ int hexa_forward_scdd(const double *q, const double *dq, const double *tau, cons
   arg[1] = dq;
   arg[2] = tau;
   arg[3] = f_ext ? f_ext : hexa_zero_f_ext;
-  if (!hexa_finite(arg[0], 24) || !hexa_finite(arg[1], 24) || !hexa_finite(arg[2], 6) || !hexa_finite(arg[3], 6)) return HEXA_ERR_NONFINITE_INPUT;
+  if (!hexa_finite_here(arg[0], 24) || !hexa_finite_here(arg[1], 24) || !hexa_finite_here(arg[2], 6) || !hexa_finite_here(arg[3], 6)) return HEXA_ERR_NONFINITE_INPUT;
   res[0] = work + 1150;
   res[1] = work + 1174;
   res[2] = work + 1192;
   hexa_kernel_forward_scdd(arg, res, work);
+  return hexa_forward_scdd_finish(res, ddq, f_cut);
+}
+
+
+int hexa_forward_scdd_sc(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[4];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq || !work || !sn || !cs) return HEXA_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : hexa_zero_f_ext;
+  if (!hexa_finite_here(arg[0], 24) || !hexa_finite_here(arg[1], 24) || !hexa_finite_here(arg[2], 6) || !hexa_finite_here(arg[3], 6)) return HEXA_ERR_NONFINITE_INPUT;
+  res[0] = work + 1150;
+  res[1] = work + 1174;
+  res[2] = work + 1192;
+  hexa_kernel_forward_scdd_sc(arg, res, sn, cs, work);
   return hexa_forward_scdd_finish(res, ddq, f_cut);
 }
 
@@ -185,8 +224,8 @@ int hexa_forward_scdd_batch(size_t n, const double *q, const double *dq, const d
       arg2[1] = dq + (k + 1) * 24;
       arg2[2] = tau + (k + 1) * 6;
       arg2[3] = f_ext ? f_ext + (k + 1) * 6 : hexa_zero_f_ext;
-      if (!hexa_finite(arg[0], 24) || !hexa_finite(arg[1], 24) || !hexa_finite(arg[2], 6) || !hexa_finite(arg[3], 6) ||
-          !hexa_finite(arg2[0], 24) || !hexa_finite(arg2[1], 24) || !hexa_finite(arg2[2], 6) || !hexa_finite(arg2[3], 6)) break;
+      if (!hexa_finite_here(arg[0], 24) || !hexa_finite_here(arg[1], 24) || !hexa_finite_here(arg[2], 6) || !hexa_finite_here(arg[3], 6) ||
+          !hexa_finite_here(arg2[0], 24) || !hexa_finite_here(arg2[1], 24) || !hexa_finite_here(arg2[2], 6) || !hexa_finite_here(arg2[3], 6)) break;
       hexa_kernel_forward_scdd_pair(arg, res, arg2, res2, work);
       status = hexa_forward_scdd_finish(res, ddq + k * 24, f_cut ? f_cut + k * 18 : NULL);
       if (status != HEXA_OK) {
@@ -213,8 +252,8 @@ int hexa_forward_scdd_batch(size_t n, const double *q, const double *dq, const d
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int hexa_forward_scdd_lagged_finish(double *const *res, double *ddq, double *f_cut) {
   if (!hexa_cond_ok(res[2], 21)) return HEXA_ERR_SINGULAR;
-  if (!hexa_finite(res[0], 24)) return HEXA_ERR_NONFINITE_OUTPUT;
-  if (f_cut && !hexa_finite(res[1], 18)) return HEXA_ERR_NONFINITE_OUTPUT;
+  if (!hexa_finite_here(res[0], 24)) return HEXA_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !hexa_finite_here(res[1], 18)) return HEXA_ERR_NONFINITE_OUTPUT;
   memcpy(ddq, res[0], 24 * sizeof(double));
   if (f_cut) memcpy(f_cut, res[1], 18 * sizeof(double));
   return HEXA_OK;
@@ -229,11 +268,30 @@ int hexa_forward_scdd_lagged(const double *q, const double *dq, const double *ta
   arg[2] = tau;
   arg[3] = f_ext ? f_ext : hexa_zero_f_ext;
   arg[4] = ddq_lagged;
-  if (!hexa_finite(arg[0], 24) || !hexa_finite(arg[1], 24) || !hexa_finite(arg[2], 6) || !hexa_finite(arg[3], 6) || !hexa_finite(arg[4], 6)) return HEXA_ERR_NONFINITE_INPUT;
+  if (!hexa_finite_here(arg[0], 24) || !hexa_finite_here(arg[1], 24) || !hexa_finite_here(arg[2], 6) || !hexa_finite_here(arg[3], 6) || !hexa_finite_here(arg[4], 6)) return HEXA_ERR_NONFINITE_INPUT;
   res[0] = work + 1232;
   res[1] = work + 1256;
   res[2] = work + 1274;
   hexa_kernel_forward_scdd_lagged(arg, res, work);
+  return hexa_forward_scdd_lagged_finish(res, ddq, f_cut);
+}
+
+
+int hexa_forward_scdd_lagged_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[5];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq_lagged || !ddq || !work || !sn || !cs) return HEXA_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : hexa_zero_f_ext;
+  arg[4] = ddq_lagged;
+  if (!hexa_finite_here(arg[0], 24) || !hexa_finite_here(arg[1], 24) || !hexa_finite_here(arg[2], 6) || !hexa_finite_here(arg[3], 6) || !hexa_finite_here(arg[4], 6)) return HEXA_ERR_NONFINITE_INPUT;
+  res[0] = work + 1232;
+  res[1] = work + 1256;
+  res[2] = work + 1274;
+  hexa_kernel_forward_scdd_lagged_sc(arg, res, sn, cs, work);
   return hexa_forward_scdd_lagged_finish(res, ddq, f_cut);
 }
 
@@ -265,8 +323,8 @@ int hexa_forward_scdd_lagged_batch(size_t n, const double *q, const double *dq, 
       arg2[2] = tau + (k + 1) * 6;
       arg2[3] = f_ext ? f_ext + (k + 1) * 6 : hexa_zero_f_ext;
       arg2[4] = ddq_lagged + (k + 1) * 6;
-      if (!hexa_finite(arg[0], 24) || !hexa_finite(arg[1], 24) || !hexa_finite(arg[2], 6) || !hexa_finite(arg[3], 6) || !hexa_finite(arg[4], 6) ||
-          !hexa_finite(arg2[0], 24) || !hexa_finite(arg2[1], 24) || !hexa_finite(arg2[2], 6) || !hexa_finite(arg2[3], 6) || !hexa_finite(arg2[4], 6)) break;
+      if (!hexa_finite_here(arg[0], 24) || !hexa_finite_here(arg[1], 24) || !hexa_finite_here(arg[2], 6) || !hexa_finite_here(arg[3], 6) || !hexa_finite_here(arg[4], 6) ||
+          !hexa_finite_here(arg2[0], 24) || !hexa_finite_here(arg2[1], 24) || !hexa_finite_here(arg2[2], 6) || !hexa_finite_here(arg2[3], 6) || !hexa_finite_here(arg2[4], 6)) break;
       hexa_kernel_forward_scdd_lagged_pair(arg, res, arg2, res2, work);
       status = hexa_forward_scdd_lagged_finish(res, ddq + k * 24, f_cut ? f_cut + k * 18 : NULL);
       if (status != HEXA_OK) {
@@ -293,8 +351,8 @@ int hexa_forward_scdd_lagged_batch(size_t n, const double *q, const double *dq, 
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int hexa_forward_scdd_stab_finish(double *const *res, double *ddq, double *f_cut) {
   if (!hexa_cond_ok(res[2], 13)) return HEXA_ERR_SINGULAR;
-  if (!hexa_finite(res[0], 24)) return HEXA_ERR_NONFINITE_OUTPUT;
-  if (f_cut && !hexa_finite(res[1], 18)) return HEXA_ERR_NONFINITE_OUTPUT;
+  if (!hexa_finite_here(res[0], 24)) return HEXA_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !hexa_finite_here(res[1], 18)) return HEXA_ERR_NONFINITE_OUTPUT;
   memcpy(ddq, res[0], 24 * sizeof(double));
   if (f_cut) memcpy(f_cut, res[1], 18 * sizeof(double));
   return HEXA_OK;
@@ -309,11 +367,30 @@ int hexa_forward_scdd_stab(const double *q, const double *dq, const double *tau,
   arg[2] = tau;
   arg[3] = f_ext ? f_ext : hexa_zero_f_ext;
   arg[4] = baumgarte;
-  if (!hexa_finite(arg[0], 24) || !hexa_finite(arg[1], 24) || !hexa_finite(arg[2], 6) || !hexa_finite(arg[3], 6) || !hexa_finite(arg[4], 2)) return HEXA_ERR_NONFINITE_INPUT;
+  if (!hexa_finite_here(arg[0], 24) || !hexa_finite_here(arg[1], 24) || !hexa_finite_here(arg[2], 6) || !hexa_finite_here(arg[3], 6) || !hexa_finite_here(arg[4], 2)) return HEXA_ERR_NONFINITE_INPUT;
   res[0] = work + 606;
   res[1] = work + 630;
   res[2] = work + 648;
   hexa_kernel_forward_scdd_stab(arg, res, work);
+  return hexa_forward_scdd_stab_finish(res, ddq, f_cut);
+}
+
+
+int hexa_forward_scdd_stab_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[5];
+  double *res[3];
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work || !sn || !cs) return HEXA_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : hexa_zero_f_ext;
+  arg[4] = baumgarte;
+  if (!hexa_finite_here(arg[0], 24) || !hexa_finite_here(arg[1], 24) || !hexa_finite_here(arg[2], 6) || !hexa_finite_here(arg[3], 6) || !hexa_finite_here(arg[4], 2)) return HEXA_ERR_NONFINITE_INPUT;
+  res[0] = work + 606;
+  res[1] = work + 630;
+  res[2] = work + 648;
+  hexa_kernel_forward_scdd_stab_sc(arg, res, sn, cs, work);
   return hexa_forward_scdd_stab_finish(res, ddq, f_cut);
 }
 
@@ -337,7 +414,7 @@ int hexa_forward_scdd_stab_batch(size_t n, const double *q, const double *dq, co
 static int hexa_inverse_finish(double *const *res, double *tau) {
   if (!(res[2][0] <= HEXA_CLOSURE_TOL * res[2][1])) return HEXA_ERR_CLOSURE;
   if (!hexa_cond_ok(res[3], 7)) return HEXA_ERR_SINGULAR;
-  if (!hexa_finite(res[0], 6)) return HEXA_ERR_NONFINITE_OUTPUT;
+  if (!hexa_finite_here(res[0], 6)) return HEXA_ERR_NONFINITE_OUTPUT;
   memcpy(tau, res[0], 6 * sizeof(double));
   return HEXA_OK;
 }
@@ -350,7 +427,7 @@ int hexa_inverse(const double *q, const double *dq, const double *ddq, const dou
   arg[1] = dq;
   arg[2] = ddq;
   arg[3] = f_ext ? f_ext : hexa_zero_f_ext;
-  if (!hexa_finite(arg[0], 24) || !hexa_finite(arg[1], 24) || !hexa_finite(arg[2], 24) || !hexa_finite(arg[3], 6)) return HEXA_ERR_NONFINITE_INPUT;
+  if (!hexa_finite_here(arg[0], 24) || !hexa_finite_here(arg[1], 24) || !hexa_finite_here(arg[2], 24) || !hexa_finite_here(arg[3], 6)) return HEXA_ERR_NONFINITE_INPUT;
   res[0] = work + 378;
   res[1] = work + 384;
   res[2] = work + 384;
@@ -358,6 +435,7 @@ int hexa_inverse(const double *q, const double *dq, const double *ddq, const dou
   hexa_kernel_inverse(arg, res, work);
   return hexa_inverse_finish(res, tau);
 }
+
 
 int hexa_inverse_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *tau, double *work, size_t *failed) {
   size_t k = 0;
@@ -379,8 +457,8 @@ int hexa_inverse_batch(size_t n, const double *q, const double *dq, const double
 static int hexa_assemble_finish(double *const *res, double *q, double *dq) {
   if (!hexa_margin_ok(res[2], 1)) return HEXA_ERR_NO_ASSEMBLY;
   if (!hexa_cond_ok(res[3], 6)) return HEXA_ERR_SINGULAR;
-  if (!hexa_finite(res[0], 24)) return HEXA_ERR_NONFINITE_OUTPUT;
-  if (!hexa_finite(res[1], 24)) return HEXA_ERR_NONFINITE_OUTPUT;
+  if (!hexa_finite_here(res[0], 24)) return HEXA_ERR_NONFINITE_OUTPUT;
+  if (!hexa_finite_here(res[1], 24)) return HEXA_ERR_NONFINITE_OUTPUT;
   memcpy(q, res[0], 24 * sizeof(double));
   memcpy(dq, res[1], 24 * sizeof(double));
   return HEXA_OK;
@@ -392,7 +470,7 @@ int hexa_assemble(const double *q_ind, const double *dq_ind, double *q, double *
   if (!q_ind || !dq_ind || !q || !dq || !work) return HEXA_ERR_NULL;
   arg[0] = q_ind;
   arg[1] = dq_ind;
-  if (!hexa_finite(arg[0], 6) || !hexa_finite(arg[1], 6)) return HEXA_ERR_NONFINITE_INPUT;
+  if (!hexa_finite_here(arg[0], 6) || !hexa_finite_here(arg[1], 6)) return HEXA_ERR_NONFINITE_INPUT;
   res[0] = work + 170;
   res[1] = work + 194;
   res[2] = work + 218;
@@ -400,6 +478,7 @@ int hexa_assemble(const double *q_ind, const double *dq_ind, double *q, double *
   hexa_kernel_assemble(arg, res, work);
   return hexa_assemble_finish(res, q, dq);
 }
+
 
 int hexa_assemble_batch(size_t n, const double *q_ind, const double *dq_ind, double *q, double *dq, double *work, size_t *failed) {
   size_t k = 0;
@@ -419,7 +498,7 @@ int hexa_assemble_batch(size_t n, const double *q_ind, const double *dq_ind, dou
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int hexa_closure_error_finish(double *const *res, double *err) {
-  if (!hexa_finite(res[0], 1)) return HEXA_ERR_NONFINITE_OUTPUT;
+  if (!hexa_finite_here(res[0], 1)) return HEXA_ERR_NONFINITE_OUTPUT;
   memcpy(err, res[0], 1 * sizeof(double));
   return HEXA_OK;
 }
@@ -429,11 +508,12 @@ int hexa_closure_error(const double *q, double *err, double *work) {
   double *res[1];
   if (!q || !err || !work) return HEXA_ERR_NULL;
   arg[0] = q;
-  if (!hexa_finite(arg[0], 24)) return HEXA_ERR_NONFINITE_INPUT;
+  if (!hexa_finite_here(arg[0], 24)) return HEXA_ERR_NONFINITE_INPUT;
   res[0] = work + 25;
   hexa_kernel_closure_error(arg, res, work);
   return hexa_closure_error_finish(res, err);
 }
+
 
 int hexa_closure_error_batch(size_t n, const double *q, double *err, double *work, size_t *failed) {
   size_t k = 0;
@@ -454,7 +534,7 @@ int hexa_closure_error_batch(size_t n, const double *q, double *err, double *wor
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int hexa_mass_matrix_finish(double *const *res, double *Mc) {
   if (!hexa_cond_ok(res[1], 6)) return HEXA_ERR_SINGULAR;
-  if (!hexa_finite(res[0], 36)) return HEXA_ERR_NONFINITE_OUTPUT;
+  if (!hexa_finite_here(res[0], 36)) return HEXA_ERR_NONFINITE_OUTPUT;
   memcpy(Mc, res[0], 36 * sizeof(double));
   return HEXA_OK;
 }
@@ -464,12 +544,13 @@ int hexa_mass_matrix(const double *q, double *Mc, double *work) {
   double *res[2];
   if (!q || !Mc || !work) return HEXA_ERR_NULL;
   arg[0] = q;
-  if (!hexa_finite(arg[0], 24)) return HEXA_ERR_NONFINITE_INPUT;
+  if (!hexa_finite_here(arg[0], 24)) return HEXA_ERR_NONFINITE_INPUT;
   res[0] = work + 295;
   res[1] = work + 331;
   hexa_kernel_mass_matrix(arg, res, work);
   return hexa_mass_matrix_finish(res, Mc);
 }
+
 
 int hexa_mass_matrix_batch(size_t n, const double *q, double *Mc, double *work, size_t *failed) {
   size_t k = 0;
@@ -489,8 +570,8 @@ int hexa_mass_matrix_batch(size_t n, const double *q, double *Mc, double *work, 
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int hexa_spring_matrices_finish(double *const *res, double *K, double *D) {
-  if (!hexa_finite(res[0], 36)) return HEXA_ERR_NONFINITE_OUTPUT;
-  if (!hexa_finite(res[1], 36)) return HEXA_ERR_NONFINITE_OUTPUT;
+  if (!hexa_finite_here(res[0], 36)) return HEXA_ERR_NONFINITE_OUTPUT;
+  if (!hexa_finite_here(res[1], 36)) return HEXA_ERR_NONFINITE_OUTPUT;
   memcpy(K, res[0], 36 * sizeof(double));
   memcpy(D, res[1], 36 * sizeof(double));
   return HEXA_OK;
@@ -501,12 +582,13 @@ int hexa_spring_matrices(const double *q, double *K, double *D, double *work) {
   double *res[2];
   if (!q || !K || !D || !work) return HEXA_ERR_NULL;
   arg[0] = q;
-  if (!hexa_finite(arg[0], 24)) return HEXA_ERR_NONFINITE_INPUT;
+  if (!hexa_finite_here(arg[0], 24)) return HEXA_ERR_NONFINITE_INPUT;
   res[0] = work + 1;
   res[1] = work + 37;
   hexa_kernel_spring_matrices(arg, res, work);
   return hexa_spring_matrices_finish(res, K, D);
 }
+
 
 int hexa_spring_matrices_batch(size_t n, const double *q, double *K, double *D, double *work, size_t *failed) {
   size_t k = 0;
@@ -526,7 +608,7 @@ int hexa_spring_matrices_batch(size_t n, const double *q, double *K, double *D, 
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int hexa_energy_finish(double *const *res, double *energy) {
-  if (!hexa_finite(res[0], 2)) return HEXA_ERR_NONFINITE_OUTPUT;
+  if (!hexa_finite_here(res[0], 2)) return HEXA_ERR_NONFINITE_OUTPUT;
   memcpy(energy, res[0], 2 * sizeof(double));
   return HEXA_OK;
 }
@@ -537,11 +619,12 @@ int hexa_energy(const double *q, const double *dq, double *energy, double *work)
   if (!q || !dq || !energy || !work) return HEXA_ERR_NULL;
   arg[0] = q;
   arg[1] = dq;
-  if (!hexa_finite(arg[0], 24) || !hexa_finite(arg[1], 24)) return HEXA_ERR_NONFINITE_INPUT;
+  if (!hexa_finite_here(arg[0], 24) || !hexa_finite_here(arg[1], 24)) return HEXA_ERR_NONFINITE_INPUT;
   res[0] = work + 56;
   hexa_kernel_energy(arg, res, work);
   return hexa_energy_finish(res, energy);
 }
+
 
 int hexa_energy_batch(size_t n, const double *q, const double *dq, double *energy, double *work, size_t *failed) {
   size_t k = 0;

@@ -26,13 +26,16 @@ const char *triglide_elastic_status_string(int status) {
 }
 
 /* 1 when every x[i] is finite: x * 0 is 0 for finite x and NaN for inf or NaN (branch-free).
- * Shared with triglide_elastic_simulate.c through triglide_elastic_internal.h. */
-int triglide_elastic_finite(const double *x, size_t n) {
+ * Static here so the compiler inlines it for the constant sizes below (measured 6 % of a
+ * simulation step when called out of line); triglide_elastic_finite shares it with triglide_elastic_simulate.c. */
+static int triglide_elastic_finite_here(const double *x, size_t n) {
   double s = 0.0;
   size_t i;
   for (i = 0; i < n; ++i) s += x[i] * 0.0;
   return s == 0.0;
 }
+
+int triglide_elastic_finite(const double *x, size_t n) { return triglide_elastic_finite_here(x, n); }
 
 static int triglide_elastic_cond_ok(const double *c, size_t n) {
   size_t i;
@@ -59,8 +62,8 @@ static const double triglide_elastic_zero_f_ext[3] = {0.0};
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int triglide_elastic_forward_lda_finish(double *const *res, double *ddq, double *f_cut) {
   if (!triglide_elastic_cond_ok(res[2], 7)) return TRIGLIDE_ELASTIC_ERR_SINGULAR;
-  if (!triglide_elastic_finite(res[0], 15)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
-  if (f_cut && !triglide_elastic_finite(res[1], 9)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!triglide_elastic_finite_here(res[0], 15)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !triglide_elastic_finite_here(res[1], 9)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
   memcpy(ddq, res[0], 15 * sizeof(double));
   if (f_cut) memcpy(f_cut, res[1], 9 * sizeof(double));
   return TRIGLIDE_ELASTIC_OK;
@@ -74,7 +77,7 @@ int triglide_elastic_forward_lda(const double *q, const double *dq, const double
   arg[1] = dq;
   arg[2] = tau;
   arg[3] = f_ext ? f_ext : triglide_elastic_zero_f_ext;
-  if (!triglide_elastic_finite(arg[0], 15) || !triglide_elastic_finite(arg[1], 15) || !triglide_elastic_finite(arg[2], 3) || !triglide_elastic_finite(arg[3], 3)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
+  if (!triglide_elastic_finite_here(arg[0], 15) || !triglide_elastic_finite_here(arg[1], 15) || !triglide_elastic_finite_here(arg[2], 3) || !triglide_elastic_finite_here(arg[3], 3)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
   res[0] = work + 416;
   res[1] = work + 431;
   res[2] = work + 440;
@@ -82,6 +85,28 @@ int triglide_elastic_forward_lda(const double *q, const double *dq, const double
     triglide_elastic_kernel_forward_lda(arg, res, work);
   } else {
     triglide_elastic_kernel_forward_lda_lean(arg, res, work);
+  }
+  return triglide_elastic_forward_lda_finish(res, ddq, f_cut);
+}
+
+
+int triglide_elastic_forward_lda_sc(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[4];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq || !work || !sn || !cs) return TRIGLIDE_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : triglide_elastic_zero_f_ext;
+  if (!triglide_elastic_finite_here(arg[0], 15) || !triglide_elastic_finite_here(arg[1], 15) || !triglide_elastic_finite_here(arg[2], 3) || !triglide_elastic_finite_here(arg[3], 3)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 416;
+  res[1] = work + 431;
+  res[2] = work + 440;
+  if (f_cut) {
+    triglide_elastic_kernel_forward_lda(arg, res, work);
+  } else {
+    triglide_elastic_kernel_forward_lda_sc(arg, res, sn, cs, work);
   }
   return triglide_elastic_forward_lda_finish(res, ddq, f_cut);
 }
@@ -112,8 +137,8 @@ int triglide_elastic_forward_lda_batch(size_t n, const double *q, const double *
       arg2[1] = dq + (k + 1) * 15;
       arg2[2] = tau + (k + 1) * 3;
       arg2[3] = f_ext ? f_ext + (k + 1) * 3 : triglide_elastic_zero_f_ext;
-      if (!triglide_elastic_finite(arg[0], 15) || !triglide_elastic_finite(arg[1], 15) || !triglide_elastic_finite(arg[2], 3) || !triglide_elastic_finite(arg[3], 3) ||
-          !triglide_elastic_finite(arg2[0], 15) || !triglide_elastic_finite(arg2[1], 15) || !triglide_elastic_finite(arg2[2], 3) || !triglide_elastic_finite(arg2[3], 3)) break;
+      if (!triglide_elastic_finite_here(arg[0], 15) || !triglide_elastic_finite_here(arg[1], 15) || !triglide_elastic_finite_here(arg[2], 3) || !triglide_elastic_finite_here(arg[3], 3) ||
+          !triglide_elastic_finite_here(arg2[0], 15) || !triglide_elastic_finite_here(arg2[1], 15) || !triglide_elastic_finite_here(arg2[2], 3) || !triglide_elastic_finite_here(arg2[3], 3)) break;
       triglide_elastic_kernel_forward_lda_pair(arg, res, arg2, res2, work);
       status = triglide_elastic_forward_lda_finish(res, ddq + k * 15, f_cut ? f_cut + k * 9 : NULL);
       if (status != TRIGLIDE_ELASTIC_OK) {
@@ -140,8 +165,8 @@ int triglide_elastic_forward_lda_batch(size_t n, const double *q, const double *
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int triglide_elastic_forward_scdd_finish(double *const *res, double *ddq, double *f_cut) {
   if (!triglide_elastic_cond_ok(res[2], 7)) return TRIGLIDE_ELASTIC_ERR_SINGULAR;
-  if (!triglide_elastic_finite(res[0], 15)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
-  if (f_cut && !triglide_elastic_finite(res[1], 9)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!triglide_elastic_finite_here(res[0], 15)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !triglide_elastic_finite_here(res[1], 9)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
   memcpy(ddq, res[0], 15 * sizeof(double));
   if (f_cut) memcpy(f_cut, res[1], 9 * sizeof(double));
   return TRIGLIDE_ELASTIC_OK;
@@ -155,11 +180,29 @@ int triglide_elastic_forward_scdd(const double *q, const double *dq, const doubl
   arg[1] = dq;
   arg[2] = tau;
   arg[3] = f_ext ? f_ext : triglide_elastic_zero_f_ext;
-  if (!triglide_elastic_finite(arg[0], 15) || !triglide_elastic_finite(arg[1], 15) || !triglide_elastic_finite(arg[2], 3) || !triglide_elastic_finite(arg[3], 3)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
+  if (!triglide_elastic_finite_here(arg[0], 15) || !triglide_elastic_finite_here(arg[1], 15) || !triglide_elastic_finite_here(arg[2], 3) || !triglide_elastic_finite_here(arg[3], 3)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
   res[0] = work + 358;
   res[1] = work + 373;
   res[2] = work + 382;
   triglide_elastic_kernel_forward_scdd(arg, res, work);
+  return triglide_elastic_forward_scdd_finish(res, ddq, f_cut);
+}
+
+
+int triglide_elastic_forward_scdd_sc(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[4];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq || !work || !sn || !cs) return TRIGLIDE_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : triglide_elastic_zero_f_ext;
+  if (!triglide_elastic_finite_here(arg[0], 15) || !triglide_elastic_finite_here(arg[1], 15) || !triglide_elastic_finite_here(arg[2], 3) || !triglide_elastic_finite_here(arg[3], 3)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 358;
+  res[1] = work + 373;
+  res[2] = work + 382;
+  triglide_elastic_kernel_forward_scdd_sc(arg, res, sn, cs, work);
   return triglide_elastic_forward_scdd_finish(res, ddq, f_cut);
 }
 
@@ -189,8 +232,8 @@ int triglide_elastic_forward_scdd_batch(size_t n, const double *q, const double 
       arg2[1] = dq + (k + 1) * 15;
       arg2[2] = tau + (k + 1) * 3;
       arg2[3] = f_ext ? f_ext + (k + 1) * 3 : triglide_elastic_zero_f_ext;
-      if (!triglide_elastic_finite(arg[0], 15) || !triglide_elastic_finite(arg[1], 15) || !triglide_elastic_finite(arg[2], 3) || !triglide_elastic_finite(arg[3], 3) ||
-          !triglide_elastic_finite(arg2[0], 15) || !triglide_elastic_finite(arg2[1], 15) || !triglide_elastic_finite(arg2[2], 3) || !triglide_elastic_finite(arg2[3], 3)) break;
+      if (!triglide_elastic_finite_here(arg[0], 15) || !triglide_elastic_finite_here(arg[1], 15) || !triglide_elastic_finite_here(arg[2], 3) || !triglide_elastic_finite_here(arg[3], 3) ||
+          !triglide_elastic_finite_here(arg2[0], 15) || !triglide_elastic_finite_here(arg2[1], 15) || !triglide_elastic_finite_here(arg2[2], 3) || !triglide_elastic_finite_here(arg2[3], 3)) break;
       triglide_elastic_kernel_forward_scdd_pair(arg, res, arg2, res2, work);
       status = triglide_elastic_forward_scdd_finish(res, ddq + k * 15, f_cut ? f_cut + k * 9 : NULL);
       if (status != TRIGLIDE_ELASTIC_OK) {
@@ -217,8 +260,8 @@ int triglide_elastic_forward_scdd_batch(size_t n, const double *q, const double 
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int triglide_elastic_forward_scdd_lagged_finish(double *const *res, double *ddq, double *f_cut) {
   if (!triglide_elastic_cond_ok(res[2], 12)) return TRIGLIDE_ELASTIC_ERR_SINGULAR;
-  if (!triglide_elastic_finite(res[0], 15)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
-  if (f_cut && !triglide_elastic_finite(res[1], 9)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!triglide_elastic_finite_here(res[0], 15)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !triglide_elastic_finite_here(res[1], 9)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
   memcpy(ddq, res[0], 15 * sizeof(double));
   if (f_cut) memcpy(f_cut, res[1], 9 * sizeof(double));
   return TRIGLIDE_ELASTIC_OK;
@@ -233,11 +276,30 @@ int triglide_elastic_forward_scdd_lagged(const double *q, const double *dq, cons
   arg[2] = tau;
   arg[3] = f_ext ? f_ext : triglide_elastic_zero_f_ext;
   arg[4] = ddq_lagged;
-  if (!triglide_elastic_finite(arg[0], 15) || !triglide_elastic_finite(arg[1], 15) || !triglide_elastic_finite(arg[2], 3) || !triglide_elastic_finite(arg[3], 3) || !triglide_elastic_finite(arg[4], 6)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
+  if (!triglide_elastic_finite_here(arg[0], 15) || !triglide_elastic_finite_here(arg[1], 15) || !triglide_elastic_finite_here(arg[2], 3) || !triglide_elastic_finite_here(arg[3], 3) || !triglide_elastic_finite_here(arg[4], 6)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
   res[0] = work + 362;
   res[1] = work + 377;
   res[2] = work + 386;
   triglide_elastic_kernel_forward_scdd_lagged(arg, res, work);
+  return triglide_elastic_forward_scdd_lagged_finish(res, ddq, f_cut);
+}
+
+
+int triglide_elastic_forward_scdd_lagged_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[5];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq_lagged || !ddq || !work || !sn || !cs) return TRIGLIDE_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : triglide_elastic_zero_f_ext;
+  arg[4] = ddq_lagged;
+  if (!triglide_elastic_finite_here(arg[0], 15) || !triglide_elastic_finite_here(arg[1], 15) || !triglide_elastic_finite_here(arg[2], 3) || !triglide_elastic_finite_here(arg[3], 3) || !triglide_elastic_finite_here(arg[4], 6)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 362;
+  res[1] = work + 377;
+  res[2] = work + 386;
+  triglide_elastic_kernel_forward_scdd_lagged_sc(arg, res, sn, cs, work);
   return triglide_elastic_forward_scdd_lagged_finish(res, ddq, f_cut);
 }
 
@@ -269,8 +331,8 @@ int triglide_elastic_forward_scdd_lagged_batch(size_t n, const double *q, const 
       arg2[2] = tau + (k + 1) * 3;
       arg2[3] = f_ext ? f_ext + (k + 1) * 3 : triglide_elastic_zero_f_ext;
       arg2[4] = ddq_lagged + (k + 1) * 6;
-      if (!triglide_elastic_finite(arg[0], 15) || !triglide_elastic_finite(arg[1], 15) || !triglide_elastic_finite(arg[2], 3) || !triglide_elastic_finite(arg[3], 3) || !triglide_elastic_finite(arg[4], 6) ||
-          !triglide_elastic_finite(arg2[0], 15) || !triglide_elastic_finite(arg2[1], 15) || !triglide_elastic_finite(arg2[2], 3) || !triglide_elastic_finite(arg2[3], 3) || !triglide_elastic_finite(arg2[4], 6)) break;
+      if (!triglide_elastic_finite_here(arg[0], 15) || !triglide_elastic_finite_here(arg[1], 15) || !triglide_elastic_finite_here(arg[2], 3) || !triglide_elastic_finite_here(arg[3], 3) || !triglide_elastic_finite_here(arg[4], 6) ||
+          !triglide_elastic_finite_here(arg2[0], 15) || !triglide_elastic_finite_here(arg2[1], 15) || !triglide_elastic_finite_here(arg2[2], 3) || !triglide_elastic_finite_here(arg2[3], 3) || !triglide_elastic_finite_here(arg2[4], 6)) break;
       triglide_elastic_kernel_forward_scdd_lagged_pair(arg, res, arg2, res2, work);
       status = triglide_elastic_forward_scdd_lagged_finish(res, ddq + k * 15, f_cut ? f_cut + k * 9 : NULL);
       if (status != TRIGLIDE_ELASTIC_OK) {
@@ -297,8 +359,8 @@ int triglide_elastic_forward_scdd_lagged_batch(size_t n, const double *q, const 
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int triglide_elastic_forward_scdd_stab_finish(double *const *res, double *ddq, double *f_cut) {
   if (!triglide_elastic_cond_ok(res[2], 7)) return TRIGLIDE_ELASTIC_ERR_SINGULAR;
-  if (!triglide_elastic_finite(res[0], 15)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
-  if (f_cut && !triglide_elastic_finite(res[1], 9)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!triglide_elastic_finite_here(res[0], 15)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !triglide_elastic_finite_here(res[1], 9)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
   memcpy(ddq, res[0], 15 * sizeof(double));
   if (f_cut) memcpy(f_cut, res[1], 9 * sizeof(double));
   return TRIGLIDE_ELASTIC_OK;
@@ -313,11 +375,30 @@ int triglide_elastic_forward_scdd_stab(const double *q, const double *dq, const 
   arg[2] = tau;
   arg[3] = f_ext ? f_ext : triglide_elastic_zero_f_ext;
   arg[4] = baumgarte;
-  if (!triglide_elastic_finite(arg[0], 15) || !triglide_elastic_finite(arg[1], 15) || !triglide_elastic_finite(arg[2], 3) || !triglide_elastic_finite(arg[3], 3) || !triglide_elastic_finite(arg[4], 2)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
+  if (!triglide_elastic_finite_here(arg[0], 15) || !triglide_elastic_finite_here(arg[1], 15) || !triglide_elastic_finite_here(arg[2], 3) || !triglide_elastic_finite_here(arg[3], 3) || !triglide_elastic_finite_here(arg[4], 2)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
   res[0] = work + 190;
   res[1] = work + 205;
   res[2] = work + 214;
   triglide_elastic_kernel_forward_scdd_stab(arg, res, work);
+  return triglide_elastic_forward_scdd_stab_finish(res, ddq, f_cut);
+}
+
+
+int triglide_elastic_forward_scdd_stab_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[5];
+  double *res[3];
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work || !sn || !cs) return TRIGLIDE_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : triglide_elastic_zero_f_ext;
+  arg[4] = baumgarte;
+  if (!triglide_elastic_finite_here(arg[0], 15) || !triglide_elastic_finite_here(arg[1], 15) || !triglide_elastic_finite_here(arg[2], 3) || !triglide_elastic_finite_here(arg[3], 3) || !triglide_elastic_finite_here(arg[4], 2)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 190;
+  res[1] = work + 205;
+  res[2] = work + 214;
+  triglide_elastic_kernel_forward_scdd_stab_sc(arg, res, sn, cs, work);
   return triglide_elastic_forward_scdd_stab_finish(res, ddq, f_cut);
 }
 
@@ -341,8 +422,8 @@ int triglide_elastic_forward_scdd_stab_batch(size_t n, const double *q, const do
 static int triglide_elastic_inverse_finish(double *const *res, double *tau, double *residual) {
   if (!(res[2][0] <= TRIGLIDE_ELASTIC_CLOSURE_TOL * res[2][1])) return TRIGLIDE_ELASTIC_ERR_CLOSURE;
   if (!triglide_elastic_cond_ok(res[3], 4)) return TRIGLIDE_ELASTIC_ERR_SINGULAR;
-  if (!triglide_elastic_finite(res[0], 3)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
-  if (residual && !triglide_elastic_finite(res[1], 3)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!triglide_elastic_finite_here(res[0], 3)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (residual && !triglide_elastic_finite_here(res[1], 3)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
   memcpy(tau, res[0], 3 * sizeof(double));
   if (residual) memcpy(residual, res[1], 3 * sizeof(double));
   return TRIGLIDE_ELASTIC_OK;
@@ -356,7 +437,7 @@ int triglide_elastic_inverse(const double *q, const double *dq, const double *dd
   arg[1] = dq;
   arg[2] = ddq;
   arg[3] = f_ext ? f_ext : triglide_elastic_zero_f_ext;
-  if (!triglide_elastic_finite(arg[0], 15) || !triglide_elastic_finite(arg[1], 15) || !triglide_elastic_finite(arg[2], 15) || !triglide_elastic_finite(arg[3], 3)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
+  if (!triglide_elastic_finite_here(arg[0], 15) || !triglide_elastic_finite_here(arg[1], 15) || !triglide_elastic_finite_here(arg[2], 15) || !triglide_elastic_finite_here(arg[3], 3)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
   res[0] = work + 136;
   res[1] = work + 139;
   res[2] = work + 142;
@@ -364,6 +445,7 @@ int triglide_elastic_inverse(const double *q, const double *dq, const double *dd
   triglide_elastic_kernel_inverse(arg, res, work);
   return triglide_elastic_inverse_finish(res, tau, residual);
 }
+
 
 int triglide_elastic_inverse_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *tau, double *residual, double *work, size_t *failed) {
   size_t k = 0;
@@ -385,8 +467,8 @@ int triglide_elastic_inverse_batch(size_t n, const double *q, const double *dq, 
 static int triglide_elastic_assemble_finish(double *const *res, double *q, double *dq) {
   if (!triglide_elastic_margin_ok(res[2], 1)) return TRIGLIDE_ELASTIC_ERR_NO_ASSEMBLY;
   if (!triglide_elastic_cond_ok(res[3], 3)) return TRIGLIDE_ELASTIC_ERR_SINGULAR;
-  if (!triglide_elastic_finite(res[0], 15)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
-  if (!triglide_elastic_finite(res[1], 15)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!triglide_elastic_finite_here(res[0], 15)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!triglide_elastic_finite_here(res[1], 15)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
   memcpy(q, res[0], 15 * sizeof(double));
   memcpy(dq, res[1], 15 * sizeof(double));
   return TRIGLIDE_ELASTIC_OK;
@@ -398,7 +480,7 @@ int triglide_elastic_assemble(const double *q_ind, const double *dq_ind, double 
   if (!q_ind || !dq_ind || !q || !dq || !work) return TRIGLIDE_ELASTIC_ERR_NULL;
   arg[0] = q_ind;
   arg[1] = dq_ind;
-  if (!triglide_elastic_finite(arg[0], 6) || !triglide_elastic_finite(arg[1], 6)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
+  if (!triglide_elastic_finite_here(arg[0], 6) || !triglide_elastic_finite_here(arg[1], 6)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
   res[0] = work + 60;
   res[1] = work + 75;
   res[2] = work + 90;
@@ -406,6 +488,7 @@ int triglide_elastic_assemble(const double *q_ind, const double *dq_ind, double 
   triglide_elastic_kernel_assemble(arg, res, work);
   return triglide_elastic_assemble_finish(res, q, dq);
 }
+
 
 int triglide_elastic_assemble_batch(size_t n, const double *q_ind, const double *dq_ind, double *q, double *dq, double *work, size_t *failed) {
   size_t k = 0;
@@ -425,7 +508,7 @@ int triglide_elastic_assemble_batch(size_t n, const double *q_ind, const double 
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int triglide_elastic_closure_error_finish(double *const *res, double *err) {
-  if (!triglide_elastic_finite(res[0], 1)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!triglide_elastic_finite_here(res[0], 1)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
   memcpy(err, res[0], 1 * sizeof(double));
   return TRIGLIDE_ELASTIC_OK;
 }
@@ -435,11 +518,12 @@ int triglide_elastic_closure_error(const double *q, double *err, double *work) {
   double *res[1];
   if (!q || !err || !work) return TRIGLIDE_ELASTIC_ERR_NULL;
   arg[0] = q;
-  if (!triglide_elastic_finite(arg[0], 15)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
+  if (!triglide_elastic_finite_here(arg[0], 15)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
   res[0] = work + 13;
   triglide_elastic_kernel_closure_error(arg, res, work);
   return triglide_elastic_closure_error_finish(res, err);
 }
+
 
 int triglide_elastic_closure_error_batch(size_t n, const double *q, double *err, double *work, size_t *failed) {
   size_t k = 0;
@@ -460,7 +544,7 @@ int triglide_elastic_closure_error_batch(size_t n, const double *q, double *err,
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int triglide_elastic_mass_matrix_finish(double *const *res, double *Mc) {
   if (!triglide_elastic_cond_ok(res[1], 3)) return TRIGLIDE_ELASTIC_ERR_SINGULAR;
-  if (!triglide_elastic_finite(res[0], 36)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!triglide_elastic_finite_here(res[0], 36)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
   memcpy(Mc, res[0], 36 * sizeof(double));
   return TRIGLIDE_ELASTIC_OK;
 }
@@ -470,12 +554,13 @@ int triglide_elastic_mass_matrix(const double *q, double *Mc, double *work) {
   double *res[2];
   if (!q || !Mc || !work) return TRIGLIDE_ELASTIC_ERR_NULL;
   arg[0] = q;
-  if (!triglide_elastic_finite(arg[0], 15)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
+  if (!triglide_elastic_finite_here(arg[0], 15)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
   res[0] = work + 93;
   res[1] = work + 129;
   triglide_elastic_kernel_mass_matrix(arg, res, work);
   return triglide_elastic_mass_matrix_finish(res, Mc);
 }
+
 
 int triglide_elastic_mass_matrix_batch(size_t n, const double *q, double *Mc, double *work, size_t *failed) {
   size_t k = 0;
@@ -495,8 +580,8 @@ int triglide_elastic_mass_matrix_batch(size_t n, const double *q, double *Mc, do
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int triglide_elastic_spring_matrices_finish(double *const *res, double *K, double *D) {
-  if (!triglide_elastic_finite(res[0], 36)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
-  if (!triglide_elastic_finite(res[1], 36)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!triglide_elastic_finite_here(res[0], 36)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!triglide_elastic_finite_here(res[1], 36)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
   memcpy(K, res[0], 36 * sizeof(double));
   memcpy(D, res[1], 36 * sizeof(double));
   return TRIGLIDE_ELASTIC_OK;
@@ -507,12 +592,13 @@ int triglide_elastic_spring_matrices(const double *q, double *K, double *D, doub
   double *res[2];
   if (!q || !K || !D || !work) return TRIGLIDE_ELASTIC_ERR_NULL;
   arg[0] = q;
-  if (!triglide_elastic_finite(arg[0], 15)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
+  if (!triglide_elastic_finite_here(arg[0], 15)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
   res[0] = work + 2;
   res[1] = work + 38;
   triglide_elastic_kernel_spring_matrices(arg, res, work);
   return triglide_elastic_spring_matrices_finish(res, K, D);
 }
+
 
 int triglide_elastic_spring_matrices_batch(size_t n, const double *q, double *K, double *D, double *work, size_t *failed) {
   size_t k = 0;
@@ -532,7 +618,7 @@ int triglide_elastic_spring_matrices_batch(size_t n, const double *q, double *K,
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int triglide_elastic_energy_finish(double *const *res, double *energy) {
-  if (!triglide_elastic_finite(res[0], 2)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!triglide_elastic_finite_here(res[0], 2)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
   memcpy(energy, res[0], 2 * sizeof(double));
   return TRIGLIDE_ELASTIC_OK;
 }
@@ -543,11 +629,12 @@ int triglide_elastic_energy(const double *q, const double *dq, double *energy, d
   if (!q || !dq || !energy || !work) return TRIGLIDE_ELASTIC_ERR_NULL;
   arg[0] = q;
   arg[1] = dq;
-  if (!triglide_elastic_finite(arg[0], 15) || !triglide_elastic_finite(arg[1], 15)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
+  if (!triglide_elastic_finite_here(arg[0], 15) || !triglide_elastic_finite_here(arg[1], 15)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
   res[0] = work + 52;
   triglide_elastic_kernel_energy(arg, res, work);
   return triglide_elastic_energy_finish(res, energy);
 }
+
 
 int triglide_elastic_energy_batch(size_t n, const double *q, const double *dq, double *energy, double *work, size_t *failed) {
   size_t k = 0;

@@ -31,7 +31,10 @@ from . import __version__
 from .errors import BuildError
 from .recipe import Recipe
 
-FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-std=c99", "-fPIC")
+# -std=c99 alone turns floating-point contraction off (ISO C); -ffp-contract=fast lets the compiler
+# fuse a * b + c into one rounding (FMA), measured 6 % faster on the five-bar's simulation. Results
+# change at the rounding level only; the generated C itself is the same for every flag set.
+FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-ffp-contract=fast", "-std=c99", "-fPIC")
 PACKAGE = Path(__file__).resolve().parent
 _loaded: dict[str, ModuleType] = {}
 

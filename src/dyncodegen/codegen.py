@@ -112,6 +112,16 @@ def _function_entry(prefix: str, spec: FunctionSpec) -> dict[str, Any]:
     if spec.lean is not None:
         kernels.append(_kernel(spec.name + "_lean", f"the same without {', '.join(lean_for)} (written as zeros)",
                                statements(spec.lean), spec.lean.sz_w()))
+    sc = None
+    if spec.name.startswith("forward_"):
+        # The tree-state simulator knows sin and cos of q at every RK4 stage (from the step's
+        # start by the angle-addition formula), so forward functions get a kernel that reads them.
+        sc_src = spec.lean if spec.lean is not None else f
+        sc_body = statements(sc_src, trig_input=0)
+        sc = {"lean": spec.lean is not None,
+              "q": sorted({int(k) for k in re.findall(r"\b(?:sn|cs)\[(\d+)\]", " ".join(sc_body))})}
+        kernels.append(_kernel(spec.name + "_sc", "the same" + (f" without {', '.join(lean_for)}" if sc["lean"] else "")
+                               + ", sin and cos of q given (sn, cs)", sc_body, sc_src.sz_w(), trig=True))
     pair = None
     if pair_src is not None:
         pair = {"scratch": offset - 2 * base}
@@ -123,7 +133,7 @@ def _function_entry(prefix: str, spec: FunctionSpec) -> dict[str, Any]:
             + ", double *work",
             "required": [a["name"] for a in args if not a["optional"]] + ["work"], "errors": errors,
             "kernels": kernels, "lean": spec.lean is not None, "lean_for": lean_for, "pair": pair,
-            "pair_lean": spec.lean is not None, "statements": body, "n_statements": len(body),
+            "pair_lean": spec.lean is not None, "sc": sc, "statements": body, "n_statements": len(body),
             "sz_w": f.sz_w(), "work": offset}
 
 
@@ -134,10 +144,12 @@ def _arg(P: str, port: dict[str, Any], is_input: bool) -> dict[str, Any]:
             "optional": port["optional"], "null": null, "size_macro": _size_macro(P, port["name"], port["size"])}
 
 
-def _kernel(name: str, doc: str, body: list[str], sz_w: int, pair: int = 0) -> dict[str, Any]:
-    """One kernel of a kernel file; ``pair`` is the slot offset of the second state's intermediates."""
+def _kernel(name: str, doc: str, body: list[str], sz_w: int, pair: int = 0, trig: bool = False) -> dict[str, Any]:
+    """One kernel of a kernel file; ``pair`` is the slot offset of the second state's intermediates,
+    ``trig`` that it reads sin and cos of q from ``sn`` and ``cs``."""
     decls = _decls(sz_w) + (_decls(sz_w, "v") if pair else [])
-    return {"name": name, "doc": doc, "statements": body, "decls": decls, "pair": bool(pair), "sz": pair}
+    return {"name": name, "doc": doc, "statements": body, "decls": decls, "pair": bool(pair), "sz": pair,
+            "trig": trig}
 
 
 def _interleave(stmts: list[str]) -> list[str]:
@@ -185,6 +197,7 @@ def describe(recipe: Recipe, sm: SymbolicModel) -> dict[str, Any]:
         "simulate": [m for m in SIM_METHODS if m in sm.methods],
         "sim_methods": SIM_METHODS, "sim_integrators": SIM_INTEGRATORS, "sim_lag": SIM_LAG,
         "stabilised": "forward_scdd_stab" in sm.functions,
+        "trig_q": sorted({k for f in functions if f["sc"] for k in f["sc"]["q"]}),
     }
 
 
@@ -211,7 +224,12 @@ def render(desc: dict[str, Any]) -> dict[str, str]:
         files[f"{name}_simulate.c"] = env.get_template("simulate.c.j2").render(**desc)
     kernel = env.get_template("kernel.c.j2")
     for f in desc["functions"]:
-        files[f"{name}_{f['name']}.c"] = kernel.render(f=f, **desc)
+        # The trig-input kernel goes to a file of its own, so the compiler takes the two in parallel.
+        plain = [k for k in f["kernels"] if not k["trig"]]
+        files[f"{name}_{f['name']}.c"] = kernel.render(f=f, kernels=plain, **desc)
+        if f["sc"]:
+            files[f"{name}_{f['name']}_sc.c"] = kernel.render(f=f, kernels=[k for k in f["kernels"] if k["trig"]],
+                                                              **desc)
     slim = {k: v for k, v in desc.items() if k != "functions"}
     # The JSON is the model's description for the runtime; the C bodies live in the .c files.
     slim["functions"] = [{k: v for k, v in f.items() if k not in ("statements", "kernels")}

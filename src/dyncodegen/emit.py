@@ -38,18 +38,32 @@ def c_literal(value: float) -> str:
     return text if any(ch in text for ch in ".e") else text + ".0"
 
 
-def statements(f: ca.Function) -> list[str]:
+def statements(f: ca.Function, trig_input: int | None = None) -> list[str]:
     """The body of ``f`` as C statements over ``arg[i][k]``, ``res[i][k]`` and ``W(k)``.
 
     ``W(k)`` is a macro of the kernel file: a local variable ``w_k`` by default (measured 15 %
     faster than an array on the rigid five-bar), or ``w[k]`` in the caller's work array when
     the file is compiled with ``<PREFIX>_INTERMEDIATES_IN_WORK`` (no stack use).
+
+    ``trig_input``: the index of an input whose sines and cosines the caller supplies. Then
+    ``sin`` and ``cos`` of its element k become reads of ``sn[k]`` and ``cs[k]``, so a caller that
+    knows them (an integrator's stage, by the angle-addition formula) saves the libm calls.
     """
     out = []
+    holds: dict[int, int] = {}  # work slot -> element of input ``trig_input`` it holds now
     for k in range(f.n_instructions()):
         op = f.instruction_id(k)
         i = f.instruction_input(k)
         o = f.instruction_output(k)
+        if trig_input is not None:
+            src = holds.get(i[0]) if op in (ca.OP_SIN, ca.OP_COS) else None
+            if op != ca.OP_OUTPUT:
+                holds.pop(o[0], None)
+                if op == ca.OP_INPUT and i[0] == trig_input:
+                    holds[o[0]] = i[1]
+            if src is not None:
+                out.append(f"W({o[0]}) = {'sn' if op == ca.OP_SIN else 'cs'}[{src}];")
+                continue
         if op == ca.OP_INPUT:
             out.append(f"W({o[0]}) = arg[{i[0]}][{i[1]}];")
         elif op == ca.OP_OUTPUT:

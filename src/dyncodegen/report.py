@@ -337,14 +337,14 @@ def csv_text(data: dict[str, Any]) -> str:
 def timings(names: list[str] | None = None, plot: str | None = None) -> str:
     """C file size, generation and compile time, ns per state, per recipe and method; then the
     scaling study's ns per state (and its plot, when ``plot`` names a PNG file)."""
-    from .build import build
+    from .build import FLAGS, build
     from .codegen import generate
 
     names = names or recipe_names()
     lines = ["# Operation counts next to time", "", "Measured by `dyncodegen opcount --timings` (`make report`) on "
              "this machine (2 cores, shared: medians of 5 runs); not reproducible to the digit, so kept out of "
              "opcount.md. ns per state: forward_batch over 2000 random workspace states; compile: all the "
-             "recipe's C files, two at a time, -O3 -march=native.", "",
+             f"recipe's C files, two at a time, {' '.join(f for f in FLAGS if f != '-fPIC')}.", "",
              "| recipe | method | ops (CSE, as emitted) | C file KiB | generate s | compile s (all files) | "
              "ns per state |", "|---|---|---|---|---|---|---|"]
     for name in names:

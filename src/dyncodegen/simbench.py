@@ -28,6 +28,8 @@ DT = 1e-4  # s
 N_STEPS = 10_000  # 1 s
 RECORD_EVERY = 100  # timed runs record every 10 ms
 COMPARE_AT = (0.3, 1.0)  # s
+# The speed targets: (peer, ratio key, how many times slower the peer should be).
+TARGETS = (("MuJoCo", "mujoco_vs_scdd", 20.0), ("the Pinocchio loop", "pinocchio_vs_scdd", 50.0))
 
 
 def scenario(mech: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, int]:
@@ -193,4 +195,8 @@ def format_markdown(result: dict[str, Any]) -> str:
         lines.append(f"| {name} | {t * 1e3:.1f} | {rt:.2f} | {ce:.1e} | {d(x, t1)} | {d(x, t2)} |")
     lines += ["", f"Against ours by scdd: MuJoCo {ratio['mujoco_vs_scdd']:.1f}x, "
               f"the Pinocchio loop {ratio['pinocchio_vs_scdd']:.1f}x slower."]
+    met = [f"{who} >= {want:g}x: {'met' if ratio[key] >= want else 'NOT met'} ({ratio[key]:.1f}x)"
+           for who, key, want in TARGETS]
+    lines.append("Targets (ours by scdd, closure error no larger than MuJoCo's: "
+                 f"{'yes' if clos['ours_scdd'] <= clos['mujoco'] else 'NO'}): " + "; ".join(met) + ".")
     return "\n".join(lines)
