@@ -12,6 +12,10 @@
 
 static const int fivebar_elastic_independent[FIVEBAR_ELASTIC_NI] = {0, 1, 3, 4};
 #define FIVEBAR_ELASTIC_NTRIG 4 /* tree coordinates whose sin and cos the forward kernels read */
+#define FIVEBAR_ELASTIC_TRIG_SYNC 8 /* steps between two rounds of libm sin and cos on the tree (see fivebar_elastic_trig) */
+#define FIVEBAR_ELASTIC_TRIG_STAGE 0
+#define FIVEBAR_ELASTIC_TRIG_START 1
+#define FIVEBAR_ELASTIC_TRIG_RECORD 2
 static const int fivebar_elastic_trig_q[FIVEBAR_ELASTIC_NTRIG] = {0, 2, 3, 5};
 
 size_t fivebar_elastic_simulate_work_size(void) { return FIVEBAR_ELASTIC_SIMULATE_WORK_SIZE; }
@@ -37,7 +41,8 @@ typedef struct {
   double *work;
   double lag_iterations, lag_residual;
   const double *sn, *cs;   /* sin and cos of q for the tree-state kernels, or NULL (they compute them) */
-  double sn0[FIVEBAR_ELASTIC_NQ], cs0[FIVEBAR_ELASTIC_NQ], sn1[FIVEBAR_ELASTIC_NQ], cs1[FIVEBAR_ELASTIC_NQ]; /* at the step's start, at a stage */
+  double *sn0, *cs0, *y0, *trig_n; /* in work: the step start's values, and the run's step count */
+  double sn1[FIVEBAR_ELASTIC_NQ], cs1[FIVEBAR_ELASTIC_NQ]; /* at a stage, or at the state a call ends on */
 } fivebar_elastic_ctx;
 
 #define FIVEBAR_ELASTIC_SIM_NOPT 10 /* options saved with a resumable state */
@@ -186,25 +191,54 @@ static int fivebar_elastic_lagged(fivebar_elastic_ctx *c, const double *tau, dou
   return FIVEBAR_ELASTIC_OK;
 }
 
-/* sin and cos of the tree coordinates y[0..NQ-1] for the kernels. At a step's start (base NULL) from
- * libm; at an RK4 stage y = base + d from the start's values by the angle-addition formula, with
- * the series of sin d and cos d to d^9 and d^10 (truncation below 3e-19 for |d| <= 0.1; larger
- * increments fall back to libm). Saves three of every four rounds of libm calls per step. */
-static void fivebar_elastic_trig(const double *y, const double *base, fivebar_elastic_ctx *c) {
+/* sin and cos of y's trig coordinates by the angle-addition formula from those of y0:
+ * sin(y0 + d) = sin y0 cos d + cos y0 sin d, with the series of sin d and cos d to d^9 and d^10
+ * (truncation below 3e-19 for |d| <= 0.1); a larger increment falls back to libm. sn may be s0. */
+static void fivebar_elastic_trig_add(const double *y, const double *y0, const double *s0, const double *c0, double *sn,
+                           double *cs) {
   int j;
-  double *sn = base ? c->sn1 : c->sn0, *cs = base ? c->cs1 : c->cs0;
   for (j = 0; j < FIVEBAR_ELASTIC_NTRIG; ++j) {
     int k = fivebar_elastic_trig_q[j];
-    double x = y[k], d = base ? x - base[k] : 0.0, d2 = d * d, sd, cd;
-    if (!base || !(fabs(d) <= 0.1)) {
+    double x = y[k], d = x - y0[k], d2 = d * d, a = s0[k], b = c0[k], sd, cd;
+    if (!(fabs(d) <= 0.1)) {
       sn[k] = sin(x); /* x, not y[k]: sn may alias y for all the compiler knows, and one */
       cs[k] = cos(x); /* argument lets it fuse the two calls into one sincos */
       continue;
     }
     sd = d * (1.0 + d2 * (-1.0 / 6.0 + d2 * (1.0 / 120.0 + d2 * (-1.0 / 5040.0 + d2 * (1.0 / 362880.0)))));
     cd = 1.0 + d2 * (-0.5 + d2 * (1.0 / 24.0 + d2 * (-1.0 / 720.0 + d2 * (1.0 / 40320.0 + d2 * (-1.0 / 3628800.0)))));
-    sn[k] = c->sn0[k] * cd + c->cs0[k] * sd;
-    cs[k] = c->cs0[k] * cd - c->sn0[k] * sd;
+    sn[k] = a * cd + b * sd;
+    cs[k] = b * cd - a * sd;
+  }
+}
+
+/* sin and cos of the tree coordinates y[0..NQ-1] for the kernels, into c->sn, c->cs. at:
+ * FIVEBAR_ELASTIC_TRIG_STAGE    an RK4 stage: from the step's start values (y0, sn0, cs0);
+ * FIVEBAR_ELASTIC_TRIG_START    a step's start, which becomes the stages' base: libm on every
+ *                       FIVEBAR_ELASTIC_TRIG_SYNC-th step of the run, else from the previous start;
+ * FIVEBAR_ELASTIC_TRIG_RECORD   the same for the state a call ends on, without becoming a base, so a
+ *                       resumed call repeats it identically (chunked runs equal one call).
+ * The base (y0, sn0, cs0 and the step count) lives in work, so a resumed run continues it. Saves
+ * all libm calls but one round per FIVEBAR_ELASTIC_TRIG_SYNC steps; the start values carry at most about
+ * 2 ulp of rounding per step since the last libm round. */
+static void fivebar_elastic_trig(fivebar_elastic_ctx *c, const double *y, int at) {
+  int j;
+  double *sn = at == FIVEBAR_ELASTIC_TRIG_START ? c->sn0 : c->sn1, *cs = at == FIVEBAR_ELASTIC_TRIG_START ? c->cs0 : c->cs1;
+  if (at == FIVEBAR_ELASTIC_TRIG_STAGE) {
+    fivebar_elastic_trig_add(y, c->y0, c->sn0, c->cs0, sn, cs);
+  } else if ((size_t)*c->trig_n % FIVEBAR_ELASTIC_TRIG_SYNC == 0) {
+    for (j = 0; j < FIVEBAR_ELASTIC_NTRIG; ++j) {
+      int k = fivebar_elastic_trig_q[j];
+      double x = y[k];
+      sn[k] = sin(x);
+      cs[k] = cos(x);
+    }
+  } else {
+    fivebar_elastic_trig_add(y, c->y0, c->sn0, c->cs0, sn, cs);
+  }
+  if (at == FIVEBAR_ELASTIC_TRIG_START) {
+    for (j = 0; j < FIVEBAR_ELASTIC_NTRIG; ++j) c->y0[fivebar_elastic_trig_q[j]] = y[fivebar_elastic_trig_q[j]];
+    *c->trig_n += 1.0;
   }
   c->sn = sn;
   c->cs = cs;
@@ -232,12 +266,11 @@ static int fivebar_elastic_accel(fivebar_elastic_ctx *c, const double *tau, doub
 }
 
 /* The state's rate: y = [q_ind, dq_ind] (independent) or [q, dq] (tree). Leaves the tree state in c.
- * base: NULL at a step's start, else the step's start state (an RK4 stage; see fivebar_elastic_trig). */
-static int fivebar_elastic_rhs(fivebar_elastic_ctx *c, const double *y, const double *base, const double *tau, double *dy,
-                       double *f_cut) {
+ * at: where in the step y is, for the tree's sin and cos (fivebar_elastic_trig). */
+static int fivebar_elastic_rhs(fivebar_elastic_ctx *c, const double *y, int at, const double *tau, double *dy, double *f_cut) {
   int k, status;
   if (c->opt->state == FIVEBAR_ELASTIC_STATE_TREE) {
-    fivebar_elastic_trig(y, base, c);
+    fivebar_elastic_trig(c, y, at);
     memcpy(c->q, y, FIVEBAR_ELASTIC_NQ * sizeof(double));
     memcpy(c->dq, y + FIVEBAR_ELASTIC_NQ, FIVEBAR_ELASTIC_NQ * sizeof(double));
     if ((status = fivebar_elastic_accel(c, tau, f_cut)) != FIVEBAR_ELASTIC_OK) return status;
@@ -323,6 +356,10 @@ int fivebar_elastic_simulate(const fivebar_elastic_sim_options *opt, size_t n_st
   c.lag_iterations = 0.0; /* lag_keep, mark: after rhs */
   c.lag_residual = 0.0;
   c.sn = c.cs = NULL;
+  c.sn0 = mark + 1 + FIVEBAR_ELASTIC_SIM_NOPT; /* after the marker and the saved options */
+  c.cs0 = c.sn0 + FIVEBAR_ELASTIC_NQ;
+  c.y0 = c.cs0 + FIVEBAR_ELASTIC_NQ;
+  c.trig_n = c.y0 + FIVEBAR_ELASTIC_NQ;
   ny = tree ? 2 * FIVEBAR_ELASTIC_NQ : 2 * FIVEBAR_ELASTIC_NI;
   if (opt->resume) { /* continue from the state the last call left in this work array */
     if (mark[0] != FIVEBAR_ELASTIC_SIM_MARK || !fivebar_elastic_same_options(mark + 1, opt)) return FIVEBAR_ELASTIC_ERR_ARGUMENT;
@@ -330,6 +367,7 @@ int fivebar_elastic_simulate(const fivebar_elastic_sim_options *opt, size_t n_st
     /* Start: assemble the tree from the independent state; the lagged loop starts from the exact
      * accelerations there (scdd). */
     mark[0] = 0.0;
+    *c.trig_n = 0.0;
     if ((status = fivebar_elastic_assemble(q_ind0, dq_ind0, c.q, c.dq, work)) != FIVEBAR_ELASTIC_OK) return status;
     if (tree) {
       memcpy(y, c.q, FIVEBAR_ELASTIC_NQ * sizeof(double));
@@ -354,7 +392,7 @@ int fivebar_elastic_simulate(const fivebar_elastic_sim_options *opt, size_t n_st
     int record = step % record_every == 0;
     if (step == n_steps) memcpy(lag_keep, c.lag, FIVEBAR_ELASTIC_NI * sizeof(double));
     if (failed_step) *failed_step = step;
-    status = fivebar_elastic_rhs(&c, y, NULL, u, k1, record && f_out ? f_out + rec * FIVEBAR_ELASTIC_NCUT : NULL);
+    status = fivebar_elastic_rhs(&c, y, step < n_steps ? FIVEBAR_ELASTIC_TRIG_START : FIVEBAR_ELASTIC_TRIG_RECORD, u, k1, record && f_out ? f_out + rec * FIVEBAR_ELASTIC_NCUT : NULL);
     if (status != FIVEBAR_ELASTIC_OK) goto fail;
     if (record) {
       memcpy(q_out + rec * FIVEBAR_ELASTIC_NQ, c.q, FIVEBAR_ELASTIC_NQ * sizeof(double));
@@ -373,11 +411,11 @@ int fivebar_elastic_simulate(const fivebar_elastic_sim_options *opt, size_t n_st
       if ((status = fivebar_elastic_imex_step(&c, y, k1, dt, K, D, Mc, rhs)) != FIVEBAR_ELASTIC_OK) goto fail;
     } else {
       for (k = 0; k < (int)ny; ++k) yt[k] = y[k] + 0.5 * dt * k1[k];
-      if ((status = fivebar_elastic_rhs(&c, yt, y, u, k2, NULL)) != FIVEBAR_ELASTIC_OK) goto fail;
+      if ((status = fivebar_elastic_rhs(&c, yt, FIVEBAR_ELASTIC_TRIG_STAGE, u, k2, NULL)) != FIVEBAR_ELASTIC_OK) goto fail;
       for (k = 0; k < (int)ny; ++k) yt[k] = y[k] + 0.5 * dt * k2[k];
-      if ((status = fivebar_elastic_rhs(&c, yt, y, u, k3, NULL)) != FIVEBAR_ELASTIC_OK) goto fail;
+      if ((status = fivebar_elastic_rhs(&c, yt, FIVEBAR_ELASTIC_TRIG_STAGE, u, k3, NULL)) != FIVEBAR_ELASTIC_OK) goto fail;
       for (k = 0; k < (int)ny; ++k) yt[k] = y[k] + dt * k3[k];
-      if ((status = fivebar_elastic_rhs(&c, yt, y, u, k4, NULL)) != FIVEBAR_ELASTIC_OK) goto fail;
+      if ((status = fivebar_elastic_rhs(&c, yt, FIVEBAR_ELASTIC_TRIG_STAGE, u, k4, NULL)) != FIVEBAR_ELASTIC_OK) goto fail;
       for (k = 0; k < (int)ny; ++k) y[k] += dt / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k]);
       if (!fivebar_elastic_resolved(y, k1, k4, ny, dt)) {
         status = FIVEBAR_ELASTIC_ERR_DIVERGED;

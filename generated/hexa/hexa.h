@@ -218,7 +218,7 @@ int hexa_energy_batch(size_t n, const double *q, const double *dq, double *energ
 #ifndef HEXA_STEP_RESOLUTION
 #define HEXA_STEP_RESOLUTION 0.5
 #endif
-#define HEXA_SIMULATE_WORK_SIZE (HEXA_WORK_SIZE + 15 * HEXA_NQ + 6 * HEXA_NI + 4 * HEXA_NI * HEXA_NI + 11)
+#define HEXA_SIMULATE_WORK_SIZE (HEXA_WORK_SIZE + 18 * HEXA_NQ + 6 * HEXA_NI + 4 * HEXA_NI * HEXA_NI + 12)
 #define HEXA_METHOD_LDA 0
 #define HEXA_METHOD_SCDD 1
 #define HEXA_METHOD_SCDD_LAGGED 2

@@ -215,7 +215,7 @@ int rrr3_energy_batch(size_t n, const double *q, const double *dq, double *energ
 #ifndef RRR3_STEP_RESOLUTION
 #define RRR3_STEP_RESOLUTION 0.5
 #endif
-#define RRR3_SIMULATE_WORK_SIZE (RRR3_WORK_SIZE + 15 * RRR3_NQ + 6 * RRR3_NI + 4 * RRR3_NI * RRR3_NI + 11)
+#define RRR3_SIMULATE_WORK_SIZE (RRR3_WORK_SIZE + 18 * RRR3_NQ + 6 * RRR3_NI + 4 * RRR3_NI * RRR3_NI + 12)
 #define RRR3_METHOD_LDA 0
 #define RRR3_METHOD_SCDD 1
 #define RRR3_METHOD_SCDD_LAGGED 2
