@@ -122,6 +122,10 @@ def _function_entry(prefix: str, spec: FunctionSpec) -> dict[str, Any]:
               "q": sorted({int(k) for k in re.findall(r"\b(?:sn|cs)\[(\d+)\]", " ".join(sc_body))})}
         kernels.append(_kernel(spec.name + "_sc", "the same" + (f" without {', '.join(lean_for)}" if sc["lean"] else "")
                                + ", sin and cos of q given (sn, cs)", sc_body, sc_src.sz_w(), trig=True))
+        # The plain kernel of the same body takes sin and cos itself and calls it: one copy of the body.
+        plain = next(k for k in kernels if k["name"] == spec.name + ("_lean" if sc["lean"] else ""))
+        plain.update(statements=[], decls=[], wraps={"kernel": spec.name + "_sc", "q": sc["q"]},
+                     doc=plain["doc"] + f"; takes sin and cos of q and runs {prefix}_kernel_{spec.name}_sc")
     pair = None
     if pair_src is not None:
         pair = {"scratch": offset - 2 * base}
@@ -149,7 +153,7 @@ def _kernel(name: str, doc: str, body: list[str], sz_w: int, pair: int = 0, trig
     ``trig`` that it reads sin and cos of q from ``sn`` and ``cs``."""
     decls = _decls(sz_w) + (_decls(sz_w, "v") if pair else [])
     return {"name": name, "doc": doc, "statements": body, "decls": decls, "pair": bool(pair), "sz": pair,
-            "trig": trig}
+            "trig": trig, "wraps": None}
 
 
 def _interleave(stmts: list[str]) -> list[str]:
