@@ -34,7 +34,11 @@ from .recipe import Recipe
 # -std=c99 alone turns floating-point contraction off (ISO C); -ffp-contract=fast lets the compiler
 # fuse a * b + c into one rounding (FMA), measured 6 % faster on the five-bar's simulation. Results
 # change at the rounding level only; the generated C itself is the same for every flag set.
-FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-ffp-contract=fast", "-std=c99", "-fPIC")
+# -fschedule-insns -fsched-pressure: scheduling before register allocation, aware of register
+# pressure, suits the kernels' long straight-line bodies (4-5 % on the simulation; the largest
+# HEXA file compiles in 4.9 s instead of 3.2 s).
+FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-ffp-contract=fast", "-fschedule-insns", "-fsched-pressure",
+         "-std=c99", "-fPIC")
 PACKAGE = Path(__file__).resolve().parent
 _loaded: dict[str, ModuleType] = {}
 
