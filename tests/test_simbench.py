@@ -67,7 +67,8 @@ def test_pinocchio_rk4_agrees_with_ours(setup: dict[str, Any]) -> None:
 def test_pinocchio_rk4_agrees_with_ours_scdd(setup: dict[str, Any]) -> None:
     """The benchmark's fastest run of ours (scdd on the tree, default Baumgarte, the RK4 stages'
     sin and cos by angle addition) against the same Pinocchio loop: 1e-9 at 0.3 s and 1 s
-    (measured 5e-15 / 2e-13 in q)."""
+    (measured q 4.7e-14 / 2.2e-13, dq 1.7e-11 / 6.9e-13; the Baumgarte terms account for the
+    velocity difference at 0.3 s)."""
     s = setup
     pino = simbench.pinocchio_rk4(s["mech"], s["q0"], s["dq0"], s["tau"], s["dt"], s["n"], REC)
     q0i = s["q0"][[s["mech"].coordinates.index(c) for c in s["mech"].independent]]

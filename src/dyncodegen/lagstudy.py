@@ -42,7 +42,7 @@ def _setup(mech: Any, rigid: Any, dt: float) -> tuple[np.ndarray, np.ndarray, in
     """Start state (static equilibrium under the first torques) and the torque table."""
     n = int(round((T_MOVE + T_REST) / dt))
     t = np.arange(n) * dt
-    motion = trajectory.joint_motion(rigid, t, *trajectory.line(t, P_A, P_E, T_MOVE))
+    motion = trajectory.line_motion(rigid, t, P_A, P_E, T_MOVE)
     tau = trajectory.torques(rigid, motion)
     guess = np.zeros(mech.ni)
     kin = [k for k, c in enumerate(mech.independent) if c not in mech.elastic]

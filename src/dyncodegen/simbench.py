@@ -36,8 +36,7 @@ def scenario(mech: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, int]
     """(q0_ind, dq0_ind, tau_table, dt, n_steps): the start state at rest at p_A and the torque
     table (one row per step, sampled at t_k = k dt, k = 0..n_steps-1)."""
     t = np.arange(N_STEPS) * DT
-    X, dX, ddX = trajectory.line(t, P_A, P_E, T_MOVE, back=True)
-    motion = trajectory.joint_motion(mech, t, X, dX, ddX)
+    motion = trajectory.line_motion(mech, t, P_A, P_E, T_MOVE, back=True)
     return motion.q_ind[0].copy(), motion.dq_ind[0].copy(), trajectory.torques(mech, motion), DT, N_STEPS
 
 

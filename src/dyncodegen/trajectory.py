@@ -120,6 +120,13 @@ def joint_motion(mech: Any, t: np.ndarray, X: np.ndarray, dX: np.ndarray, ddX: n
     return Motion(np.asarray(t, float), X, dX, ddX, q, dq, ddq, q[:, ind], dq[:, ind])
 
 
+def line_motion(mech: Any, t: np.ndarray, p_a: Sequence[float], p_e: Sequence[float], t_move: float,
+                back: bool = False, qk_guess: Sequence[float] | None = None) -> Motion:
+    """The joint motion along the quintic straight line of ``line`` (inverse kinematics): the
+    open-loop path of the simulation benchmark, the lag study and the verification."""
+    return joint_motion(mech, t, *line(t, p_a, p_e, t_move, back=back), qk_guess=qk_guess)
+
+
 def torques(mech: Any, motion: Motion) -> np.ndarray:
     """Drive torques (rows = samples) from the mechanism's inverse dynamics along the motion."""
     inv = mech.symbolic().functions["inverse"].function.map(len(motion.t))

@@ -253,7 +253,7 @@ def run(recipe: str | Path = RECIPE, out_dir: Path | None = None, p_a: Sequence[
 
     # start: the rigid IK at p_A, then the elastic equilibrium under the first torques
     t0 = time.perf_counter()
-    start = trajectory.joint_motion(rigid, np.zeros(1), *trajectory.line(np.zeros(1), pa, pe, t_move))
+    start = trajectory.line_motion(rigid, np.zeros(1), pa, pe, t_move)
     qk0 = start.q_ind[0]
     tau0 = trajectory.torques(rigid, start)[0]
     guess = np.array([qk0[rigid.independent.index(n)] if n in rigid.independent else 0.0 for n in elastic.independent])
@@ -282,7 +282,7 @@ def run(recipe: str | Path = RECIPE, out_dir: Path | None = None, p_a: Sequence[
             motion = _every(motions[finer[0][0]], finer[0][1])
         else:
             tk = np.arange(n + 1) * dt  # the step starts, and t_end for the last recorded state
-            motion = trajectory.joint_motion(rigid, tk, *trajectory.line(tk, pa, pe, t_move), qk_guess=qk0)
+            motion = trajectory.line_motion(rigid, tk, pa, pe, t_move, qk_guess=qk0)
         motions[dt] = motion
         tau = trajectory.torques(rigid, motion)
         tables[dt] = tau[:n]
@@ -326,8 +326,7 @@ def run(recipe: str | Path = RECIPE, out_dir: Path | None = None, p_a: Sequence[
     data = _summarize(elastic, rigid, traces, pa, pe, t_move, t_rest, dts, tau0, guess, q0, q0_tree, ddq0, X0, lam,
                       rigid_forces, c, arms)
     data["timings"] = {k: round(v, 3) for k, v in timings.items()}
-    end_q = trajectory.joint_motion(rigid, np.array([t_end]), *trajectory.line(np.array([t_end]), pa, pe, t_move),
-                                    qk_guess=qk0).q[0]
+    end_q = trajectory.line_motion(rigid, np.array([t_end]), pa, pe, t_move, qk_guess=qk0).q[0]
     on_records = {dt: (every * dt, f) for dt, (every, f) in rigid_forces.items()}
     summary = Summary(data, traces, {"p_a": pa, "p_e": pe, "t_move": t_move, "rigid": rigid, "elastic": elastic,
                                      "q_start": q0_tree, "q_end_rigid": end_q, "rigid_arm_forces": on_records})
