@@ -135,3 +135,9 @@ def test_run_and_markdown() -> None:
     assert out["diff_scdd"][1.0]["q"] < 1e-9  # the tree-state scdd run follows the lda one
     md = simbench.format_markdown(out)
     assert md.count("\n|") == 7 and "MuJoCo" in md and "Pinocchio" in md
+
+
+@pytest.mark.parametrize("kw", [{"repeats": 0}, {"repeats": 2.5}, {"pinocchio_repeats": 0}])
+def test_run_refuses_bad_repeats(kw: dict[str, Any]) -> None:
+    with pytest.raises(ValueError, match="repeats: must be a whole number >= 1"):
+        simbench.run(log=lambda _msg: None, **kw)

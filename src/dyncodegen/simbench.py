@@ -104,14 +104,20 @@ def _diffs(t: np.ndarray, q: np.ndarray, dq: np.ndarray, ref: Any, dt: float) ->
     return out
 
 
-def run(log: Callable[[str], None] = print, repeats: int = 5, pinocchio_repeats: int = 3) -> dict[str, Any]:
+def run(log: Callable[[str], None] = print, repeats: int = 7, pinocchio_repeats: int | None = None) -> dict[str, Any]:
     """Time and compare the three simulators on the scenario; returns a dict of the figures.
 
-    Timed calls, run round-robin ``repeats`` times (Pinocchio ``pinocchio_repeats`` times), each from
+    Timed calls, run round-robin ``repeats`` times (Pinocchio ``pinocchio_repeats`` times, by
+    default as often: its median decides the headline ratio, and single runs vary by 1.5x), each from
     its start state to states and closure errors at every ``RECORD_EVERY``-th step: ours
-    ``mech.simulate("lda", ...)`` (one C call); MuJoCo ``reset`` + ``run`` by ``mujoco.rollout`` and
-    by a Python loop of ``mj_step``; ``pinocchio_rk4``. Closure maxima are taken over every step
+    ``mech.simulate("lda", ...)`` and ``mech.simulate("scdd", ...)`` (tree state; one C call
+    each); MuJoCo ``reset`` + ``run`` by ``mujoco.rollout`` and by a Python loop of ``mj_step``;
+    ``pinocchio_rk4``. Closure maxima are taken over every step
     from one untimed run each with ``record_every=1``."""
+    pinocchio_repeats = repeats if pinocchio_repeats is None else pinocchio_repeats
+    for name, value in (("repeats", repeats), ("pinocchio_repeats", pinocchio_repeats)):
+        if not (isinstance(value, int) and value >= 1):
+            raise ValueError(f"{name}: must be a whole number >= 1, got {value!r}")
     from .peers.mujoco_fivebar import MujocoFivebar
     from .runtime import load
 
