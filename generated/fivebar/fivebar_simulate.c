@@ -278,7 +278,6 @@ static int fivebar_rhs(fivebar_ctx *c, const double *y, int at, const double *ta
     memcpy(dy + FIVEBAR_NQ, c->ddq, FIVEBAR_NQ * sizeof(double));
     return FIVEBAR_OK;
   }
-  c->sn = c->cs = NULL; /* the kernels take sin and cos of the assembled q themselves */
   if ((status = fivebar_assemble(y, y + FIVEBAR_NI, c->q, c->dq, c->work)) != FIVEBAR_OK) return status;
   if ((status = fivebar_accel(c, tau, f_cut)) != FIVEBAR_OK) return status;
   for (k = 0; k < FIVEBAR_NI; ++k) {
@@ -355,7 +354,7 @@ int fivebar_simulate(const fivebar_sim_options *opt, size_t n_steps, double dt, 
   c.work = work;
   c.lag_iterations = 0.0; /* lag_keep, mark: after rhs */
   c.lag_residual = 0.0;
-  c.sn = c.cs = NULL;
+  c.sn = c.cs = NULL; /* stays NULL on the independent state: the kernels take sin and cos of the assembled q */
   c.sn0 = mark + 1 + FIVEBAR_SIM_NOPT; /* after the marker and the saved options */
   c.cs0 = c.sn0 + FIVEBAR_NQ;
   c.y0 = c.cs0 + FIVEBAR_NQ;

@@ -278,7 +278,6 @@ static int fivebar_elastic_rhs(fivebar_elastic_ctx *c, const double *y, int at, 
     memcpy(dy + FIVEBAR_ELASTIC_NQ, c->ddq, FIVEBAR_ELASTIC_NQ * sizeof(double));
     return FIVEBAR_ELASTIC_OK;
   }
-  c->sn = c->cs = NULL; /* the kernels take sin and cos of the assembled q themselves */
   if ((status = fivebar_elastic_assemble(y, y + FIVEBAR_ELASTIC_NI, c->q, c->dq, c->work)) != FIVEBAR_ELASTIC_OK) return status;
   if ((status = fivebar_elastic_accel(c, tau, f_cut)) != FIVEBAR_ELASTIC_OK) return status;
   for (k = 0; k < FIVEBAR_ELASTIC_NI; ++k) {
@@ -355,7 +354,7 @@ int fivebar_elastic_simulate(const fivebar_elastic_sim_options *opt, size_t n_st
   c.work = work;
   c.lag_iterations = 0.0; /* lag_keep, mark: after rhs */
   c.lag_residual = 0.0;
-  c.sn = c.cs = NULL;
+  c.sn = c.cs = NULL; /* stays NULL on the independent state: the kernels take sin and cos of the assembled q */
   c.sn0 = mark + 1 + FIVEBAR_ELASTIC_SIM_NOPT; /* after the marker and the saved options */
   c.cs0 = c.sn0 + FIVEBAR_ELASTIC_NQ;
   c.y0 = c.cs0 + FIVEBAR_ELASTIC_NQ;

@@ -278,7 +278,6 @@ static int hexa_rhs(hexa_ctx *c, const double *y, int at, const double *tau, dou
     memcpy(dy + HEXA_NQ, c->ddq, HEXA_NQ * sizeof(double));
     return HEXA_OK;
   }
-  c->sn = c->cs = NULL; /* the kernels take sin and cos of the assembled q themselves */
   if ((status = hexa_assemble(y, y + HEXA_NI, c->q, c->dq, c->work)) != HEXA_OK) return status;
   if ((status = hexa_accel(c, tau, f_cut)) != HEXA_OK) return status;
   for (k = 0; k < HEXA_NI; ++k) {
@@ -355,7 +354,7 @@ int hexa_simulate(const hexa_sim_options *opt, size_t n_steps, double dt, const 
   c.work = work;
   c.lag_iterations = 0.0; /* lag_keep, mark: after rhs */
   c.lag_residual = 0.0;
-  c.sn = c.cs = NULL;
+  c.sn = c.cs = NULL; /* stays NULL on the independent state: the kernels take sin and cos of the assembled q */
   c.sn0 = mark + 1 + HEXA_SIM_NOPT; /* after the marker and the saved options */
   c.cs0 = c.sn0 + HEXA_NQ;
   c.y0 = c.cs0 + HEXA_NQ;

@@ -278,7 +278,6 @@ static int hexa_elastic_rhs(hexa_elastic_ctx *c, const double *y, int at, const 
     memcpy(dy + HEXA_ELASTIC_NQ, c->ddq, HEXA_ELASTIC_NQ * sizeof(double));
     return HEXA_ELASTIC_OK;
   }
-  c->sn = c->cs = NULL; /* the kernels take sin and cos of the assembled q themselves */
   if ((status = hexa_elastic_assemble(y, y + HEXA_ELASTIC_NI, c->q, c->dq, c->work)) != HEXA_ELASTIC_OK) return status;
   if ((status = hexa_elastic_accel(c, tau, f_cut)) != HEXA_ELASTIC_OK) return status;
   for (k = 0; k < HEXA_ELASTIC_NI; ++k) {
@@ -355,7 +354,7 @@ int hexa_elastic_simulate(const hexa_elastic_sim_options *opt, size_t n_steps, d
   c.work = work;
   c.lag_iterations = 0.0; /* lag_keep, mark: after rhs */
   c.lag_residual = 0.0;
-  c.sn = c.cs = NULL;
+  c.sn = c.cs = NULL; /* stays NULL on the independent state: the kernels take sin and cos of the assembled q */
   c.sn0 = mark + 1 + HEXA_ELASTIC_SIM_NOPT; /* after the marker and the saved options */
   c.cs0 = c.sn0 + HEXA_ELASTIC_NQ;
   c.y0 = c.cs0 + HEXA_ELASTIC_NQ;

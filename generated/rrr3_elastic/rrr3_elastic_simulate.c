@@ -278,7 +278,6 @@ static int rrr3_elastic_rhs(rrr3_elastic_ctx *c, const double *y, int at, const 
     memcpy(dy + RRR3_ELASTIC_NQ, c->ddq, RRR3_ELASTIC_NQ * sizeof(double));
     return RRR3_ELASTIC_OK;
   }
-  c->sn = c->cs = NULL; /* the kernels take sin and cos of the assembled q themselves */
   if ((status = rrr3_elastic_assemble(y, y + RRR3_ELASTIC_NI, c->q, c->dq, c->work)) != RRR3_ELASTIC_OK) return status;
   if ((status = rrr3_elastic_accel(c, tau, f_cut)) != RRR3_ELASTIC_OK) return status;
   for (k = 0; k < RRR3_ELASTIC_NI; ++k) {
@@ -355,7 +354,7 @@ int rrr3_elastic_simulate(const rrr3_elastic_sim_options *opt, size_t n_steps, d
   c.work = work;
   c.lag_iterations = 0.0; /* lag_keep, mark: after rhs */
   c.lag_residual = 0.0;
-  c.sn = c.cs = NULL;
+  c.sn = c.cs = NULL; /* stays NULL on the independent state: the kernels take sin and cos of the assembled q */
   c.sn0 = mark + 1 + RRR3_ELASTIC_SIM_NOPT; /* after the marker and the saved options */
   c.cs0 = c.sn0 + RRR3_ELASTIC_NQ;
   c.y0 = c.cs0 + RRR3_ELASTIC_NQ;

@@ -278,7 +278,6 @@ static int triglide_elastic_rhs(triglide_elastic_ctx *c, const double *y, int at
     memcpy(dy + TRIGLIDE_ELASTIC_NQ, c->ddq, TRIGLIDE_ELASTIC_NQ * sizeof(double));
     return TRIGLIDE_ELASTIC_OK;
   }
-  c->sn = c->cs = NULL; /* the kernels take sin and cos of the assembled q themselves */
   if ((status = triglide_elastic_assemble(y, y + TRIGLIDE_ELASTIC_NI, c->q, c->dq, c->work)) != TRIGLIDE_ELASTIC_OK) return status;
   if ((status = triglide_elastic_accel(c, tau, f_cut)) != TRIGLIDE_ELASTIC_OK) return status;
   for (k = 0; k < TRIGLIDE_ELASTIC_NI; ++k) {
@@ -355,7 +354,7 @@ int triglide_elastic_simulate(const triglide_elastic_sim_options *opt, size_t n_
   c.work = work;
   c.lag_iterations = 0.0; /* lag_keep, mark: after rhs */
   c.lag_residual = 0.0;
-  c.sn = c.cs = NULL;
+  c.sn = c.cs = NULL; /* stays NULL on the independent state: the kernels take sin and cos of the assembled q */
   c.sn0 = mark + 1 + TRIGLIDE_ELASTIC_SIM_NOPT; /* after the marker and the saved options */
   c.cs0 = c.sn0 + TRIGLIDE_ELASTIC_NQ;
   c.y0 = c.cs0 + TRIGLIDE_ELASTIC_NQ;
