@@ -80,5 +80,5 @@ def test_compile_error_shows_compiler_output(tmp_path: Path) -> None:
 
 def test_cache_clear(cache: Path) -> None:
     b.build(load_recipe("fivebar"))
-    assert b.clear_cache() == 1
+    assert b.clear_cache() == (1, 0)
     assert not [p for p in cache.iterdir() if p.is_dir()]

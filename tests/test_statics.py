@@ -114,3 +114,19 @@ def test_bad_inputs_raise(fivebar: dc.runtime.Mechanism, fivebar_elastic: dc.run
         eq(fivebar, tau, [np.pi, 0.0])
     with pytest.raises(ValueError, match=r"equilibrium: no convergence in 1 Newton steps .* residual left in qa_"):
         eq(fivebar, tau, POSE + 0.2, max_iter=1)
+
+
+def test_equilibrium_angles_nearest_the_guess(fivebar) -> None:
+    """From a far guess Newton lands on an equilibrium a turn away (qa_1 = -2.46 from a guess of 3.02):
+    the angles come back shifted by whole turns to lie within pi of the guess, still at rest there."""
+    from dyncodegen.statics import residual
+
+    m = fivebar
+    q, dq = m.assemble(m.home, np.zeros(m.ni))
+    tau = m.inverse(q, dq, np.zeros(m.nq))
+    guess = np.array([3.023, 1.45])
+    rest = m.equilibrium(tau, guess)
+    assert np.all(np.abs(rest - guess) <= np.pi)
+    assert np.abs(residual(m, rest, tau)).max() < 1e-8
+    # the pose is a different branch from home, not home itself told another way
+    assert np.abs(rest - m.home).max() > 0.5

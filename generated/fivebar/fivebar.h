@@ -77,6 +77,17 @@ extern "C" {
 
 /* Number of doubles the caller provides as `work` to any function below. */
 size_t fivebar_work_size(void);
+/* The sizes of this build, from the library itself: a binding that reads them from elsewhere (a
+ * description file, another header) checks them here before it allocates a buffer. */
+typedef struct {
+  int api_version;           /* FIVEBAR_API_VERSION */
+  size_t nq, ni, nu, nf, ne; /* FIVEBAR_NQ, FIVEBAR_NI, FIVEBAR_NU, FIVEBAR_NF, FIVEBAR_NE */
+  size_t ncut;               /* FIVEBAR_NCUT */
+  size_t work_size;          /* FIVEBAR_WORK_SIZE */
+  size_t simulate_work_size; /* FIVEBAR_SIMULATE_WORK_SIZE, 0 when the simulator is not generated */
+} fivebar_dims;
+/* Writes the sizes into *out. Returns FIVEBAR_OK, or FIVEBAR_ERR_NULL when out is NULL. */
+int fivebar_dimensions(fivebar_dims *out);
 /* A static, human-readable text for a status code. */
 const char *fivebar_status_string(int status);
 

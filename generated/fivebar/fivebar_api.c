@@ -9,6 +9,20 @@
 
 size_t fivebar_work_size(void) { return FIVEBAR_WORK_SIZE; }
 
+int fivebar_dimensions(fivebar_dims *out) {
+  if (!out) return FIVEBAR_ERR_NULL;
+  out->api_version = FIVEBAR_API_VERSION;
+  out->nq = FIVEBAR_NQ;
+  out->ni = FIVEBAR_NI;
+  out->nu = FIVEBAR_NU;
+  out->nf = FIVEBAR_NF;
+  out->ne = FIVEBAR_NE;
+  out->ncut = FIVEBAR_NCUT;
+  out->work_size = FIVEBAR_WORK_SIZE;
+  out->simulate_work_size = FIVEBAR_SIMULATE_WORK_SIZE;
+  return FIVEBAR_OK;
+}
+
 const char *fivebar_status_string(int status) {
   switch (status) {
     case FIVEBAR_OK: return "ok";

@@ -80,6 +80,17 @@ extern "C" {
 
 /* Number of doubles the caller provides as `work` to any function below. */
 size_t fivebar_elastic_work_size(void);
+/* The sizes of this build, from the library itself: a binding that reads them from elsewhere (a
+ * description file, another header) checks them here before it allocates a buffer. */
+typedef struct {
+  int api_version;           /* FIVEBAR_ELASTIC_API_VERSION */
+  size_t nq, ni, nu, nf, ne; /* FIVEBAR_ELASTIC_NQ, FIVEBAR_ELASTIC_NI, FIVEBAR_ELASTIC_NU, FIVEBAR_ELASTIC_NF, FIVEBAR_ELASTIC_NE */
+  size_t ncut;               /* FIVEBAR_ELASTIC_NCUT */
+  size_t work_size;          /* FIVEBAR_ELASTIC_WORK_SIZE */
+  size_t simulate_work_size; /* FIVEBAR_ELASTIC_SIMULATE_WORK_SIZE, 0 when the simulator is not generated */
+} fivebar_elastic_dims;
+/* Writes the sizes into *out. Returns FIVEBAR_ELASTIC_OK, or FIVEBAR_ELASTIC_ERR_NULL when out is NULL. */
+int fivebar_elastic_dimensions(fivebar_elastic_dims *out);
 /* A static, human-readable text for a status code. */
 const char *fivebar_elastic_status_string(int status);
 

@@ -9,6 +9,20 @@
 
 size_t fivebar_elastic_work_size(void) { return FIVEBAR_ELASTIC_WORK_SIZE; }
 
+int fivebar_elastic_dimensions(fivebar_elastic_dims *out) {
+  if (!out) return FIVEBAR_ELASTIC_ERR_NULL;
+  out->api_version = FIVEBAR_ELASTIC_API_VERSION;
+  out->nq = FIVEBAR_ELASTIC_NQ;
+  out->ni = FIVEBAR_ELASTIC_NI;
+  out->nu = FIVEBAR_ELASTIC_NU;
+  out->nf = FIVEBAR_ELASTIC_NF;
+  out->ne = FIVEBAR_ELASTIC_NE;
+  out->ncut = FIVEBAR_ELASTIC_NCUT;
+  out->work_size = FIVEBAR_ELASTIC_WORK_SIZE;
+  out->simulate_work_size = FIVEBAR_ELASTIC_SIMULATE_WORK_SIZE;
+  return FIVEBAR_ELASTIC_OK;
+}
+
 const char *fivebar_elastic_status_string(int status) {
   switch (status) {
     case FIVEBAR_ELASTIC_OK: return "ok";

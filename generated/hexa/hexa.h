@@ -82,6 +82,17 @@ extern "C" {
 
 /* Number of doubles the caller provides as `work` to any function below. */
 size_t hexa_work_size(void);
+/* The sizes of this build, from the library itself: a binding that reads them from elsewhere (a
+ * description file, another header) checks them here before it allocates a buffer. */
+typedef struct {
+  int api_version;           /* HEXA_API_VERSION */
+  size_t nq, ni, nu, nf, ne; /* HEXA_NQ, HEXA_NI, HEXA_NU, HEXA_NF, HEXA_NE */
+  size_t ncut;               /* HEXA_NCUT */
+  size_t work_size;          /* HEXA_WORK_SIZE */
+  size_t simulate_work_size; /* HEXA_SIMULATE_WORK_SIZE, 0 when the simulator is not generated */
+} hexa_dims;
+/* Writes the sizes into *out. Returns HEXA_OK, or HEXA_ERR_NULL when out is NULL. */
+int hexa_dimensions(hexa_dims *out);
 /* A static, human-readable text for a status code. */
 const char *hexa_status_string(int status);
 

@@ -9,6 +9,20 @@
 
 size_t hexa_work_size(void) { return HEXA_WORK_SIZE; }
 
+int hexa_dimensions(hexa_dims *out) {
+  if (!out) return HEXA_ERR_NULL;
+  out->api_version = HEXA_API_VERSION;
+  out->nq = HEXA_NQ;
+  out->ni = HEXA_NI;
+  out->nu = HEXA_NU;
+  out->nf = HEXA_NF;
+  out->ne = HEXA_NE;
+  out->ncut = HEXA_NCUT;
+  out->work_size = HEXA_WORK_SIZE;
+  out->simulate_work_size = HEXA_SIMULATE_WORK_SIZE;
+  return HEXA_OK;
+}
+
 const char *hexa_status_string(int status) {
   switch (status) {
     case HEXA_OK: return "ok";

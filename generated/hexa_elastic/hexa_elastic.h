@@ -85,6 +85,17 @@ extern "C" {
 
 /* Number of doubles the caller provides as `work` to any function below. */
 size_t hexa_elastic_work_size(void);
+/* The sizes of this build, from the library itself: a binding that reads them from elsewhere (a
+ * description file, another header) checks them here before it allocates a buffer. */
+typedef struct {
+  int api_version;           /* HEXA_ELASTIC_API_VERSION */
+  size_t nq, ni, nu, nf, ne; /* HEXA_ELASTIC_NQ, HEXA_ELASTIC_NI, HEXA_ELASTIC_NU, HEXA_ELASTIC_NF, HEXA_ELASTIC_NE */
+  size_t ncut;               /* HEXA_ELASTIC_NCUT */
+  size_t work_size;          /* HEXA_ELASTIC_WORK_SIZE */
+  size_t simulate_work_size; /* HEXA_ELASTIC_SIMULATE_WORK_SIZE, 0 when the simulator is not generated */
+} hexa_elastic_dims;
+/* Writes the sizes into *out. Returns HEXA_ELASTIC_OK, or HEXA_ELASTIC_ERR_NULL when out is NULL. */
+int hexa_elastic_dimensions(hexa_elastic_dims *out);
 /* A static, human-readable text for a status code. */
 const char *hexa_elastic_status_string(int status);
 

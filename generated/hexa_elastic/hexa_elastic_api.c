@@ -9,6 +9,20 @@
 
 size_t hexa_elastic_work_size(void) { return HEXA_ELASTIC_WORK_SIZE; }
 
+int hexa_elastic_dimensions(hexa_elastic_dims *out) {
+  if (!out) return HEXA_ELASTIC_ERR_NULL;
+  out->api_version = HEXA_ELASTIC_API_VERSION;
+  out->nq = HEXA_ELASTIC_NQ;
+  out->ni = HEXA_ELASTIC_NI;
+  out->nu = HEXA_ELASTIC_NU;
+  out->nf = HEXA_ELASTIC_NF;
+  out->ne = HEXA_ELASTIC_NE;
+  out->ncut = HEXA_ELASTIC_NCUT;
+  out->work_size = HEXA_ELASTIC_WORK_SIZE;
+  out->simulate_work_size = HEXA_ELASTIC_SIMULATE_WORK_SIZE;
+  return HEXA_ELASTIC_OK;
+}
+
 const char *hexa_elastic_status_string(int status) {
   switch (status) {
     case HEXA_ELASTIC_OK: return "ok";

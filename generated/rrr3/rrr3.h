@@ -79,6 +79,17 @@ extern "C" {
 
 /* Number of doubles the caller provides as `work` to any function below. */
 size_t rrr3_work_size(void);
+/* The sizes of this build, from the library itself: a binding that reads them from elsewhere (a
+ * description file, another header) checks them here before it allocates a buffer. */
+typedef struct {
+  int api_version;           /* RRR3_API_VERSION */
+  size_t nq, ni, nu, nf, ne; /* RRR3_NQ, RRR3_NI, RRR3_NU, RRR3_NF, RRR3_NE */
+  size_t ncut;               /* RRR3_NCUT */
+  size_t work_size;          /* RRR3_WORK_SIZE */
+  size_t simulate_work_size; /* RRR3_SIMULATE_WORK_SIZE, 0 when the simulator is not generated */
+} rrr3_dims;
+/* Writes the sizes into *out. Returns RRR3_OK, or RRR3_ERR_NULL when out is NULL. */
+int rrr3_dimensions(rrr3_dims *out);
 /* A static, human-readable text for a status code. */
 const char *rrr3_status_string(int status);
 

@@ -9,6 +9,20 @@
 
 size_t rrr3_work_size(void) { return RRR3_WORK_SIZE; }
 
+int rrr3_dimensions(rrr3_dims *out) {
+  if (!out) return RRR3_ERR_NULL;
+  out->api_version = RRR3_API_VERSION;
+  out->nq = RRR3_NQ;
+  out->ni = RRR3_NI;
+  out->nu = RRR3_NU;
+  out->nf = RRR3_NF;
+  out->ne = RRR3_NE;
+  out->ncut = RRR3_NCUT;
+  out->work_size = RRR3_WORK_SIZE;
+  out->simulate_work_size = RRR3_SIMULATE_WORK_SIZE;
+  return RRR3_OK;
+}
+
 const char *rrr3_status_string(int status) {
   switch (status) {
     case RRR3_OK: return "ok";

@@ -81,6 +81,17 @@ extern "C" {
 
 /* Number of doubles the caller provides as `work` to any function below. */
 size_t rrr3_elastic_work_size(void);
+/* The sizes of this build, from the library itself: a binding that reads them from elsewhere (a
+ * description file, another header) checks them here before it allocates a buffer. */
+typedef struct {
+  int api_version;           /* RRR3_ELASTIC_API_VERSION */
+  size_t nq, ni, nu, nf, ne; /* RRR3_ELASTIC_NQ, RRR3_ELASTIC_NI, RRR3_ELASTIC_NU, RRR3_ELASTIC_NF, RRR3_ELASTIC_NE */
+  size_t ncut;               /* RRR3_ELASTIC_NCUT */
+  size_t work_size;          /* RRR3_ELASTIC_WORK_SIZE */
+  size_t simulate_work_size; /* RRR3_ELASTIC_SIMULATE_WORK_SIZE, 0 when the simulator is not generated */
+} rrr3_elastic_dims;
+/* Writes the sizes into *out. Returns RRR3_ELASTIC_OK, or RRR3_ELASTIC_ERR_NULL when out is NULL. */
+int rrr3_elastic_dimensions(rrr3_elastic_dims *out);
 /* A static, human-readable text for a status code. */
 const char *rrr3_elastic_status_string(int status);
 

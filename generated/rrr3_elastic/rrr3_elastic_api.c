@@ -9,6 +9,20 @@
 
 size_t rrr3_elastic_work_size(void) { return RRR3_ELASTIC_WORK_SIZE; }
 
+int rrr3_elastic_dimensions(rrr3_elastic_dims *out) {
+  if (!out) return RRR3_ELASTIC_ERR_NULL;
+  out->api_version = RRR3_ELASTIC_API_VERSION;
+  out->nq = RRR3_ELASTIC_NQ;
+  out->ni = RRR3_ELASTIC_NI;
+  out->nu = RRR3_ELASTIC_NU;
+  out->nf = RRR3_ELASTIC_NF;
+  out->ne = RRR3_ELASTIC_NE;
+  out->ncut = RRR3_ELASTIC_NCUT;
+  out->work_size = RRR3_ELASTIC_WORK_SIZE;
+  out->simulate_work_size = RRR3_ELASTIC_SIMULATE_WORK_SIZE;
+  return RRR3_ELASTIC_OK;
+}
+
 const char *rrr3_elastic_status_string(int status) {
   switch (status) {
     case RRR3_ELASTIC_OK: return "ok";

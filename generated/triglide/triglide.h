@@ -77,6 +77,17 @@ extern "C" {
 
 /* Number of doubles the caller provides as `work` to any function below. */
 size_t triglide_work_size(void);
+/* The sizes of this build, from the library itself: a binding that reads them from elsewhere (a
+ * description file, another header) checks them here before it allocates a buffer. */
+typedef struct {
+  int api_version;           /* TRIGLIDE_API_VERSION */
+  size_t nq, ni, nu, nf, ne; /* TRIGLIDE_NQ, TRIGLIDE_NI, TRIGLIDE_NU, TRIGLIDE_NF, TRIGLIDE_NE */
+  size_t ncut;               /* TRIGLIDE_NCUT */
+  size_t work_size;          /* TRIGLIDE_WORK_SIZE */
+  size_t simulate_work_size; /* TRIGLIDE_SIMULATE_WORK_SIZE, 0 when the simulator is not generated */
+} triglide_dims;
+/* Writes the sizes into *out. Returns TRIGLIDE_OK, or TRIGLIDE_ERR_NULL when out is NULL. */
+int triglide_dimensions(triglide_dims *out);
 /* A static, human-readable text for a status code. */
 const char *triglide_status_string(int status);
 

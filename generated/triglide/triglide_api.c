@@ -9,6 +9,20 @@
 
 size_t triglide_work_size(void) { return TRIGLIDE_WORK_SIZE; }
 
+int triglide_dimensions(triglide_dims *out) {
+  if (!out) return TRIGLIDE_ERR_NULL;
+  out->api_version = TRIGLIDE_API_VERSION;
+  out->nq = TRIGLIDE_NQ;
+  out->ni = TRIGLIDE_NI;
+  out->nu = TRIGLIDE_NU;
+  out->nf = TRIGLIDE_NF;
+  out->ne = TRIGLIDE_NE;
+  out->ncut = TRIGLIDE_NCUT;
+  out->work_size = TRIGLIDE_WORK_SIZE;
+  out->simulate_work_size = TRIGLIDE_SIMULATE_WORK_SIZE;
+  return TRIGLIDE_OK;
+}
+
 const char *triglide_status_string(int status) {
   switch (status) {
     case TRIGLIDE_OK: return "ok";

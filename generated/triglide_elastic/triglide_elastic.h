@@ -79,6 +79,17 @@ extern "C" {
 
 /* Number of doubles the caller provides as `work` to any function below. */
 size_t triglide_elastic_work_size(void);
+/* The sizes of this build, from the library itself: a binding that reads them from elsewhere (a
+ * description file, another header) checks them here before it allocates a buffer. */
+typedef struct {
+  int api_version;           /* TRIGLIDE_ELASTIC_API_VERSION */
+  size_t nq, ni, nu, nf, ne; /* TRIGLIDE_ELASTIC_NQ, TRIGLIDE_ELASTIC_NI, TRIGLIDE_ELASTIC_NU, TRIGLIDE_ELASTIC_NF, TRIGLIDE_ELASTIC_NE */
+  size_t ncut;               /* TRIGLIDE_ELASTIC_NCUT */
+  size_t work_size;          /* TRIGLIDE_ELASTIC_WORK_SIZE */
+  size_t simulate_work_size; /* TRIGLIDE_ELASTIC_SIMULATE_WORK_SIZE, 0 when the simulator is not generated */
+} triglide_elastic_dims;
+/* Writes the sizes into *out. Returns TRIGLIDE_ELASTIC_OK, or TRIGLIDE_ELASTIC_ERR_NULL when out is NULL. */
+int triglide_elastic_dimensions(triglide_elastic_dims *out);
 /* A static, human-readable text for a status code. */
 const char *triglide_elastic_status_string(int status);
 

@@ -9,6 +9,20 @@
 
 size_t triglide_elastic_work_size(void) { return TRIGLIDE_ELASTIC_WORK_SIZE; }
 
+int triglide_elastic_dimensions(triglide_elastic_dims *out) {
+  if (!out) return TRIGLIDE_ELASTIC_ERR_NULL;
+  out->api_version = TRIGLIDE_ELASTIC_API_VERSION;
+  out->nq = TRIGLIDE_ELASTIC_NQ;
+  out->ni = TRIGLIDE_ELASTIC_NI;
+  out->nu = TRIGLIDE_ELASTIC_NU;
+  out->nf = TRIGLIDE_ELASTIC_NF;
+  out->ne = TRIGLIDE_ELASTIC_NE;
+  out->ncut = TRIGLIDE_ELASTIC_NCUT;
+  out->work_size = TRIGLIDE_ELASTIC_WORK_SIZE;
+  out->simulate_work_size = TRIGLIDE_ELASTIC_SIMULATE_WORK_SIZE;
+  return TRIGLIDE_ELASTIC_OK;
+}
+
 const char *triglide_elastic_status_string(int status) {
   switch (status) {
     case TRIGLIDE_ELASTIC_OK: return "ok";

@@ -172,7 +172,7 @@ def _peer(m: Any) -> tuple[Any, Any, str]:
     try:
         from .peers import pinocchio_fivebar as pf
     except ImportError as exc:
-        return None, None, f"Pinocchio is not installed ({exc}; pip install 'dyncodegen[pin]'): timing ours only"
+        return None, None, f"Pinocchio is not installed ({exc}; pip install 'dyncodegen[peers]'): timing ours only"
     if m.recipe.mechanism != "fivebar":
         return None, _ExportPeer(m), ""
     fb = pf.PinFivebar(m.params, elastic=bool(m.elastic))

@@ -5,21 +5,42 @@ the CasADi, Python and dyncodegen versions, the compiler's version and the flags
 key is part of the extension's module name, so a stale library is never loaded. Builds of
 one key are serialised by a file lock and published by an atomic rename, so parallel
 builds cannot corrupt the cache. A cache hit regenerates nothing.
+
+Integrity: ``build.json`` records the size and SHA-256 of the library and of the model's JSON
+description; an entry whose record is missing or unreadable, or whose files no longer match it,
+is broken, and is rebuilt (and said so) instead of being loaded. The runtime also checks the
+JSON's sizes against the library's own ``<name>_dimensions()``.
+
+Ownership: the cache folder holds only what this module makes: entries ``<name>-<key>/`` (each
+with ``build.json`` or the marker ``.dyncodegen-entry``), their ``.lock`` files, temporary build
+folders ``.<name>-<key>.tmp-*`` (with the marker) and ``CACHEDIR.TAG``. ``clear_cache`` removes
+only those, refuses a folder that holds anything else, and skips entries whose lock a running
+build holds. Temporary folders left by killed builds are removed once their lock is free.
+
+Compiling never touches process-wide state (no ``chdir``, no redirected file descriptors): the
+cffi glue is written out as C and compiled like the model's own files, so builds from several
+threads of one process are safe.
 """
 
 from __future__ import annotations
 
+import errno
 import fcntl
 import hashlib
+import importlib.machinery
 import importlib.util
 import json
 import os
 import platform
+import re
+import secrets
 import shutil
 import subprocess
 import sys
-import tempfile
+import sysconfig
+import threading
 import time
+import warnings
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -28,7 +49,7 @@ from types import ModuleType
 from typing import Any
 
 from . import __version__
-from .errors import BuildError
+from .errors import BuildError, CacheError
 from .recipe import Recipe
 
 # -std=c99 alone turns floating-point contraction off (ISO C); -ffp-contract=fast lets the compiler
@@ -41,6 +62,14 @@ FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-ffp-contract=fast", "-fsch
          "-std=c99", "-fPIC")
 PACKAGE = Path(__file__).resolve().parent
 _loaded: dict[str, ModuleType] = {}
+_loaded_lock = threading.Lock()
+ENTRY_MARK = ".dyncodegen-entry"  # written first into every folder this module makes
+ENTRY_RE = re.compile(r"^(?P<stem>[A-Za-z][A-Za-z0-9_]*-[0-9a-f]{20})$")
+LOCK_RE = re.compile(r"^(?P<stem>[A-Za-z][A-Za-z0-9_]*-[0-9a-f]{20})\.lock$")
+TMP_RE = re.compile(r"^\.(?P<stem>[A-Za-z][A-Za-z0-9_]*-[0-9a-f]{20})\.tmp-[0-9a-f]{8}$")
+CACHEDIR_TAG = ("Signature: 8a477f597d28d172789f06886806bc55\n"
+                "# This file is a cache directory tag created by dyncodegen (build cache).\n"
+                "# For information about cache directory tags see https://bford.info/cachedir/\n")
 
 
 def cache_root() -> Path:
@@ -69,7 +98,7 @@ def compiler() -> tuple[str, str]:
 # reports, peers): editing them must not invalidate every cached build.
 NOT_GENERATOR = {"__init__.py", "__main__.py", "cli.py", "runtime.py", "bench.py", "report.py", "opcount.py",
                  "pinocchio_export.py", "errors.py", "simulation.py", "trajectory.py", "statics.py", "verify.py",
-                 "lagstudy.py", "simbench.py"}
+                 "lagstudy.py", "simbench.py", "build.py", "outputs.py", "extras.py"}
 
 
 def generator_digest() -> str:
@@ -123,32 +152,231 @@ def module_name(recipe: Recipe, key: str) -> str:
     return f"_dcg_{recipe.name}_{key[:20]}"
 
 
-def build(recipe: Recipe, flags: tuple[str, ...] = FLAGS, log: Callable[[str], None] | None = None) -> BuildResult:
-    """Build (or reuse) the compiled extension of a recipe."""
+# -- the cache folder ------------------------------------------------------------------------------
+def _cache_error(root: Path, exc: OSError | str) -> CacheError:
+    why = exc if isinstance(exc, str) else (exc.strerror or str(exc))
+    return CacheError(f"the build cache {root} cannot be used: {why} (set DYNCODEGEN_CACHE to a writable folder)")
+
+
+def prepare_root() -> Path:
+    """The cache folder, created if needed (tagged CACHEDIR.TAG when it is new or empty)."""
+    root = cache_root()
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        if not root.is_dir():
+            raise _cache_error(root, "it is not a folder")
+        tag = root / "CACHEDIR.TAG"
+        if not tag.exists() and not any(root.iterdir()):
+            tag.write_text(CACHEDIR_TAG)
+    except FileExistsError:
+        raise _cache_error(root, "it exists and is not a folder") from None
+    except NotADirectoryError:
+        raise _cache_error(root, "a part of its path is a file, not a folder") from None
+    except OSError as exc:
+        raise _cache_error(root, exc) from None
+    return root
+
+
+def _open_lock(path: Path, blocking: bool) -> int | None:
+    """An exclusive flock on ``path``, robust to the file being removed by ``clear_cache`` meanwhile:
+    the lock counts only if the file locked is still the one at the path. None when busy (non-blocking)."""
+    while True:
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise _cache_error(path.parent, exc) from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | (0 if blocking else fcntl.LOCK_NB))
+        except OSError as exc:
+            os.close(fd)
+            if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN):
+                return None
+            raise _cache_error(path.parent, exc) from None
+        try:
+            same = os.stat(path).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            return fd
+        os.close(fd)
+
+
+def _close_lock(fd: int) -> None:
+    fcntl.flock(fd, fcntl.LOCK_UN)
+    os.close(fd)
+
+
+def _owned(p: Path) -> str | None:
+    """What this module made ``p`` as ('entry', 'lock', 'tmp', 'tag'), or None when it is foreign."""
+    name = p.name
+    if p.is_symlink():
+        return None
+    if p.is_dir():
+        if ENTRY_RE.match(name) and ((p / ENTRY_MARK).is_file() or (p / "build.json").is_file()):
+            return "entry"
+        if TMP_RE.match(name) and (p / ENTRY_MARK).is_file():
+            return "tmp"
+        return None
+    if p.is_file():
+        if LOCK_RE.match(name):
+            return "lock"
+        if name == "CACHEDIR.TAG":
+            return "tag"
+    return None
+
+
+def _stem(p: Path) -> str:
+    """``<name>-<key20>`` of an entry, lock or temporary folder."""
+    for rx in (ENTRY_RE, LOCK_RE, TMP_RE):
+        m = rx.match(p.name)
+        if m:
+            return m.group("stem")
+    raise ValueError(p)
+
+
+def _remove_stale_tmp(root: Path, own_stem: str | None = None) -> None:
+    """Remove temporary build folders whose build is gone (their lock is free). ``own_stem``: the key
+    whose lock the caller holds, whose temporary folders are stale by definition."""
+    for p in root.iterdir():
+        if not (TMP_RE.match(p.name) and _owned(p) == "tmp"):
+            continue
+        stem = _stem(p)
+        if stem == own_stem:
+            shutil.rmtree(p, ignore_errors=True)
+            continue
+        fd = _open_lock(root / f"{stem}.lock", blocking=False)
+        if fd is None:
+            continue  # a build is running: its folder stays
+        try:
+            shutil.rmtree(p, ignore_errors=True)
+        finally:
+            _close_lock(fd)
+
+
+def clear_cache() -> tuple[int, int]:
+    """Remove every cached build: (entries removed, entries kept because a build holds their lock).
+
+    Refuses (CacheError) a folder that holds anything dyncodegen did not make, naming a few of them."""
+    root = cache_root()
+    if not root.is_dir():
+        return 0, 0
+    items = sorted(root.iterdir())
+    foreign = [p.name for p in items if _owned(p) is None]
+    if foreign:
+        shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
+        raise CacheError(f"refusing to clear {root}: it holds {len(foreign)} entr{'y' if len(foreign) == 1 else 'ies'} "
+                         f"that dyncodegen did not make ({shown}); remove them yourself, or point DYNCODEGEN_CACHE "
+                         "at a folder of its own")
+    stems = sorted({_stem(p) for p in items if _owned(p) in ("entry", "lock", "tmp")})
+    removed = busy = 0
+    for stem in stems:
+        fd = _open_lock(root / f"{stem}.lock", blocking=False)
+        if fd is None:
+            busy += 1
+            continue
+        try:
+            had = (root / stem).is_dir()
+            for p in [root / stem, *root.glob(f".{stem}.tmp-*")]:
+                if p.is_dir() and _owned(p) is not None:
+                    shutil.rmtree(p, ignore_errors=True)
+            (root / f"{stem}.lock").unlink(missing_ok=True)
+            removed += had
+        finally:
+            _close_lock(fd)
+    return removed, busy
+
+
+# -- entries ---------------------------------------------------------------------------------------
+def _sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def entry_problem(final: Path, name: str, mod: str) -> str | None:
+    """Why the cache entry ``final`` cannot be used, or None when it is whole."""
+    try:
+        info = json.loads((final / "build.json").read_text())
+    except FileNotFoundError:
+        return "build.json is missing"
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        return f"build.json is unreadable ({type(exc).__name__})"
+    if not isinstance(info, dict) or info.get("module") != mod or not isinstance(info.get("files"), dict):
+        return "build.json does not describe this build"
+    for rel, rec in sorted(info["files"].items()):
+        path = final / rel
+        if not isinstance(rec, dict) or "/" in rel.replace("src/", "", 1) or ".." in rel:
+            return "build.json does not describe this build"
+        try:
+            size = path.stat().st_size
+        except OSError:
+            return f"{rel} is missing"
+        if size != rec.get("size"):
+            return f"{rel} has {size} bytes, {rec.get('size')} recorded"
+        if _sha256_file(path) != rec.get("sha256"):
+            return f"{rel} does not match its recorded SHA-256"
+    if not any(rel.startswith(mod) for rel in info["files"]) or f"src/{name}.json" not in info["files"]:
+        return "build.json does not record the library and the description"
+    return None
+
+
+def _record(final: Path, rels: list[str]) -> dict[str, dict[str, Any]]:
+    return {rel: {"size": (final / rel).stat().st_size, "sha256": _sha256_file(final / rel)} for rel in rels}
+
+
+def build(recipe: Recipe, flags: tuple[str, ...] = FLAGS, log: Callable[[str], None] | None = None,
+          rebuild: bool = False) -> BuildResult:
+    """Build (or reuse) the compiled extension of a recipe. A broken cache entry is rebuilt, and said
+    so (through ``log``, or a RuntimeWarning); ``rebuild`` replaces the entry whatever its state."""
     say = log or (lambda _msg: None)
     key, facts = build_key(recipe, flags)
-    root = cache_root()
-    root.mkdir(parents=True, exist_ok=True)
-    final = root / f"{recipe.name}-{key[:20]}"
+    root = prepare_root()
+    stem = f"{recipe.name}-{key[:20]}"
+    final = root / stem
     mod = module_name(recipe, key)
-    if (final / "build.json").is_file():
+    if not rebuild and final.is_dir() and entry_problem(final, recipe.name, mod) is None:
         return _result(recipe, key, final, mod, True)
-    with open(root / f"{recipe.name}-{key[:20]}.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        if (final / "build.json").is_file():  # another process finished it meanwhile
+    fd = _open_lock(root / f"{stem}.lock", blocking=True)
+    assert fd is not None
+    try:
+        problem = entry_problem(final, recipe.name, mod) if final.is_dir() else None
+        if final.is_dir() and problem is None and not rebuild:  # another process finished it meanwhile
             return _result(recipe, key, final, mod, True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{recipe.name}-", dir=root))
+        if final.is_dir():
+            why = problem or "a rebuild was asked for"
+            _tell(log, f"cache entry {final} is broken ({why}); rebuilding it" if problem
+                  else f"rebuilding cache entry {final} ({why})", warn=problem is not None)
+            shutil.rmtree(final)
+        _remove_stale_tmp(root, own_stem=stem)
+        tmp = root / f".{stem}.tmp-{secrets.token_hex(4)}"
+        try:
+            tmp.mkdir()
+            (tmp / ENTRY_MARK).write_text(f"dyncodegen build folder for {stem}\n")
+        except OSError as exc:
+            raise _cache_error(root, exc) from None
         try:
             gen_s, comp_s = _build_into(recipe, tmp, mod, flags, facts, say)
-            if final.exists():
-                shutil.rmtree(final)
+            if not tmp.is_dir():
+                raise BuildError(f"the build folder {tmp} was removed during the build (by `dyncodegen cache clear`?)")
             os.rename(tmp, final)
         finally:
             if tmp.exists():
                 shutil.rmtree(tmp, ignore_errors=True)
+    finally:
+        _close_lock(fd)
     res = _result(recipe, key, final, mod, False)
     res.generate_seconds, res.compile_seconds = gen_s, comp_s
     return res
+
+
+def _tell(log: Callable[[str], None] | None, msg: str, warn: bool) -> None:
+    """Say something that matters: through ``log`` when given, else as a RuntimeWarning."""
+    if log is not None:
+        log(msg)
+    elif warn:
+        warnings.warn(f"dyncodegen: {msg}", RuntimeWarning, stacklevel=3)
 
 
 def _result(recipe: Recipe, key: str, final: Path, mod: str, hit: bool) -> BuildResult:
@@ -163,27 +391,29 @@ def _build_into(recipe: Recipe, tmp: Path, mod: str, flags: tuple[str, ...], fac
     say(f"generating C for {recipe.name} ...")
     gen = generate(recipe)
     src = tmp / "src"
-    gen.write(src)
+    gen.write(src, "the build folder")
     say(f"  {len(gen.files)} files, {sum(len(t) for t in gen.files.values()) / 1024:.0f} KiB "
         f"in {gen.seconds:.2f} s; compiling ...")
     t0 = time.perf_counter()
     objects = compile_sources(sorted(src.glob("*.c")), tmp / "obj", flags)
-    _cffi_compile(gen.description, src, objects, tmp, mod, flags)
+    library = _compile_extension(gen.description, src, objects, tmp, mod, flags)
     comp = time.perf_counter() - t0
     say(f"  compiled in {comp:.2f} s")
-    (tmp / "build.json").write_text(json.dumps({**facts, "generate_seconds": gen.seconds,
-                                                "compile_seconds": comp, "module": mod}, indent=1))
+    files = _record(tmp, [library.name, f"src/{recipe.name}.json"])
+    (tmp / "build.json").write_text(json.dumps({**facts, "generate_seconds": gen.seconds, "compile_seconds": comp,
+                                                "module": mod, "files": files}, indent=1))
     return gen.seconds, comp
 
 
-def compile_sources(sources: list[Path], out: Path, flags: tuple[str, ...]) -> list[Path]:
+def compile_sources(sources: list[Path], out: Path, flags: tuple[str, ...],
+                    include: tuple[Path, ...] = ()) -> list[Path]:
     """Compile each C file to an object, two at a time; compiler errors are shown verbatim."""
     cc, _ = compiler()
     out.mkdir(parents=True, exist_ok=True)
 
     def one(src: Path) -> Path:
         obj = out / (src.stem + ".o")
-        cmd = [cc, *flags, "-Wall", "-Wextra", "-c", str(src), "-o", str(obj)]
+        cmd = [cc, *flags, "-Wall", "-Wextra", *[f"-I{p}" for p in include], "-c", str(src), "-o", str(obj)]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             raise BuildError(f"compiling {src.name} failed:\n$ {' '.join(cmd)}\n{proc.stderr.strip()}")
@@ -193,59 +423,56 @@ def compile_sources(sources: list[Path], out: Path, flags: tuple[str, ...]) -> l
         return list(pool.map(one, sources))
 
 
-def _cffi_compile(desc: dict[str, Any], src: Path, objects: list[Path], tmp: Path, mod: str,
-                  flags: tuple[str, ...]) -> None:
+def _link_flags() -> list[str]:
+    """How this platform links a Python extension module."""
+    if sys.platform == "darwin":
+        return ["-bundle", "-undefined", "dynamic_lookup"]
+    return ["-shared"]
+
+
+def _compile_extension(desc: dict[str, Any], src: Path, objects: list[Path], tmp: Path, mod: str,
+                       flags: tuple[str, ...]) -> Path:
+    """The cffi extension: its C written by cffi, compiled and linked here with the model's objects."""
     import cffi
+    from cffi import recompiler
 
     from .codegen import cdef
 
     ffi = cffi.FFI()
     ffi.cdef(cdef(desc))
-    ffi.set_source(mod, f'#include "{desc["name"]}.h"', include_dirs=[str(src)],
-                   extra_objects=[str(o) for o in objects], extra_compile_args=list(flags), libraries=["m"])
-    log = tmp / "cffi.log"
-    try:
-        with open(log, "w") as fh:
-            fd_out, fd_err = os.dup(1), os.dup(2)
-            os.dup2(fh.fileno(), 1)
-            os.dup2(fh.fileno(), 2)
-            try:
-                built = ffi.compile(tmpdir=str(tmp / "cffi"), verbose=False)
-            finally:
-                os.dup2(fd_out, 1)
-                os.dup2(fd_err, 2)
-                os.close(fd_out)
-                os.close(fd_err)
-    except Exception as exc:  # cffi wraps compiler failures in several exception types
-        raise BuildError(f"building the cffi extension {mod} failed: {exc}\n{log.read_text().strip()}") from None
-    shutil.move(built, tmp / Path(built).name)
+    glue = tmp / "cffi" / f"{mod}.c"
+    glue.parent.mkdir(parents=True, exist_ok=True)
+    recompiler.make_c_source(ffi, mod, f'#include "{desc["name"]}.h"', str(glue), verbose=False)
+    cc, _ = compiler()
+    include = Path(sysconfig.get_paths()["include"])
+    obj = tmp / "cffi" / f"{mod}.o"
+    cmd = [cc, *flags, f"-I{src}", f"-I{include}", "-c", str(glue), "-o", str(obj)]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise BuildError(f"building the cffi extension {mod} failed:\n$ {' '.join(cmd)}\n{proc.stderr.strip()}")
+    library = tmp / (mod + importlib.machinery.EXTENSION_SUFFIXES[0])
+    cmd = [cc, *_link_flags(), str(obj), *[str(o) for o in objects], "-lm", "-o", str(library)]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise BuildError(f"linking the cffi extension {mod} failed:\n$ {' '.join(cmd)}\n{proc.stderr.strip()}")
+    return library
 
 
 def load_module(res: BuildResult) -> ModuleType:
-    """Import the built extension (once per process)."""
-    if res.module_name in _loaded:
-        return _loaded[res.module_name]
-    so = [p for p in res.directory.iterdir() if p.name.startswith(res.module_name) and p.suffix in (".so", ".pyd")]
-    if not so:
-        raise BuildError(f"cache entry {res.directory} has no compiled extension; run `dyncodegen cache clear`")
-    spec = importlib.util.spec_from_file_location(res.module_name, so[0])
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    _loaded[res.module_name] = module
-    return module
-
-
-def clear_cache() -> int:
-    """Remove every cached build; returns how many entries were removed."""
-    root = cache_root()
-    if not root.is_dir():
-        return 0
-    n = 0
-    for p in root.iterdir():
-        if p.is_dir():
-            shutil.rmtree(p, ignore_errors=True)
-            n += 1
-        elif p.suffix == ".lock":
-            p.unlink(missing_ok=True)
-    return n
+    """Import the built extension (once per process). CacheError when it does not import."""
+    with _loaded_lock:
+        if res.module_name in _loaded:
+            return _loaded[res.module_name]
+        so = [p for p in res.directory.iterdir() if p.name.startswith(res.module_name)
+              and p.name.endswith(tuple(importlib.machinery.EXTENSION_SUFFIXES))]
+        if not so:
+            raise CacheError(f"cache entry {res.directory} has no compiled extension")
+        try:
+            spec = importlib.util.spec_from_file_location(res.module_name, so[0])
+            assert spec is not None and spec.loader is not None
+            module = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(module)
+        except (ImportError, OSError) as exc:
+            raise CacheError(f"cache entry {res.directory}: the library does not load ({exc})") from None
+        _loaded[res.module_name] = module
+        return module

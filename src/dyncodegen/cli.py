@@ -6,9 +6,13 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from . import __version__
-from .errors import DyncodegenError
+from .errors import BuildError, DyncodegenError
+
+if TYPE_CHECKING:
+    from .outputs import WriteReport
 
 
 def _versions() -> str:
@@ -39,36 +43,51 @@ def _list(_args: argparse.Namespace) -> int:
     return 0
 
 
+def _out_dir(args: argparse.Namespace, name: str) -> Path:
+    """The folder --out names (checked, created), by default generated/<name> in the checkout."""
+    from .outputs import ensure_dir
+    from .recipe import REPO
+
+    return ensure_dir(Path(args.out) if args.out else REPO / "generated" / name, "--out")
+
+
+def _report_write(report: WriteReport) -> str:
+    """What write_model removed or kept, for the summary line."""
+    removed, kept = report.removed, report.kept
+    parts = [f"removed {len(removed)} stale file{'s' * (len(removed) != 1)} of this model"] if removed else []
+    if kept:
+        names = ", ".join(p.name for p in kept)
+        parts.append(f"kept {len(kept)} stale file{'s' * (len(kept) != 1)} changed since ({names})")
+    return ("; " + "; ".join(parts)) if parts else ""
+
+
 def _generate(args: argparse.Namespace) -> int:
     from .codegen import generate
-    from .recipe import REPO, load_recipe
+    from .outputs import write_model
+    from .recipe import load_recipe
 
     recipe = load_recipe(args.variant)
-    out = Path(args.out) if args.out else REPO / "generated" / recipe.name
+    out = _out_dir(args, recipe.name)
     gen = generate(recipe)
-    paths = gen.write(out)
-    print(f"{recipe.name}: {len(paths)} files in {out} ({sum(len(t) for t in gen.files.values()) / 1024:.0f} KiB, "
-          f"{gen.seconds:.2f} s)")
+    report = write_model(out, recipe.name, gen.files)
+    print(f"{recipe.name}: {len(report.written)} files in {out} ({sum(len(t) for t in gen.files.values()) / 1024:.0f} "
+          f"KiB, {gen.seconds:.2f} s){_report_write(report)}")
     return 0
 
 
 def _build(args: argparse.Namespace) -> int:
-    import shutil
-
     from .build import build
-    from .recipe import REPO, load_recipe
+    from .outputs import write_model
+    from .recipe import load_recipe
 
     recipe = load_recipe(args.variant)
+    out = _out_dir(args, recipe.name)
     res = build(recipe, log=print)
-    out = Path(args.out) if args.out else REPO / "generated" / recipe.name
-    out.mkdir(parents=True, exist_ok=True)
-    for src in sorted(res.sources.iterdir()):
-        dst = out / src.name
-        if not dst.exists() or dst.read_bytes() != src.read_bytes():
-            shutil.copyfile(src, dst)
+    files = {p.name: p.read_text() for p in sorted(res.sources.iterdir()) if p.is_file()}
+    report = write_model(out, recipe.name, files)
     state = ("cache hit" if res.cache_hit
              else f"built (generate {res.generate_seconds:.2f} s, compile {res.compile_seconds:.2f} s)")
-    print(f"{recipe.name}: {state}; C in {out}; library in {res.directory}")
+    print(f"{recipe.name}: {state}; C in {out}; library in {res.directory}{_report_write(report)}")
     return 0
 
 
@@ -79,17 +98,34 @@ def _opcount(args: argparse.Namespace) -> int:
     names = args.recipes or recipe_names()
     for n in names:
         load_recipe(n)  # a clear error for an unknown name before the long part
+    if args.plot:
+        from .extras import require
+
+        require("opcount --plot", "matplotlib")
+    out = _out_file(args.out) if args.out else None
     if args.timings:
         text = report.timings(names, plot=args.plot)
     else:  # JSON carries the scaling study's ns per state too (it builds those variants)
         text = report.render(report.collect(names, measure=args.format == "json"), args.format)
-    if args.out:
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text(text)
-        print(f"wrote {args.out}")
+    if out is not None:
+        from .outputs import write_text
+
+        print(f"wrote {write_text(out, text, '--out')}")
     else:
         print(text, end="")
     return 0
+
+
+def _out_file(text: str) -> Path:
+    """A file --out names: its folder created, refused early when it is a folder itself."""
+    from .errors import OutputError
+    from .outputs import ensure_dir
+
+    out = Path(text)
+    if out.is_dir():
+        raise OutputError(f"--out: {out} is a folder; give a file name")
+    ensure_dir(out.parent, "--out")
+    return out
 
 
 def _floats(text: str | None, name: str, n: int) -> list[float] | None:
@@ -112,6 +148,7 @@ def _simulate(args: argparse.Namespace) -> int:
 
     from .runtime import load
 
+    out = _out_file(args.out)
     m = load(args.variant)
     q0 = _floats(args.q0, "q0", m.ni) or list(m.home)
     dq0 = _floats(args.dq0, "dq0", m.ni) or [0.0] * m.ni
@@ -137,12 +174,14 @@ def _simulate(args: argparse.Namespace) -> int:
     wall = time.perf_counter() - t0
     if tty:
         print(file=sys.stderr)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     extra = {k: v for k, v in (("f_cut", res.f_cut), ("lag_passes", res.lag_passes),
                                ("lag_change", res.lag_change)) if v is not None}
-    np.savez(out, t=res.t, q=res.q, dq=res.dq, closure_error=res.closure_error, coordinates=np.array(m.coordinates),
-             method=args.method, options=json.dumps(res.options), **extra)
+    from .outputs import write_with
+
+    # written to exactly the path given (np.savez would add .npz to a name without it)
+    write_with(out, lambda fh: np.savez(fh, t=res.t, q=res.q, dq=res.dq, closure_error=res.closure_error,
+                                        coordinates=np.array(m.coordinates), method=args.method,
+                                        options=json.dumps(res.options), **extra), "--out")
     n = len(res.t)
     def show(v: object) -> str:
         return f"({', '.join(f'{x:.6g}' for x in v)})" if isinstance(v, tuple) else str(v)
@@ -159,7 +198,9 @@ def _cache(args: argparse.Namespace) -> int:
     from .build import cache_root, clear_cache
 
     if args.action == "clear":
-        print(f"removed {clear_cache()} cached builds from {cache_root()}")
+        removed, busy = clear_cache()
+        kept = f"; kept {busy} that a running build holds" if busy else ""
+        print(f"removed {removed} cached builds from {cache_root()}{kept}")
     else:
         print(cache_root())
     return 0
@@ -167,11 +208,14 @@ def _cache(args: argparse.Namespace) -> int:
 
 def _bench(args: argparse.Namespace) -> int:
     from .bench import run, summary
+    from .extras import require
     from .recipe import recipe_names
 
     if args.variant == "all":
+        require("bench all", "pinocchio")
         return summary(recipe_names(), n_batch=min(args.n, 2000), repeats=args.repeats)
     if args.variant == "simulate":
+        require("bench simulate", "mujoco", "pinocchio")
         from .simbench import run as sim_run
 
         sim_run(repeats=args.repeats)
@@ -185,6 +229,7 @@ def parser() -> argparse.ArgumentParser:
                                 "dynamics of parallel manipulators.")
     p.add_argument("--version", action="store_true", help="print the versions of dyncodegen, its dependencies "
                    "and the C compiler")
+    p.add_argument("--debug", action="store_true", help="show the Python traceback of an error")
     sub = p.add_subparsers(dest="command", required=True)
     s = sub.add_parser("list", help="list the recipes in gen/")
     s.set_defaults(func=_list)
@@ -244,30 +289,53 @@ def parser() -> argparse.ArgumentParser:
 
 
 def _delegate(command: str, rest: list[str]) -> int:
-    """``verify`` and ``lag-study`` parse their own arguments; errors are reported the same way."""
+    """``verify`` and ``lag-study`` parse their own arguments."""
     from . import lagstudy, verify
 
-    try:
-        return int((verify.main if command == "verify" else lagstudy.main)(rest) or 0)
-    except (DyncodegenError, ValueError, FileNotFoundError) as exc:
-        print(f"dyncodegen {command}: error: {exc}", file=sys.stderr)
-        return 1
+    return int((verify.main if command == "verify" else lagstudy.main)(rest) or 0)
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point: one-line reason and exit code 1 on a dyncodegen error."""
-    argv = sys.argv[1:] if argv is None else argv
+    """Entry point: one line of reason and exit code 1 on an error (with ``--debug``, the traceback
+    instead); 130 on Ctrl-C; argparse's usage errors exit 2."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    argv = [a for a in argv if a != "--debug"]
     if argv[:1] == ["--version"]:
         print(_versions())
         return 0
-    if argv[:1] in (["verify"], ["lag-study"]):  # own parsers: the experiment modules
-        return _delegate(argv[0], argv[1:])
-    args = parser().parse_args(argv)
+    command = argv[0] if argv and not argv[0].startswith("-") else "dyncodegen"
     try:
+        if argv[:1] in (["verify"], ["lag-study"]):  # own parsers: the experiment modules
+            return _delegate(argv[0], argv[1:])
+        args = parser().parse_args(argv)
         return int(args.func(args) or 0)
-    except (DyncodegenError, ValueError, FileNotFoundError) as exc:
-        # One line of reason; a build error keeps the compiler's own output below it.
-        print(f"dyncodegen {args.command}: error: {exc}", file=sys.stderr)
+    except KeyboardInterrupt:
+        if debug:
+            raise
+        print(f"dyncodegen {command}: interrupted", file=sys.stderr)
+        return 130
+    except BuildError as exc:  # one line of reason; the compiler's own output stays below it
+        if debug:
+            raise
+        print(f"dyncodegen {command}: error: {exc}", file=sys.stderr)
+        return 1
+    except (DyncodegenError, ValueError, OSError, OverflowError, MemoryError, RecursionError) as exc:
+        if debug:
+            raise
+        text = exc.strerror + (f": {exc.filename}" if exc.filename else "") if (
+            isinstance(exc, OSError) and not isinstance(exc, DyncodegenError) and exc.strerror) else str(exc)
+        print(f"dyncodegen {command}: error: {_one_line(text) or type(exc).__name__}", file=sys.stderr)
+        return 1
+    except Exception as exc:  # a bug of ours: still one line, with the way to the traceback
+        if debug:
+            raise
+        print(f"dyncodegen {command}: internal error: {type(exc).__name__}: {_one_line(str(exc))} (run with "
+              "--debug for the traceback, and please report it)", file=sys.stderr)
         return 1
 
 

@@ -22,6 +22,7 @@ import jinja2
 from . import __version__
 from .emit import statements
 from .model import FunctionSpec, SymbolicModel, build_model
+from .outputs import manifest, manifest_name, write_model
 from .recipe import Recipe
 
 API_VERSION = 1
@@ -47,6 +48,39 @@ OPTIONAL_INPUTS = {"f_ext": "zero"}
 OPTIONAL_OUTPUTS = {"f_cut", "residual"}
 
 
+def c_comment(text: object) -> str:
+    """User text (a description, a path) made safe inside a C block comment, on one line.
+
+    Printable ASCII stays as it is, except that ``*/`` and ``/*`` are broken up (no comment can end
+    or nest) and so is ``??`` (no trigraph). Every other character (newlines, control characters,
+    non-ASCII, and the backslash, which could splice lines) becomes an escape such as ``\\x0a``,
+    ``\\x5c`` or ``\\u20ac``, so the text can neither end the comment nor add a line of code. The
+    JSON description next to the C keeps the text as it was."""
+    out = []
+    for ch in str(text):
+        code = ord(ch)
+        if 0x20 <= code < 0x7F and ch != "\\":
+            out.append(ch)
+        elif code < 0x100:
+            out.append(f"\\x{code:02x}")
+        elif code < 0x10000:
+            out.append(f"\\u{code:04x}")
+        else:
+            out.append(f"\\U{code:08x}")
+    s = "".join(out)
+    while "*/" in s or "/*" in s or "??" in s:
+        s = s.replace("*/", "*\\/").replace("/*", "/\\*").replace("??", "?\\?")
+    return s
+
+
+def _environment(**options: Any) -> jinja2.Environment:
+    """The templates' jinja2 environment, with the ``c_comment`` filter for user text."""
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(template_dir())), undefined=jinja2.StrictUndefined,
+                             **options)
+    env.filters["c_comment"] = c_comment
+    return env
+
+
 def template_dir() -> Path:
     """The repository's templates/ folder (the package is installed in editable mode)."""
     root = Path(__file__).resolve().parents[2] / "templates"
@@ -64,19 +98,10 @@ class Generated:
     description: dict[str, Any]
     seconds: float
 
-    def write(self, out: Path) -> list[Path]:
-        """Write every file into ``out`` (created), only where the content changed."""
-        out.mkdir(parents=True, exist_ok=True)
-        written = []
-        for fname, text in sorted(self.files.items()):
-            path = out / fname
-            if not path.exists() or path.read_text() != text:
-                path.write_text(text)
-            written.append(path)
-        for stale in out.iterdir():
-            if stale.is_file() and stale.name not in self.files:
-                stale.unlink()
-        return written
+    def write(self, out: Path, what: str = "--out") -> list[Path]:
+        """Write every file into ``out`` (created), only where the content changed; removes only the
+        files this model's previous generation there made (``dyncodegen.outputs``)."""
+        return write_model(out, self.name, self.files, what).written
 
 
 def _function_entry(prefix: str, spec: FunctionSpec) -> dict[str, Any]:
@@ -187,7 +212,7 @@ def describe(recipe: Recipe, sm: SymbolicModel) -> dict[str, Any]:
         "api_version": API_VERSION, "recipe_file": recipe.display_path, "description": recipe.description,
         "mechanism": recipe.mechanism, "elastic": recipe.elastic, "methods": sm.methods,
         "coordinates": mech.coordinates, "independent": list(mech.independent), "actuated": mech.actuated,
-        "elastic_coordinates": mech.elastic, "home": list(mech.home),
+        "elastic_coordinates": mech.elastic, "angles": mech.angles, "home": list(mech.home),
         "workspace": [list(r) for r in mech.workspace], "loads": list(mech.loads),
         "nq": sm.tree.nq, "ni": len(mech.independent), "nu": len(mech.actuated), "nf": mech.n_ext,
         "ne": len(mech.elastic), "ncut": len(mech.chains) * mech.dim, "dim": mech.dim,
@@ -216,8 +241,7 @@ def _load_doc(mech: Any) -> str:
 
 def render(desc: dict[str, Any]) -> dict[str, str]:
     """All files of a model from its description."""
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(template_dir())), keep_trailing_newline=True,
-                             undefined=jinja2.StrictUndefined, autoescape=False)
+    env = _environment(keep_trailing_newline=True, autoescape=False)
     name = desc["name"]
     files = {
         f"{name}.h": env.get_template("header.h.j2").render(**desc),
@@ -239,13 +263,13 @@ def render(desc: dict[str, Any]) -> dict[str, str]:
     slim["functions"] = [{k: v for k, v in f.items() if k not in ("statements", "kernels")}
                          for f in desc["functions"]]
     files[f"{name}.json"] = json.dumps(slim, indent=1, sort_keys=True) + "\n"
+    files[manifest_name(name)] = manifest(name, files)
     return files
 
 
 def cdef(desc: dict[str, Any]) -> str:
     """The declarations cffi needs, from the same description."""
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(template_dir())), undefined=jinja2.StrictUndefined)
-    return env.get_template("cdef.h.j2").render(**desc)
+    return _environment().get_template("cdef.h.j2").render(**desc)
 
 
 def generate(recipe: Recipe) -> Generated:

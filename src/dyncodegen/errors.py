@@ -41,3 +41,11 @@ class SimulationError(StatusError):
         super().__init__("simulate", status, message)
         self.step, self.time, self.partial = step, time, partial
         self.index = step
+
+
+class OutputError(DyncodegenError, OSError):
+    """An output path cannot be written, or writing would overwrite or remove what the tool did not make."""
+
+
+class CacheError(BuildError):
+    """The build cache cannot be used as asked, or one of its entries is broken."""

@@ -162,17 +162,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--out", help="markdown file (a .json with the numbers is written next to it)")
     p.add_argument("--case", choices=sorted(CASES), action="append", help="default: both")
     args = p.parse_args(argv)
+    out = None
+    if args.out:  # checked before the long part
+        from .errors import OutputError
+        from .outputs import ensure_dir, write_text
+
+        out = Path(args.out)
+        if out.is_dir():
+            raise OutputError(f"--out: {out} is a folder; give a file name")
+        ensure_dir(out.parent, "--out")
     results = [measure(c) for c in (args.case or ["rigid", "elastic"])]
     text = markdown(results)
-    if args.out:
-        out = Path(args.out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(text)
+    if out is not None:
+        write_text(out, text, "--out")
         slim = [{k: v for k, v in r.items()} for r in results]
         for r in slim:
             r["spectral_radius"] = {dt: {k: v for k, v in s.items() if k not in ("t", "rho")}
                                     for dt, s in r["spectral_radius"].items()}
-        out.with_suffix(".json").write_text(json.dumps(slim, indent=1) + "\n")
+        write_text(out.with_suffix(".json"), json.dumps(slim, indent=1) + "\n", "--out")
         print(f"wrote {out}")
     else:
         print(text)

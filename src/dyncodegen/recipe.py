@@ -31,6 +31,7 @@ C_KEYWORDS = frozenset(
 KEYS_REQUIRED = ("name", "mechanism", "elastic", "methods", "parameters")
 KEYS_OPTIONAL = ("description",)
 IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+NAME_MAX = 64  # characters of a recipe name: it prefixes every C symbol and names cache folders
 
 
 def recipe_dir() -> Path:
@@ -67,8 +68,13 @@ class Recipe:
             return str(self.path)
 
     def mechanism_parts(self) -> Mechanism:
-        """The mechanism description built from the parameters."""
-        return BUILDERS[self.mechanism].build(self.parameters, self.elastic, self.name)
+        """The mechanism description built from the parameters; RecipeError when the values overflow."""
+        try:
+            return BUILDERS[self.mechanism].build(self.parameters, self.elastic, self.name)
+        except (OverflowError, ZeroDivisionError) as exc:
+            where = self.path if self.path is not None else "<recipe>"
+            raise RecipeError(where, "parameters", f"the {self.mechanism} cannot be built from these values "
+                              f"({exc}); give physical values in SI units") from None
 
     def canonical(self) -> dict[str, Any]:
         """Everything that determines the generated code, as plain data."""
@@ -85,15 +91,25 @@ class Recipe:
 def resolve(name_or_path: str | Path) -> Path:
     """A recipe's path from its name in gen/ or a path to a TOML file."""
     p = Path(name_or_path)
-    if p.suffix == ".toml" or p.exists():
-        if not p.is_file():
-            raise RecipeError(p, None, "no such recipe file")
-        return p
-    cand = recipe_dir() / f"{name_or_path}.toml"
-    if not cand.is_file():
+    try:
+        if p.suffix == ".toml" or p.exists():
+            if not p.is_file():
+                raise RecipeError(p, None, "no such recipe file")
+            return p
+        cand = recipe_dir() / f"{name_or_path}.toml"
+        found = cand.is_file()
+    except OSError as exc:  # e.g. a name too long for the file system
+        raise RecipeError(_short(name_or_path), None, f"not a usable recipe name or path: {exc.strerror}") from None
+    if not found:
         known = ", ".join(recipe_names()) or "none"
-        raise RecipeError(name_or_path, None, f"no recipe of that name in {recipe_dir()} (known: {known})")
+        raise RecipeError(_short(name_or_path), None, f"no recipe of that name in {recipe_dir()} (known: {known})")
     return cand
+
+
+def _short(text: object, limit: int = 80) -> str:
+    """User text shortened for an error message."""
+    s = str(text)
+    return s if len(s) <= limit else f"{s[:limit - 20]}...({len(s)} characters)"
 
 
 def load_recipe(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None) -> Recipe:
@@ -103,6 +119,10 @@ def load_recipe(name_or_path: str | Path, overrides: Mapping[str, Any] | None = 
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise RecipeError(path, None, f"not valid TOML: {exc}") from None
+    except RecursionError:
+        raise RecipeError(path, None, "not a usable recipe: its TOML is nested too deeply") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise RecipeError(path, None, f"cannot be read: {getattr(exc, 'strerror', None) or exc}") from None
     return parse(data, path, overrides)
 
 
@@ -117,11 +137,15 @@ def parse(data: Mapping[str, Any], path: Path | None, overrides: Mapping[str, An
             raise RecipeError(where, key, "missing")
     name = data["name"]
     if not isinstance(name, str) or not IDENT.match(name) or name in C_KEYWORDS:
-        raise RecipeError(where, "name", f"{name!r} is not a valid C identifier (letters, digits, _; "
+        raise RecipeError(where, "name", f"{_short(repr(name))} is not a valid C identifier (letters, digits, _; "
                                          "starts with a letter; not a C keyword)")
+    if len(name) > NAME_MAX:
+        raise RecipeError(where, "name", f"has {len(name)} characters; at most {NAME_MAX} (it prefixes every C "
+                                         "symbol and names the cache folders)")
     kind = data["mechanism"]
-    if kind not in BUILDERS:
-        raise RecipeError(where, "mechanism", f"unknown mechanism {kind!r} (known: {', '.join(sorted(BUILDERS))})")
+    if not isinstance(kind, str) or kind not in BUILDERS:
+        raise RecipeError(where, "mechanism", f"unknown mechanism {_short(repr(kind))} "
+                                              f"(known: {', '.join(sorted(BUILDERS))})")
     elastic = data["elastic"]
     if not isinstance(elastic, bool):
         raise RecipeError(where, "elastic", f"must be true or false, got {elastic!r}")
@@ -140,7 +164,7 @@ def _methods(where: object, value: Any) -> list[str]:
     if not isinstance(value, list) or not value:
         raise RecipeError(where, "methods", f"must be a non-empty list of method names ({', '.join(METHODS)})")
     for m in value:
-        if m not in METHODS:
+        if not isinstance(m, str) or m not in METHODS:
             raise RecipeError(where, "methods", f"unknown method {m!r} (known: {', '.join(METHODS)})")
     if len(set(value)) != len(value):
         raise RecipeError(where, "methods", "a method is listed twice")

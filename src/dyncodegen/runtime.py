@@ -3,13 +3,19 @@
 Arguments are converted to contiguous float64 arrays and their shapes checked here, so C
 never reads or writes past a buffer; finiteness, conditioning and closure are checked in C
 and reported through its status codes, which become Python exceptions naming the argument
-or the reason.
+or the reason. The sizes of the JSON description are checked against the library's own
+(``<name>_dimensions()``) before any buffer is allocated from them.
+
+Threads: cffi releases the GIL during a C call, so calls from several threads run at once.
+Every thread gets its own work array (``threading.local``), which is what the C needs to be
+reentrant; a ``Mechanism`` can be shared between threads freely.
 """
 
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping
+import threading
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +23,7 @@ import numpy as np
 
 from . import build as _build
 from . import simulation as _sim
-from .errors import AssemblyError, StatusError
+from .errors import AssemblyError, CacheError, StatusError
 from .recipe import Recipe, load_recipe
 from .simulation import SimulationResult
 
@@ -27,21 +33,48 @@ __all__ = ["Mechanism", "SimulationResult", "load"]
 
 
 def load(name: str | Path, params: Mapping[str, Any] | None = None, log: Any = None) -> "Mechanism":
-    """Load a recipe (name in gen/ or path), build or reuse its library, return a Mechanism."""
+    """Load a recipe (name in gen/ or path), build or reuse its library, return a Mechanism.
+
+    A cache entry that fails to load or whose sizes disagree with its library is rebuilt once, and
+    said so (through ``log``, or a RuntimeWarning)."""
     recipe = load_recipe(name, params)
     res = _build.build(recipe, log=log)
-    return Mechanism(recipe, res)
+    try:
+        return Mechanism(recipe, res)
+    except CacheError as exc:
+        _build._tell(log, f"{exc}: the entry is broken; rebuilding it", warn=True)
+        return Mechanism(recipe, _build.build(recipe, log=log, rebuild=True))
+
+
+class _Work(threading.local):
+    """One work array per thread (and its cffi pointer), made on the thread's first call."""
+
+    def __init__(self, ffi: Any, size: int) -> None:
+        self.array = np.zeros(size)
+        self.ptr = ffi.from_buffer("double[]", self.array)
+
+
+def _not_numbers(x: Any, name: str) -> ValueError:
+    return ValueError(f"{name}: expected numbers, got {type(x).__name__} {str(x)[:60]!r}")
 
 
 def _vec(x: Any, n: int, name: str) -> np.ndarray:
-    a = np.ascontiguousarray(x, dtype=np.float64)
+    """``x`` as a contiguous float64 vector of length n, or ValueError naming the argument (on the hot
+    path: the conversion is inline)."""
+    try:
+        a = np.ascontiguousarray(x, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise _not_numbers(x, name) from None
     if a.shape != (n,):
         raise ValueError(f"{name}: expected a vector of length {n}, got shape {a.shape}")
     return a
 
 
 def _mat(x: Any, n: int, name: str, rows: int | None = None) -> np.ndarray:
-    a = np.ascontiguousarray(x, dtype=np.float64)
+    try:
+        a = np.ascontiguousarray(x, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise _not_numbers(x, name) from None
     if a.ndim != 2 or a.shape[1] != n or (rows is not None and a.shape[0] != rows):
         want = f"({rows if rows is not None else 'N'}, {n})"
         raise ValueError(f"{name}: expected an array of shape {want}, got shape {a.shape}")
@@ -54,9 +87,9 @@ class Mechanism:
     def __init__(self, recipe: Recipe, res: _build.BuildResult) -> None:
         self.recipe = recipe
         self.build_info = res
-        self.description: dict[str, Any] = json.loads((res.sources / f"{recipe.name}.json").read_text())
         mod = _build.load_module(res)
         self._ffi, self._lib = mod.ffi, mod.lib
+        self.description: dict[str, Any] = _description(res, recipe.name, mod.ffi, mod.lib)
         d = self.description
         self.name: str = recipe.name
         self.coordinates: list[str] = d["coordinates"]
@@ -70,16 +103,21 @@ class Mechanism:
         self.params: dict[str, float] = dict(recipe.parameters)
         self.nq, self.ni, self.nu, self.nf, self.ne = d["nq"], d["ni"], d["nu"], d["nf"], d["ne"]
         self.ncut = d["ncut"]
-        self._work = np.zeros(d["work_size"])
-        self._pw = self._ffi.from_buffer("double[]", self._work)
+        self._tls = _Work(self._ffi, d["work_size"])
         self._fn = {f["name"]: getattr(self._lib, f"{self.name}_{f['name']}") for f in d["functions"]}
         self._fn.update({f["name"] + "_batch": getattr(self._lib, f"{self.name}_{f['name']}_batch")
                          for f in d["functions"]})
         self._symbolic: Any = None
+        self._symbolic_lock = threading.Lock()
         # status codes by name, from the generated description (the C's own macros)
         self.status: dict[str, int] = {st["name"]: st["code"] for st in d["statuses"]}
         # methods whose C forward takes exactly (q, dq, tau, f_ext): the fast path of forward()
         self._direct = {m: self._fn[f"forward_{m}"] for m in self.methods if m != "scdd_lagged"}
+
+    @property
+    def _pw(self) -> Any:
+        """This thread's work array, as the C's ``work`` argument."""
+        return self._tls.ptr
 
     def __repr__(self) -> str:
         return f"<Mechanism {self.name}: {self.nq} tree coordinates, methods {', '.join(self.methods)}>"
@@ -106,17 +144,22 @@ class Mechanism:
         return f"forward_{method}"
 
     def to_pinocchio(self) -> Any:
-        """The same mechanism as a Pinocchio model with its closure constraints (needs ``pin``)."""
+        """The same mechanism as a Pinocchio model with its closure constraints (needs ``pin``: the
+        ``[peers]`` extra)."""
+        from .extras import require
+
+        require("to_pinocchio", "pinocchio")
         from .pinocchio_export import export
 
         return export(self.recipe.mechanism_parts())
 
     def symbolic(self) -> Any:
         """The CasADi model (built on first use), for ``backend='casadi'``."""
-        if self._symbolic is None:
-            from .model import build_model
+        with self._symbolic_lock:
+            if self._symbolic is None:
+                from .model import build_model
 
-            self._symbolic = build_model(self.recipe.mechanism_parts(), self.recipe.methods)
+                self._symbolic = build_model(self.recipe.mechanism_parts(), self.recipe.methods)
         return self._symbolic
 
     # -- API ------------------------------------------------------------------------------------
@@ -124,7 +167,7 @@ class Mechanism:
         """Tree coordinates and rates consistent with the closure, from the independent ones."""
         qi, dqi = _vec(q_ind, self.ni, "q_ind"), _vec(dq_ind, self.ni, "dq_ind")
         q, dq = np.empty(self.nq), np.empty(self.nq)
-        st = self._fn["assemble"](self._p(qi), self._p(dqi), self._p(q), self._p(dq), self._pw)
+        st = self._fn["assemble"](self._p(qi), self._p(dqi), self._p(q), self._p(dq), self._tls.ptr)
         if st:
             self._raise("assemble", st, {"q_ind": qi, "dq_ind": dqi})
         return q, dq
@@ -156,7 +199,7 @@ class Mechanism:
             st = direct(ffi.from_buffer("double[]", q), ffi.from_buffer("double[]", dq),
                         ffi.from_buffer("double[]", tau), ffi.NULL if fe is None else ffi.from_buffer("double[]", fe),
                         ffi.from_buffer("double[]", ddq), ffi.NULL if fc is None else ffi.from_buffer("double[]", fc),
-                        self._pw)
+                        self._tls.ptr)
             if st:
                 self._raise(f"forward_{method}", st, {"q": q, "dq": dq, "tau": tau, "f_ext": fe})
             return (ddq, fc) if return_forces else ddq
@@ -173,7 +216,7 @@ class Mechanism:
         ffi = self._ffi
         st = self._fn[fn](ffi.from_buffer("double[]", q), ffi.from_buffer("double[]", dq),
                           ffi.from_buffer("double[]", tau), self._p(fe), *[self._p(x) for x in extra],
-                          ffi.from_buffer("double[]", ddq), self._p(fc), self._pw)
+                          ffi.from_buffer("double[]", ddq), self._p(fc), self._tls.ptr)
         if st:
             self._raise(fn, st, {"q": q, "dq": dq, "tau": tau, "f_ext": fe,
                                  **({"ddq_lagged": extra[0]} if extra else {})})
@@ -192,7 +235,7 @@ class Mechanism:
         fc = np.empty((n, self.ncut)) if return_forces else None
         failed = self._ffi.new("size_t *")
         st = self._fn[fn + "_batch"](n, self._p(Q), self._p(dQ), self._p(TAU), self._p(FE),
-                                     *[self._p(x) for x in extra], self._p(ddq), self._p(fc), self._pw, failed)
+                                     *[self._p(x) for x in extra], self._p(ddq), self._p(fc), self._tls.ptr, failed)
         if st:
             k = int(failed[0])
             self._raise(fn + "_batch", st, {"Q": Q[k], "dQ": dQ[k], "TAU": TAU[k],
@@ -204,22 +247,85 @@ class Mechanism:
                  record_every: int = 1, baumgarte: Any = "auto", project: Any = "auto", state: str | None = None,
                  lag: str | None = None, lag_max_iter: int = 50, lag_tol: float = 1e-12, lag_relax: float = 0.5,
                  faithful: bool = False, record_forces: bool = False, f_ext: Any = None,
-                 progress: Any = None, closure_limit: Any = "auto") -> SimulationResult:
+                 progress: Any = None, closure_limit: Any = "auto", max_bytes: Any = None) -> SimulationResult:
         """Integrate from the independent state (q0, dq0) for t_end seconds in fixed steps of dt in C.
 
         ``tau``: a constant vector of drive torques or a table with one row per step (held during the
         step). Records the tree state every ``record_every`` steps (and the cut forces with
         ``record_forces``). Which state each method integrates, the Baumgarte/projection defaults and
         ``faithful`` are described in ``dyncodegen.simulation``. ``progress(t_done, t_end)``, if given,
-        is called between chunks of about a tenth of the run (the C resumes exactly where it stopped).
-        ``closure_limit`` (m; 'auto': 1e-6 on the tree state unless faithful, None: off) stops a run
-        whose recorded closure error exceeds it.
-        A run that diverges or fails raises SimulationError with the step, the time and the rows
-        recorded before it (``.partial``).
+        is called between pieces of the run (at most a tenth of it each; the C resumes exactly where it
+        stopped). ``closure_limit`` (m; 'auto': 1e-6 on the tree state unless faithful, None: off) stops a
+        run whose recorded closure error exceeds it.
+
+        The recorded output's size is known before the run: more than ``max_bytes`` (None: the smaller of
+        4 GiB and half the available memory) is refused with ValueError; ``simulate_chunks`` runs a
+        longer one piece by piece. Ctrl-C stops a run within about a quarter second and raises
+        KeyboardInterrupt with the rows recorded so far on ``.partial``. A run that diverges or fails
+        raises SimulationError with the step, the time and the rows recorded before it (``.partial``).
         """
+        n, every, opt, q0, dq0, table, fe = self._sim_setup(method, q0, dq0, tau, t_end, dt, integrator, record_every,
+                                                            baumgarte, project, state, lag, lag_max_iter, lag_tol,
+                                                            lag_relax, faithful, f_ext, closure_limit)
+        rows = n // every + 1
+        _sim.check_size(rows, _sim.row_bytes(self, opt, record_forces), max_bytes, "simulate")
+        rec = _sim.Recording.allocate(self, rows, record_forces, opt.method == "scdd_lagged", 0, every)
+        runner = _sim.Runner(self, opt)
+        report, tenth = None, None
+        if progress is not None:
+            tenth = max(1, -(-n // 10))
+
+            def report(done: int) -> None:
+                progress(done * dt, t_end)
+
+        runner.fill(rec, n, q0, dq0, table, dt, fe, report, tenth)
+        return rec.result(opt, dt, rows)
+
+    def simulate_chunks(self, method: str, q0: Any, dq0: Any, tau: Any, t_end: float, dt: float,
+                        chunk_steps: int, integrator: str = "rk4", record_every: int = 1, baumgarte: Any = "auto",
+                        project: Any = "auto", state: str | None = None, lag: str | None = None,
+                        lag_max_iter: int = 50, lag_tol: float = 1e-12, lag_relax: float = 0.5,
+                        faithful: bool = False, record_forces: bool = False, f_ext: Any = None,
+                        closure_limit: Any = "auto", max_bytes: Any = None) -> Iterator[SimulationResult]:
+        """``simulate`` as a generator of pieces of ``chunk_steps`` steps (a multiple of record_every), each
+        resuming the last: chunk i holds the records of the steps from i * chunk_steps up to, not
+        including, (i + 1) * chunk_steps; the last chunk also holds the final step. Joined, the chunks
+        equal one ``simulate`` call exactly. ``max_bytes`` bounds each chunk's output; the arguments are
+        checked when the generator is made, before the first chunk is asked for."""
+        n, every, opt, q0, dq0, table, fe = self._sim_setup(method, q0, dq0, tau, t_end, dt, integrator, record_every,
+                                                            baumgarte, project, state, lag, lag_max_iter, lag_tol,
+                                                            lag_relax, faithful, f_ext, closure_limit)
+        if isinstance(chunk_steps, bool) or not isinstance(chunk_steps, (int, np.integer)) or chunk_steps < 1:
+            raise ValueError(f"chunk_steps: must be a whole number >= 1, got {chunk_steps!r}")
+        chunk_steps = int(chunk_steps)
+        if every <= n and chunk_steps % every:
+            raise ValueError(f"chunk_steps: must be a multiple of record_every = {every}, got {chunk_steps}")
+        per_row = _sim.row_bytes(self, opt, record_forces)
+        _sim.check_size(min(n, chunk_steps) // every + 1, per_row, max_bytes, "simulate_chunks")
+        return self._chunks(n, every, opt, q0, dq0, table, fe, dt, chunk_steps, record_forces)
+
+    def _chunks(self, n: int, every: int, opt: Any, q0: np.ndarray, dq0: np.ndarray, table: np.ndarray,
+                fe: np.ndarray | None, dt: float, chunk_steps: int, record_forces: bool) -> Iterator[SimulationResult]:
+        runner = _sim.Runner(self, opt)
+        done = 0
+        while done < n:
+            k = min(chunk_steps, n - done)
+            row0 = -(-done // every)  # the recorded steps in [done, done + k]
+            rows = (done + k) // every - row0 + 1
+            rec = _sim.Recording.allocate(self, rows, record_forces, opt.method == "scdd_lagged", row0, every)
+            runner.fill(rec, k, q0, dq0, table, dt, fe)
+            done += k
+            # the row at the chunk's end belongs to the next chunk (computed there as one call would)
+            yield rec.result(opt, dt, rows if done == n or done % every else rows - 1)
+
+    def _sim_setup(self, method: str, q0: Any, dq0: Any, tau: Any, t_end: float, dt: float, integrator: str,
+                   record_every: Any, baumgarte: Any, project: Any, state: str | None, lag: str | None,
+                   lag_max_iter: int, lag_tol: float, lag_relax: float, faithful: bool, f_ext: Any,
+                   closure_limit: Any) -> tuple[Any, ...]:
+        """Every simulation argument checked, before any work: (steps, record_every, options, q0, dq0,
+        torque table, f_ext)."""
         n = _sim.steps(t_end, dt)
-        if not (isinstance(record_every, int) and record_every >= 1):
-            raise ValueError(f"record_every: must be a whole number >= 1, got {record_every!r}")
+        every = _sim.record_every_checked(record_every, n)
         opt = _sim.resolve(self, method, dt, integrator, state, baumgarte, project, lag, lag_max_iter, lag_tol,
                            lag_relax, faithful, closure_limit)
         q0, dq0 = _vec(q0, self.ni, "q0"), _vec(dq0, self.ni, "dq0")
@@ -228,20 +334,9 @@ class Mechanism:
                 raise ValueError(f"{name}: contains NaN or inf")
         table = _sim.torque_table(tau, n, self.nu)
         fe = None if f_ext is None else _vec(f_ext, self.nf, "f_ext")
-        runner = _sim.Runner(self, opt)
-        if progress is None:
-            return runner.run(q0, dq0, table, n, dt, record_every, fe, record_forces)
-        per = max(record_every, -(-n // 10))
-        per += (-per) % record_every  # chunk boundaries fall on recorded steps
-        parts, done = [], 0
-        while done < n:
-            k = min(per, n - done)
-            rows = table if table.shape[0] == 1 else table[done:done + k]
-            res = runner.run(q0 if done == 0 else None, dq0, rows, k, dt, record_every, fe, record_forces)
-            parts.append(res if done == 0 else _sim.drop_first(res))
-            done += k
-            progress(done * dt, t_end)
-        return _sim.concat(parts)
+        if fe is not None and not np.all(np.isfinite(fe)):
+            raise ValueError("f_ext: contains NaN or inf")
+        return n, every, opt, q0, dq0, table, fe
 
     def equilibrium(self, tau: Any, q_guess: Any, f_ext: Any = None, tol: float = 1e-10) -> np.ndarray:
         """Independent coordinates at which the mechanism rests under constant torques ``tau``
@@ -286,7 +381,7 @@ class Mechanism:
         res = np.empty(self.ne) if self.ne else None
         if self.ne:
             args.append(self._p(res))
-        st = self._fn["inverse"](*args, self._pw)
+        st = self._fn["inverse"](*args, self._tls.ptr)
         if st:
             self._raise("inverse", st, {"q": q, "dq": dq, "ddq": ddq, "f_ext": fe})
         if return_residual:
@@ -297,7 +392,7 @@ class Mechanism:
         """Largest distance between a chain's cut point and the end effector point."""
         q = _vec(q, self.nq, "q")
         out = np.empty(1)
-        st = self._fn["closure_error"](self._p(q), self._p(out), self._pw)
+        st = self._fn["closure_error"](self._p(q), self._p(out), self._tls.ptr)
         if st:
             self._raise("closure_error", st, {"q": q})
         return float(out[0])
@@ -306,7 +401,8 @@ class Mechanism:
         """closure_error of every row of Q, in one C call."""
         out = np.empty(len(Q))
         failed = self._ffi.new("size_t *")
-        st = self._fn["closure_error_batch"](len(Q), self._p(np.ascontiguousarray(Q)), self._p(out), self._pw, failed)
+        st = self._fn["closure_error_batch"](len(Q), self._p(np.ascontiguousarray(Q)), self._p(out), self._tls.ptr,
+                                             failed)
         if st:
             self._raise("closure_error", st, {"q": Q[int(failed[0])]}, int(failed[0]))
         return out
@@ -315,7 +411,7 @@ class Mechanism:
         """The L-D'A mass matrix W' M W on the independent coordinates."""
         q = _vec(q, self.nq, "q")
         out = np.empty(self.ni * self.ni)
-        st = self._fn["mass_matrix"](self._p(q), self._p(out), self._pw)
+        st = self._fn["mass_matrix"](self._p(q), self._p(out), self._tls.ptr)
         if st:
             self._raise("mass_matrix", st, {"q": q})
         return out.reshape(self.ni, self.ni, order="F")
@@ -324,7 +420,36 @@ class Mechanism:
         """Kinetic and potential (gravity plus springs) energy."""
         q, dq = _vec(q, self.nq, "q"), _vec(dq, self.nq, "dq")
         out = np.empty(2)
-        st = self._fn["energy"](self._p(q), self._p(dq), self._p(out), self._pw)
+        st = self._fn["energy"](self._p(q), self._p(dq), self._p(out), self._tls.ptr)
         if st:
             self._raise("energy", st, {"q": q, "dq": dq})
         return float(out[0]), float(out[1])
+
+
+# Description keys that size a buffer, and the library's answer for each (``<name>_dimensions()``).
+SIZED = ("api_version", "nq", "ni", "nu", "nf", "ne", "ncut", "work_size")
+
+
+def _description(res: _build.BuildResult, name: str, ffi: Any, lib: Any) -> dict[str, Any]:
+    """The model's JSON description, checked against the library's own sizes and symbols:
+    CacheError (a broken entry) when they disagree, so no buffer is ever sized from a wrong number."""
+    where = res.sources / f"{name}.json"
+    try:
+        d = json.loads(where.read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise CacheError(f"cache entry {res.directory}: {where.name} is unreadable ({type(exc).__name__})") from None
+    dims = ffi.new(f"{name}_dims *")
+    if not isinstance(d, dict) or getattr(lib, f"{name}_dimensions")(dims) != 0:
+        raise CacheError(f"cache entry {res.directory}: {where.name} is not this model's description")
+    for key in SIZED:
+        if d.get(key) != getattr(dims, key) or isinstance(d.get(key), bool):
+            raise CacheError(f"cache entry {res.directory}: {where.name} says {key} = {d.get(key)!r}, "
+                             f"the library {getattr(dims, key)}")
+    try:
+        for f in d["functions"]:
+            for suffix in ("", "_batch"):
+                getattr(lib, f"{name}_{f['name']}{suffix}")
+    except (KeyError, TypeError, AttributeError) as exc:
+        raise CacheError(f"cache entry {res.directory}: {where.name} names functions the library lacks "
+                         f"({exc})") from None
+    return d

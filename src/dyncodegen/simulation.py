@@ -18,6 +18,9 @@ towards chain 1's (c = r_2 - r_1), and chain 1's own end is the reported end-eff
 from __future__ import annotations
 
 import math
+import os
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -39,6 +42,13 @@ BAUMGARTE_RATE = 0.02
 # Tree-state runs stop (SimulationError) when a recorded state's closure error exceeds this, unless
 # faithful=True or closure_limit=None: a drifting tree is reported, never returned silently.
 CLOSURE_LIMIT = 1e-6  # m
+# A run is cut into pieces of about PIECE_SECONDS of C each (the C resumes exactly where it stopped), so
+# Ctrl-C stops it within about that long and progress is reported; the first piece is FIRST_PIECE steps.
+PIECE_SECONDS = 0.25
+FIRST_PIECE = 1000
+# The recorded output of one call may take at most min(MAX_BYTES, half the available memory) unless
+# max_bytes says otherwise: a run whose size is known is refused before it starts, not when memory runs out.
+MAX_BYTES = 4 << 30
 
 
 @dataclass
@@ -141,7 +151,10 @@ def steps(t_end: float, dt: float) -> int:
         raise ValueError(f"dt: must be a positive number of seconds, got {dt!r}")
     if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
         raise ValueError(f"t_end: must be a positive number of seconds after the start (t = 0), got {t_end!r}")
-    n = int(round(t_end / dt))
+    ratio = t_end / dt
+    if not ratio < 2.0**62:
+        raise ValueError(f"t_end: {t_end} s is {ratio:.3g} steps of dt = {dt}, more than any run can take")
+    n = int(round(ratio))
     if n < 1 or abs(n * dt - t_end) > 1e-9 * max(1.0, t_end):
         raise ValueError(f"t_end: {t_end} is not a whole number of steps of dt = {dt}")
     return n
@@ -149,8 +162,13 @@ def steps(t_end: float, dt: float) -> int:
 
 def torque_table(tau: Any, n: int, nu: int) -> np.ndarray:
     """A constant torque vector or one row per step, as a (rows, nu) array."""
-    table = np.ascontiguousarray(tau, dtype=np.float64)
+    try:
+        table = np.ascontiguousarray(tau, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"tau: expected numbers, got {type(tau).__name__}") from None
     if table.shape == (nu,):
+        if not np.all(np.isfinite(table)):
+            raise ValueError(f"tau: entry {int(np.argmax(~np.isfinite(table)))} is NaN or infinite")
         return table.reshape(1, nu)
     if table.shape != (n, nu):
         raise ValueError(f"tau: expected {nu} torques or a table of shape ({n}, {nu}) (one row per step), "
@@ -161,8 +179,97 @@ def torque_table(tau: Any, n: int, nu: int) -> np.ndarray:
     return table
 
 
+def record_every_checked(record_every: Any, n: int) -> int:
+    """``record_every`` checked (a whole number >= 1) and capped at n + 1, which records the start only,
+    as any larger value does (so a huge value never overflows the C's size_t)."""
+    if isinstance(record_every, bool) or not isinstance(record_every, (int, np.integer)) or record_every < 1:
+        raise ValueError(f"record_every: must be a whole number >= 1, got {record_every!r}")
+    return int(min(int(record_every), n + 1))
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to new allocations (Linux: MemAvailable), or None when unknown."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def default_max_bytes() -> int:
+    """The smaller of MAX_BYTES and half the available memory."""
+    avail = available_memory()
+    return MAX_BYTES if avail is None else min(MAX_BYTES, avail // 2)
+
+
+def _size(nbytes: float) -> str:
+    for unit, scale in (("TiB", 1 << 40), ("GiB", 1 << 30), ("MiB", 1 << 20), ("KiB", 1 << 10)):
+        if nbytes >= scale:
+            return f"{nbytes / scale:.3g} {unit}"
+    return f"{int(nbytes)} bytes"
+
+
+def row_bytes(mech: Any, opt: Options, record_forces: bool) -> int:
+    """Bytes one recorded row takes: t, q, dq, the closure error, and f_cut and the lag record when asked."""
+    return 8 * (2 + 2 * mech.nq + (mech.ncut if record_forces else 0) + (2 if opt.method == "scdd_lagged" else 0))
+
+
+def check_size(rows: int, per_row: int, max_bytes: Any, what: str) -> None:
+    """ValueError before the run when its recorded output would exceed max_bytes (None: the default)."""
+    if max_bytes is None:
+        limit = default_max_bytes()
+    elif isinstance(max_bytes, bool) or not isinstance(max_bytes, (int, float, np.integer)) or not max_bytes > 0:
+        raise ValueError(f"max_bytes: expected a positive number of bytes or None, got {max_bytes!r}")
+    else:
+        limit = max_bytes
+    need = rows * per_row
+    if need > limit:
+        raise ValueError(f"{what}: the recorded output would take {_size(need)} ({rows:,} rows of {per_row} bytes), "
+                         f"more than max_bytes = {_size(limit)}; record fewer rows (a larger record_every), run it "
+                         "in pieces with simulate_chunks(..., chunk_steps=...), or pass a larger max_bytes")
+
+
+@dataclass
+class Recording:
+    """The rows of one result, allocated up front: row r holds the state at step (row0 + r) * every."""
+
+    q: np.ndarray
+    dq: np.ndarray
+    f: np.ndarray | None
+    lag: np.ndarray | None
+    err: np.ndarray
+    row0: int
+    every: int
+
+    @classmethod
+    def allocate(cls, mech: Any, rows: int, forces: bool, lagged: bool, row0: int, every: int) -> Recording:
+        return cls(np.empty((rows, mech.nq)), np.empty((rows, mech.nq)), np.empty((rows, mech.ncut)) if forces
+                   else None, np.zeros((rows, 2)) if lagged else None, np.zeros(rows), row0, every)
+
+    def result(self, opt: Options, dt: float, rows: int) -> SimulationResult:
+        """The first ``rows`` rows as a SimulationResult (views, no copies)."""
+        t = (self.row0 + np.arange(rows)) * self.every * dt
+        lag = self.lag
+        return SimulationResult(opt.method, float(dt), t, self.q[:rows], self.dq[:rows], self.err[:rows],
+                                _head(self.f, rows), None if lag is None else lag[:rows, 0],
+                                None if lag is None else lag[:rows, 1], opt.as_dict())
+
+    def rows_through(self, step: int) -> int:
+        """How many of its rows lie at steps <= ``step`` (absolute)."""
+        return max(0, min(len(self.err), step // self.every - self.row0 + 1))
+
+
 class Runner:
-    """Calls the C simulate for one Mechanism, in one call or in chunks that resume (progress)."""
+    """Calls the C simulate for one Mechanism in pieces that resume exactly where the last stopped
+    (about PIECE_SECONDS each): results are byte-identical to one call, progress can be reported,
+    and Ctrl-C stops a run within about a piece, raising KeyboardInterrupt with the rows so far on
+    ``.partial``."""
 
     def __init__(self, mech: Any, opt: Options) -> None:
         self.m, self.opt = mech, opt
@@ -179,69 +286,124 @@ class Runner:
         c.project = int(opt.project)
         c.lag = LAG_MODES.index(opt.lag)
         c.lag_max_iter, c.lag_tol, c.lag_relax = opt.lag_max_iter, opt.lag_tol, opt.lag_relax
-        self.steps_done = 0
+        self.steps_done = 0  # steps since the start of the run (the torque table's row of the next step)
+        self.started = False
+        self.fill_base = 0  # the step the current fill started at: rec holds nothing before it
+        self.per = FIRST_PIECE
 
-    def run(self, q0: np.ndarray | None, dq0: np.ndarray | None, table: np.ndarray, n: int, dt: float,
-            record_every: int, f_ext: np.ndarray | None, record_forces: bool) -> SimulationResult:
-        """n steps from (q0, dq0), or from where the last chunk stopped when q0 is None."""
-        m, opt = self.m, self.opt
-        n_rec = n // record_every + 1
-        qo, dqo = np.empty((n_rec, m.nq)), np.empty((n_rec, m.nq))
-        fo = np.empty((n_rec, m.ncut)) if record_forces else None
-        lo = np.zeros((n_rec, 2)) if opt.method == "scdd_lagged" else None
+    def fill(self, rec: Recording, steps: int, q0: np.ndarray, dq0: np.ndarray, table: np.ndarray, dt: float,
+             f_ext: np.ndarray | None, progress: Callable[[int], None] | None = None, max_piece: int | None = None
+             ) -> None:
+        """Advance ``steps`` steps from where the run stands (from (q0, dq0) on the first call), writing
+        the rows of the recorded steps among them into ``rec``."""
+        base = self.fill_base = self.steps_done
+        try:
+            while self.steps_done < base + steps:
+                k = self._piece(base + steps, rec.every, max_piece)
+                t0 = time.perf_counter()
+                a = self.steps_done
+                self._piece_call(rec, k, q0, dq0, table, dt, f_ext)
+                elapsed = time.perf_counter() - t0
+                self._check_closure(rec, rec.rows_through(a - 1), rec.rows_through(a + k), dt)
+                self.steps_done = a + k
+                if elapsed > 0:
+                    self.per = max(1, int(k * PIECE_SECONDS / elapsed))
+                if progress is not None:
+                    progress(self.steps_done)
+        except KeyboardInterrupt:
+            # the rows of every step reached (a scratch piece ending on a recorded step writes its row)
+            rows = rec.rows_through(self.steps_done) if self.steps_done > base else 0
+            exc = KeyboardInterrupt(f"simulate: interrupted at step {self.steps_done} (t = {self.steps_done * dt:.6g} "
+                                    f"s); the {rows} rows recorded before are on .partial")
+            exc.partial = rec.result(self.opt, dt, rows)  # type: ignore[attr-defined]
+            raise exc from None
+
+    def _piece(self, end: int, every: int, max_piece: int | None) -> int:
+        """Length of the next piece: about PIECE_SECONDS, ending on a recorded step or at ``end``."""
+        per = self.per if max_piece is None else min(self.per, max_piece)
+        a = self.steps_done
+        if a % every == 0:
+            k = (per // every) * every or per
+        else:  # inside a recording interval: at most up to its next recorded step
+            k = min(per, every - a % every)
+        return max(1, min(k, end - a))
+
+    def _piece_call(self, rec: Recording, k: int, q0: np.ndarray, dq0: np.ndarray, table: np.ndarray, dt: float,
+                    f_ext: np.ndarray | None) -> None:
+        """One C call of k steps. A piece that starts on a recorded step writes its rows straight into
+        rec (its first row replaces the previous piece's last, computed with this step's torque as one
+        call would); one that starts between recorded steps records into scratch, of which only a row
+        at a recorded step it ends on is kept."""
+        m, every, a = self.m, rec.every, self.steps_done
+        aligned = a % every == 0
+        if aligned:
+            r0 = a // every - rec.row0
+            qo, dqo, fo, lo = rec.q[r0:], rec.dq[r0:], _tail(rec.f, r0), _tail(rec.lag, r0)
+            step_every = every
+        else:
+            qo, dqo = np.empty((2, m.nq)), np.empty((2, m.nq))
+            fo = None if rec.f is None else np.empty((2, m.ncut))
+            lo = None if rec.lag is None else np.zeros((2, 2))
+            step_every = k
+        rows = table if table.shape[0] == 1 else table[a:a + k]
         failed = m._ffi.new("size_t *")
-        self.copt.resume = int(q0 is None)
-        st = self.fn(self.copt, n, float(dt), m._p(q0), m._p(dq0), m._p(table), table.shape[0], m._p(f_ext),
-                     record_every, m._p(qo), m._p(dqo), m._p(fo), m._p(lo), m._p(self.work), failed)
-        t0 = self.steps_done * dt
+        first = not self.started
+        self.copt.resume = int(self.started)
+        st = self.fn(self.copt, k, float(dt), m._p(q0 if first else None), m._p(dq0 if first else None), m._p(rows),
+                     rows.shape[0], m._p(f_ext), step_every, m._p(qo), m._p(dqo), m._p(fo), m._p(lo),
+                     m._p(self.work), failed)
+        self.started = True
         if st:
-            self._fail(st, int(failed[0]), q0, dq0, dt, t0, record_every, qo, dqo, fo, lo)
-        res = self._result(dt, t0, record_every, qo, dqo, fo, lo)
-        self._check_closure(res, dt, record_every)
-        self.steps_done += n
-        return res
+            self._fail(st, rec, a, int(failed[0]), first, q0, dq0, dt)
+        end = a + k
+        if not aligned and end % every == 0 and 0 <= end // every - rec.row0 < len(rec.err):
+            r = end // every - rec.row0
+            rec.q[r], rec.dq[r] = qo[1], dqo[1]
+            if fo is not None and rec.f is not None:
+                rec.f[r] = fo[1]
+            if lo is not None and rec.lag is not None:
+                rec.lag[r] = lo[1]
+        self._errors(rec, rec.rows_through(a - 1), rec.rows_through(end))
 
-    def _check_closure(self, res: SimulationResult, dt: float, every: int) -> None:
-        """SimulationError at the first recorded state whose closure error passes the limit."""
+    def _errors(self, rec: Recording, lo: int, hi: int) -> None:
+        """Closure errors of rows [lo, hi) (those written but not yet measured are among them)."""
+        lo, hi = max(0, lo), min(hi, len(rec.err))
+        if hi > lo:
+            rec.err[lo:hi] = self.m._closure_errors(rec.q[lo:hi])
+
+    def _check_closure(self, rec: Recording, lo: int, hi: int, dt: float) -> None:
+        """SimulationError at the first recorded state of rows [lo, hi) whose closure error passes the limit."""
         limit = self.opt.closure_limit
-        if limit is None or res.closure_error.max(initial=0.0) <= limit:
+        lo, hi = max(0, lo), min(hi, len(rec.err))
+        if limit is None or hi <= lo or rec.err[lo:hi].max() <= limit:
             return
-        k = int(np.argmax(res.closure_error > limit))
-        partial = SimulationResult(res.method, res.dt, res.t[:k], res.q[:k], res.dq[:k], res.closure_error[:k],
-                                   _head(res.f_cut, k), _head(res.lag_passes, k), _head(res.lag_change, k),
-                                   res.options)
-        step = self.steps_done + k * every
+        r = lo + int(np.argmax(rec.err[lo:hi] > limit))
+        step = (rec.row0 + r) * rec.every
         raise SimulationError(self.m.status["ERR_CLOSURE"], f"{self.opt.method} ({self.opt.state} state): the "
-                              f"closure error {res.closure_error[k]:.3g} m at t = {step * dt:.6g} s exceeds "
+                              f"closure error {rec.err[r]:.3g} m at t = {step * dt:.6g} s exceeds "
                               f"closure_limit = {limit:g} m (the chains drifted apart; closure_limit=None or "
-                              "faithful=True lets the run go on)", step, step * dt, partial)
+                              "faithful=True lets the run go on)", step, step * dt, rec.result(self.opt, dt, r))
 
-    def _result(self, dt: float, t0: float, every: int, qo: np.ndarray, dqo: np.ndarray, fo: np.ndarray | None,
-                lo: np.ndarray | None) -> SimulationResult:
-        err = self.m._closure_errors(qo) if len(qo) else np.empty(0)
-        t = t0 + np.arange(len(qo)) * every * dt
-        return SimulationResult(self.opt.method, float(dt), t, qo, dqo, err, fo,
-                                None if lo is None else lo[:, 0].copy(), None if lo is None else lo[:, 1].copy(),
-                                self.opt.as_dict())
-
-    def _fail(self, st: int, k: int, q0: Any, dq0: Any, dt: float, t0: float, every: int, qo: np.ndarray,
-              dqo: np.ndarray, fo: np.ndarray | None, lo: np.ndarray | None) -> None:
+    def _fail(self, st: int, rec: Recording, a: int, j: int, first: bool, q0: Any, dq0: Any, dt: float) -> None:
+        """The exception for status ``st`` at step j of the piece that started at step a."""
         m = self.m
         code = m.status
         if st == code["ERR_ARGUMENT"]:
             raise ValueError(f"simulate: the C simulator refused the options {self.opt.as_dict()}")
-        if k == 0 and self.steps_done == 0 and st in (code["ERR_NO_ASSEMBLY"], code["ERR_NONFINITE_INPUT"]):
+        if j == 0 and first and st in (code["ERR_NO_ASSEMBLY"], code["ERR_NONFINITE_INPUT"]):
             if st == code["ERR_NO_ASSEMBLY"]:
                 raise AssemblyError(f"simulate: the start state q0 = {np.asarray(q0).tolist()} does not assemble")
             m._raise("simulate", st, {"q0": q0, "dq0": dq0})
-        rows = 0 if k == 0 else (k - 1) // every + 1
-        partial = self._result(dt, t0, every, qo[:rows], dqo[:rows], _head(fo, rows), _head(lo, rows))
-        self._check_closure(partial, dt, every)  # a drift past the limit came first: report that
+        when = a + j  # the step that failed
+        # the rows of the steps before it; at j = 0 also the state the previous piece ended on
+        rows = rec.rows_through(when - 1 if j or a == self.fill_base else when)
+        self._errors(rec, rec.rows_through(a - 1), rows)
+        self._check_closure(rec, rec.rows_through(a - 1), rows, dt)  # a drift past the limit came first
+        partial = rec.result(self.opt, dt, rows)
         msg = m._ffi.string(getattr(m._lib, f"{m.name}_status_string")(st)).decode()
         if st == code["ERR_SINGULAR"] and self.opt.method == "scdd_lagged" and self.opt.lag == "newton":
             msg += (" (with lag='newton' this includes I - A of the lag map, singular where the map has an "
                     "eigenvalue 1, as on robots whose platform coordinates are independent: docs/lagged.md)")
-        when = self.steps_done + k
         where = ""
         if rows:
             where = (f"; last recorded state at t = {partial.t[-1]:.6g} s: q = "
@@ -255,22 +417,5 @@ def _head(a: np.ndarray | None, rows: int) -> np.ndarray | None:
     return None if a is None else a[:rows]
 
 
-def drop_first(res: SimulationResult) -> SimulationResult:
-    """The same result without its first row (a resumed chunk repeats the previous chunk's last)."""
-    def tail(a: np.ndarray | None) -> np.ndarray | None:
-        return None if a is None else a[1:]
-
-    return SimulationResult(res.method, res.dt, res.t[1:], res.q[1:], res.dq[1:], res.closure_error[1:],
-                            tail(res.f_cut), tail(res.lag_passes), tail(res.lag_change), res.options)
-
-
-def concat(parts: list[SimulationResult]) -> SimulationResult:
-    """Chunks of one run joined in time order."""
-    first = parts[0]
-
-    def cat(name: str) -> np.ndarray | None:
-        vals = [getattr(p, name) for p in parts]
-        return None if vals[0] is None else np.concatenate(vals)
-
-    return SimulationResult(first.method, first.dt, cat("t"), cat("q"), cat("dq"), cat("closure_error"),
-                            cat("f_cut"), cat("lag_passes"), cat("lag_change"), first.options)
+def _tail(a: np.ndarray | None, rows: int) -> np.ndarray | None:
+    return None if a is None else a[rows:]

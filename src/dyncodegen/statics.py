@@ -82,6 +82,17 @@ def tangent_stiffness(mech: Any, q_ind: Any, tau: Any, f_ext: Any = None) -> np.
     return K
 
 
+def nearest_turn(mech: Any, q_ind: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """``q_ind`` with each angle (a kinematic revolute coordinate, ``angles`` of the description) shifted
+    by a whole number of turns to lie within pi of ``ref``: the same pose, told as the caller expects."""
+    angles = set(mech.description.get("angles", ()))
+    out = np.array(q_ind, dtype=float)
+    for k, name in enumerate(mech.independent):
+        if name in angles:
+            out[k] -= 2.0 * math.pi * round((out[k] - ref[k]) / (2.0 * math.pi))
+    return out
+
+
 def equilibrium(mech: Any, tau: Any, q_guess: Any, f_ext: Any = None, tol: float = 1e-10,
                 max_iter: int = 30) -> np.ndarray:
     """Independent coordinates at which ``mech`` is at rest under the constant drive torques
@@ -89,8 +100,10 @@ def equilibrium(mech: Any, tau: Any, q_guess: Any, f_ext: Any = None, tol: float
 
     Converged when every residual row is below ``tol`` times its scale: ``max(1, max|tau|)`` for
     the drive rows, ``max(1, spring force)`` for the elastic rows (the spring force estimated as
-    the elastic block of the Jacobian times the deflections). Raises ValueError naming the rows
-    that did not converge and what is left; AssemblyError if an iterate does not assemble."""
+    the elastic block of the Jacobian times the deflections). Newton may land on the same pose a whole
+    number of turns away: the angles returned are shifted by multiples of 2 pi to lie nearest the guess
+    (within pi of it; ``nearest_turn``). Raises ValueError naming the rows that did not converge and
+    what is left; AssemblyError if an iterate does not assemble."""
     ni, nu = mech.ni, mech.nu
     tau = _vector(tau, nu, "tau")
     q = _vector(q_guess, ni, "q_guess")
@@ -112,7 +125,7 @@ def equilibrium(mech: Any, tau: Any, q_guess: Any, f_ext: Any = None, tol: float
         scale = np.concatenate([np.full(nu, max(1.0, float(np.abs(tau).max(initial=0.0)))), np.maximum(1.0, spring)])
         left = np.abs(r) / scale
         if left.max(initial=0.0) <= tol:
-            return q
+            return nearest_turn(mech, q, np.asarray(q_guess, dtype=float))
         if it == max_iter:
             break
         # Newton with rows and columns scaled: deflections and angles differ by ~1e6 in size

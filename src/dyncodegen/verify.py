@@ -447,7 +447,9 @@ def _fit(ax: Any, ys: list[np.ndarray], traces: list[Trace]) -> None:
 
 def write(summary: Summary, out_dir: Path) -> list[Path]:
     """fig2_path.png, fig3_arm_forces.png, fig4_closure.png, traces.csv, summary.md, summary.json."""
-    out_dir.mkdir(parents=True, exist_ok=True)
+    from .outputs import ensure_dir
+
+    ensure_dir(out_dir, "--out")
     paths = [_fig_path(summary, out_dir / "fig2_path.png"), _fig_forces(summary, out_dir / "fig3_arm_forces.png"),
              _fig_closure(summary, out_dir / "fig4_closure.png"), _csv(summary, out_dir / "traces.csv")]
     p = out_dir / "summary.json"
@@ -739,6 +741,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the experiment from the command line; 0 on success, 2 on a refused input."""
     a = parser().parse_args(argv)
     try:
+        from .extras import require
+        from .outputs import ensure_dir
+
+        require("dyncodegen verify (its figures)", "matplotlib")  # before the 20 s of simulation
+        ensure_dir(a.out, "--out")
         run(a.recipe, a.out, tuple(a.p_a), tuple(a.p_e), a.t_move, a.t_rest, tuple(a.dt) if a.dt else DTS,
             tuple(a.method) if a.method else METHODS)
     except (DyncodegenError, ValueError) as exc:

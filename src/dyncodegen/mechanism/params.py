@@ -6,6 +6,9 @@ from dataclasses import dataclass
 from typing import Literal
 
 Bound = Literal["positive", "nonnegative", "any", "count"]
+# The largest count a recipe may ask for: the model grows as count^3 (n_ek = 4 already takes gcc
+# minutes per HEXA kernel), so a larger one is refused before any work starts.
+COUNT_MAX = 8
 
 
 @dataclass(frozen=True)
@@ -21,8 +24,8 @@ class ParamSpec:
         """Why ``value`` is not physical for this parameter, or None if it is."""
         if self.bound == "positive" and not value > 0:
             return f"must be > 0 ({self.doc}, {self.unit}), got {value!r}"
-        if self.bound == "count" and not (value >= 1 and float(value).is_integer()):
-            return f"must be a whole number >= 1 ({self.doc}), got {value!r}"
+        if self.bound == "count" and not (1 <= value <= COUNT_MAX and float(value).is_integer()):
+            return f"must be a whole number from 1 to {COUNT_MAX} ({self.doc}), got {value!r}"
         if self.bound == "nonnegative" and not value >= 0:
             return f"must be >= 0 ({self.doc}, {self.unit}), got {value!r}"
         return None

@@ -188,6 +188,12 @@ class Mechanism:
         return [j.name for c in self.chains for j in c.joints] + list(self.platform.coordinates)
 
     @property
+    def angles(self) -> list[str]:
+        """Names of the kinematic (not elastic) revolute coordinates: those periodic in 2 pi."""
+        joints = [j for c in (*self.chains, self.platform.as_chain()) for j in c.joints]
+        return [j.name for j in joints if j.kind == "revolute" and j.role != "elastic"]
+
+    @property
     def actuated(self) -> list[str]:
         """Names of the actuated coordinates, in input order of ``tau``."""
         return [j.name for c in self.chains for j in c.joints if j.role == "actuated"]
