@@ -118,16 +118,18 @@ def test_interrupt_between_pieces_keeps_the_rows(fivebar) -> None:
 
 
 LONG_RUN = """
-import sys, time
+import signal, sys, time
 import numpy as np
 import dyncodegen as dc
+# Python's own Ctrl-C handler, as in a terminal (a shell's background job starts with SIGINT ignored)
+signal.signal(signal.SIGINT, signal.default_int_handler)
 m = dc.load("fivebar")
-q, dq = m.assemble([2.0, 1.1], [0.0] * 2)
-tau = m.inverse(q, dq, np.zeros(m.nq))  # held at rest: a run that would go on for minutes
+q, dq = m.assemble([-2.0, -1.1], [0.0] * 2)
+tau = m.inverse(q, dq, np.zeros(m.nq))  # a stable hanging pose: a swing that would go on for minutes
 print("start", flush=True)
 t0 = time.perf_counter()
 try:
-    m.simulate("lda", [2.0, 1.1], [0.0] * 2, tau, 1e4, 1e-4, record_every=1000)
+    m.simulate("lda", [-2.0, -1.1], [0.1, -0.1], tau, 1e4, 1e-4, record_every=1000)
 except KeyboardInterrupt as exc:
     print(f"interrupted after {time.perf_counter() - t0:.2f} s with {len(exc.partial.t)} rows", flush=True)
     sys.exit(3)
