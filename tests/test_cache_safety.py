@@ -7,7 +7,8 @@ import fcntl
 import json
 import os
 import shutil
-import warnings
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -93,40 +94,68 @@ def test_killed_build_folders_are_removed_when_free(cache: Path) -> None:
     assert not dead.exists() and alive.exists()
 
 
-def _broken_load(cache: Path, spoil) -> None:
-    """Spoil the cached entry, load it: rebuilt with a warning that says so, and it computes the same."""
+LOAD_IN_A_NEW_PROCESS = """
+import json, os, shutil, warnings
+from pathlib import Path
+import dyncodegen as dc
+from dyncodegen import build as b
+
+pristine = Path(os.environ["PRISTINE"])
+
+def rebuild(recipe, tmp, mod, flags, facts, say):  # a rebuild copies the pristine entry (no compiling)
+    for p in pristine.iterdir():
+        (shutil.copytree if p.is_dir() else shutil.copy2)(p, tmp / p.name)
+    return 0.0, 0.0
+
+b._build_into = rebuild
+with warnings.catch_warnings(record=True) as seen:
+    warnings.simplefilter("always")
+    m = dc.load("fivebar")
+q, dq = m.assemble([2.0, 1.1], [0.1, -0.2])
+print(json.dumps({"warnings": [str(w.message) for w in seen], "ddq": m.forward("lda", q, dq, [1.0, -0.5]).tolist()}))
+"""
+
+
+def _broken_load(cache: Path, fivebar, spoil) -> None:
+    """Spoil the cached entry, then load it in a new process (so the library really is opened, as a
+    user's next program would): rebuilt with a warning that says so, computing what the pristine did;
+    a spoiled library handed to dlopen would crash that process instead."""
     entry = _entry(cache)
-    want = _forward(dc.load("fivebar"))
+    pristine = cache.parent / "pristine"
+    shutil.copytree(entry, pristine)
+    want = _forward(fivebar).tolist()
     spoil(entry)
-    with warnings.catch_warnings(record=True) as seen:
-        warnings.simplefilter("always")
-        m = dc.load("fivebar")
-    assert any("broken" in str(w.message) and "rebuil" in str(w.message) for w in seen), [str(w.message) for w in seen]
-    assert b.entry_problem(entry, "fivebar", m.build_info.module_name) is None
-    assert np.array_equal(_forward(m), want)
+    env = {**os.environ, "DYNCODEGEN_CACHE": str(cache), "PRISTINE": str(pristine)}
+    proc = subprocess.run([sys.executable, "-c", LOAD_IN_A_NEW_PROCESS], env=env, capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, f"exit {proc.returncode}: {proc.stderr[-3000:]}"
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert any("broken" in w and "rebuil" in w for w in out["warnings"]), out["warnings"]
+    assert b.entry_problem(entry, "fivebar", fivebar.build_info.module_name) is None
+    assert out["ddq"] == want
 
 
-def test_truncated_library_is_rebuilt(cache: Path) -> None:
+def test_truncated_library_is_rebuilt(cache: Path, fivebar) -> None:
     def spoil(entry: Path) -> None:
         lib = _library(entry)
         lib.write_bytes(lib.read_bytes()[: lib.stat().st_size // 2])  # dlopen would SIGBUS or fail
 
-    _broken_load(cache, spoil)
+    _broken_load(cache, fivebar, spoil)
 
 
-def test_garbage_library_is_rebuilt(cache: Path) -> None:
+def test_garbage_library_is_rebuilt(cache: Path, fivebar) -> None:
     def spoil(entry: Path) -> None:
         lib = _library(entry)
         lib.write_bytes(os.urandom(lib.stat().st_size))  # the same size: only the hash tells
 
-    _broken_load(cache, spoil)
+    _broken_load(cache, fivebar, spoil)
 
 
-def test_empty_build_record_is_rebuilt(cache: Path) -> None:
-    _broken_load(cache, lambda entry: (entry / "build.json").write_text(""))
+def test_empty_build_record_is_rebuilt(cache: Path, fivebar) -> None:
+    _broken_load(cache, fivebar, lambda entry: (entry / "build.json").write_text(""))
 
 
-def test_edited_sizes_are_caught_by_the_library(cache: Path) -> None:
+def test_edited_sizes_are_caught_by_the_library(cache: Path, fivebar) -> None:
     """A description whose work size was edited, with its recorded hash edited to match, still cannot size
     a buffer: the library's <name>_dimensions() disagrees, and the entry is rebuilt."""
     def spoil(entry: Path) -> None:
@@ -138,7 +167,7 @@ def test_edited_sizes_are_caught_by_the_library(cache: Path) -> None:
         info["files"]["src/fivebar.json"] = {"size": desc.stat().st_size, "sha256": b._sha256_file(desc)}
         (entry / "build.json").write_text(json.dumps(info))
 
-    _broken_load(cache, spoil)
+    _broken_load(cache, fivebar, spoil)
 
 
 def test_dimensions_export_matches_the_header(fivebar_elastic) -> None:

@@ -68,7 +68,8 @@ def test_out_through_a_file(tmp_path: Path, capsys, command: str) -> None:
             "simulate": ["simulate", "fivebar", *SIM], "opcount": ["opcount", "fivebar"],
             "verify": ["verify"], "lag-study": ["lag-study"]}[command]
     code, _, err = run(capsys, *args, "--out", target + ("/y.npz" if command == "simulate" else ""))
-    one_line(code, err, "--out", "file")
+    one_line(code, err, "error: --out: ")
+    assert "a part of this path is a file, not a folder" in err or "file exists and is not a folder" in err
 
 
 def test_unusable_cache(tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -100,7 +100,10 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[tuple[str, 
     root = tmp_path_factory.mktemp("fuzz_c")
     clang, why = _find_clang(root)
     if clang is None:
-        pytest.skip(f"no clang supporting -fsanitize=fuzzer ({why}): {INSTALL_HINT}")
+        message = f"no clang supporting -fsanitize=fuzzer ({why}): {INSTALL_HINT}"
+        if os.environ.get("DYNCODEGEN_REQUIRE_CLANG"):  # CI sets it: the guard must run there, not skip
+            pytest.fail(message)
+        pytest.skip(message)
 
     def check(r: subprocess.CompletedProcess[str], what: str) -> None:
         assert r.returncode == 0, f"{what} failed:\n{r.stderr}"

@@ -60,7 +60,7 @@ def test_hostile_description_and_path(tmp_path: Path) -> None:
     assert gen.description["description"] == EVIL
 
 
-@pytest.mark.parametrize("name", ["x */ y", "a\nb", "fivebar_", "_x", "x" * 65, "int"])
+@pytest.mark.parametrize("name", ["x */ y", "a\nb", "fivebar\n", "fivebar_", "_x", "x" * 65, "int"])
 def test_hostile_or_unusable_names_are_refused(tmp_path: Path, name: str) -> None:
     """A name prefixes every C symbol: only a plain C identifier of at most 64 characters gets through."""
     from dyncodegen.errors import RecipeError

@@ -151,3 +151,30 @@ def test_ctrl_c_stops_a_long_run() -> None:
     assert proc.returncode == 3, err
     assert "interrupted after" in out and " rows" in out and not out.endswith(" 0 rows\n")
     assert waited < 10.0, f"the run took {waited:.1f} s to stop"  # generous: a loaded CI machine
+
+
+@pytest.mark.parametrize("every", [1, 3])
+def test_a_failing_run_in_pieces_fails_like_one_call(fivebar_elastic, monkeypatch: pytest.MonkeyPatch,
+                                                     every: int) -> None:
+    """A run flung out of its workspace part way stops at the same step with the same partial rows,
+    in one C call or in pieces of one step."""
+    from dyncodegen.errors import SimulationError
+
+    m = fivebar_elastic
+    n = 150
+    tau = np.tile(_hold(m, Q0), (n, 1))
+    tau[100:] = 1e8
+    kw = {"record_every": every, "record_forces": True}
+
+    def stop() -> SimulationError:
+        with pytest.raises(SimulationError) as exc:
+            m.simulate("lda", Q0, np.zeros(4), tau, n * 2e-5, 2e-5, **kw)
+        return exc.value
+
+    monkeypatch.setattr(sim, "FIRST_PIECE", 10**9)
+    one = stop()
+    monkeypatch.setattr(sim, "FIRST_PIECE", 1)
+    monkeypatch.setattr(sim, "PIECE_SECONDS", 1e-12)
+    pieces = stop()
+    assert one.step == pieces.step and 100 <= one.step < n and one.status == pieces.status
+    assert len(one.partial.t) > 0 and _same(one.partial, pieces.partial)

@@ -40,6 +40,11 @@ def _calls(m, seed: int = 0) -> list[tuple[str, Callable[[], object]]]:
         ("lag_matrix", lambda: m.lag_matrix(q, dq, tau, fe)),
         ("simulate", lambda: m.simulate("lda", m.home, np.zeros(m.ni), tau, 2e-4, 1e-5, record_every=5).q),
         ("simulate_tree", lambda: m.simulate("scdd", m.home, np.zeros(m.ni), tau, 2e-4, 1e-5).dq),
+        ("simulate_chunks", lambda: [c.q for c in m.simulate_chunks("lda", m.home, np.zeros(m.ni), tau, 2e-4, 1e-5,
+                                                                    chunk_steps=6)]),
+        ("equilibrium", lambda: m.equilibrium(tau, m.home)),
+        ("ode", lambda: m.ode("lda", tau, fe)(0.0, np.concatenate([Q[4][ind], dQ[4][ind]]))),
+        ("forward casadi", lambda: m.forward("scdd", Q[2], dQ[2], TAU[2], FE[2], backend="casadi")),
     ]
     for meth in m.methods:
         extra = {"ddq_lagged": ddq[ind]} if meth == "scdd_lagged" else {}
@@ -52,6 +57,8 @@ def _calls(m, seed: int = 0) -> list[tuple[str, Callable[[], object]]]:
 
 
 def _flat(x: object) -> np.ndarray:
+    if isinstance(x, list):
+        return np.concatenate([np.ravel(v) for v in x])
     if isinstance(x, tuple):
         return np.concatenate([np.atleast_1d(np.asarray(v, dtype=float)).ravel() for v in x])
     return np.atleast_1d(np.asarray(x, dtype=float)).ravel()
@@ -73,7 +80,7 @@ def test_shared_mechanism_under_threads(fivebar_elastic) -> None:
             for r in range(ROUNDS):
                 for i in order:
                     name, fn = calls[i]
-                    if name.startswith(("simulate", "lag_matrix")) and r % 10:
+                    if name.startswith(("simulate", "lag_matrix", "equilibrium", "forward casadi")) and r % 10:
                         continue  # the slow ones less often
                     if not np.array_equal(_flat(fn()), serial[name]):
                         wrong.append(f"thread {k}, round {r}: {name}")

@@ -76,9 +76,9 @@ def cache_root() -> Path:
     """Where builds are cached: $DYNCODEGEN_CACHE, else $XDG_CACHE_HOME/dyncodegen, else ~/.cache/dyncodegen."""
     env = os.environ.get("DYNCODEGEN_CACHE")
     if env:
-        return Path(env)
+        return Path(env).expanduser().absolute()
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "dyncodegen"
+    return (Path(base) / "dyncodegen").expanduser().absolute()
 
 
 def compiler() -> tuple[str, str]:
@@ -98,7 +98,7 @@ def compiler() -> tuple[str, str]:
 # reports, peers): editing them must not invalidate every cached build.
 NOT_GENERATOR = {"__init__.py", "__main__.py", "cli.py", "runtime.py", "bench.py", "report.py", "opcount.py",
                  "pinocchio_export.py", "errors.py", "simulation.py", "trajectory.py", "statics.py", "verify.py",
-                 "lagstudy.py", "simbench.py", "build.py", "outputs.py", "extras.py"}
+                 "lagstudy.py", "simbench.py", "extras.py"}
 
 
 def generator_digest() -> str:
@@ -140,6 +140,7 @@ class BuildResult:
     cache_hit: bool
     generate_seconds: float
     compile_seconds: float
+    library: Path | None = None  # the extension file whose size and hash build.json records
 
     @property
     def sources(self) -> Path:
@@ -212,13 +213,13 @@ def _owned(p: Path) -> str | None:
     if p.is_symlink():
         return None
     if p.is_dir():
-        if ENTRY_RE.match(name) and ((p / ENTRY_MARK).is_file() or (p / "build.json").is_file()):
+        if ENTRY_RE.fullmatch(name) and ((p / ENTRY_MARK).is_file() or (p / "build.json").is_file()):
             return "entry"
-        if TMP_RE.match(name) and (p / ENTRY_MARK).is_file():
+        if TMP_RE.fullmatch(name) and ((p / ENTRY_MARK).is_file() or not any(p.iterdir())):
             return "tmp"
         return None
     if p.is_file():
-        if LOCK_RE.match(name):
+        if LOCK_RE.fullmatch(name):
             return "lock"
         if name == "CACHEDIR.TAG":
             return "tag"
@@ -228,7 +229,7 @@ def _owned(p: Path) -> str | None:
 def _stem(p: Path) -> str:
     """``<name>-<key20>`` of an entry, lock or temporary folder."""
     for rx in (ENTRY_RE, LOCK_RE, TMP_RE):
-        m = rx.match(p.name)
+        m = rx.fullmatch(p.name)
         if m:
             return m.group("stem")
     raise ValueError(p)
@@ -238,7 +239,7 @@ def _remove_stale_tmp(root: Path, own_stem: str | None = None) -> None:
     """Remove temporary build folders whose build is gone (their lock is free). ``own_stem``: the key
     whose lock the caller holds, whose temporary folders are stale by definition."""
     for p in root.iterdir():
-        if not (TMP_RE.match(p.name) and _owned(p) == "tmp"):
+        if not (TMP_RE.fullmatch(p.name) and _owned(p) == "tmp"):
             continue
         stem = _stem(p)
         if stem == own_stem:
@@ -279,8 +280,10 @@ def clear_cache() -> tuple[int, int]:
             for p in [root / stem, *root.glob(f".{stem}.tmp-*")]:
                 if p.is_dir() and _owned(p) is not None:
                     shutil.rmtree(p, ignore_errors=True)
-            (root / f"{stem}.lock").unlink(missing_ok=True)
-            removed += had
+            gone = not (root / stem).exists()
+            if gone:
+                (root / f"{stem}.lock").unlink(missing_ok=True)
+            removed += had and gone
         finally:
             _close_lock(fd)
     return removed, busy
@@ -326,10 +329,20 @@ def _record(final: Path, rels: list[str]) -> dict[str, dict[str, Any]]:
     return {rel: {"size": (final / rel).stat().st_size, "sha256": _sha256_file(final / rel)} for rel in rels}
 
 
+def record_digest(res: BuildResult) -> str | None:
+    """SHA-256 of an entry's build.json (None when unreadable): which build of the entry one has seen."""
+    try:
+        return _sha256_file(res.directory / "build.json")
+    except OSError:
+        return None
+
+
 def build(recipe: Recipe, flags: tuple[str, ...] = FLAGS, log: Callable[[str], None] | None = None,
-          rebuild: bool = False) -> BuildResult:
+          rebuild: str | bool | None = None) -> BuildResult:
     """Build (or reuse) the compiled extension of a recipe. A broken cache entry is rebuilt, and said
-    so (through ``log``, or a RuntimeWarning); ``rebuild`` replaces the entry whatever its state."""
+    so (through ``log``, or a RuntimeWarning). ``rebuild``: True replaces the entry whatever its state;
+    a ``record_digest`` replaces it only if it is still the build seen (not rebuilt by another process
+    meanwhile)."""
     say = log or (lambda _msg: None)
     key, facts = build_key(recipe, flags)
     root = prepare_root()
@@ -337,11 +350,17 @@ def build(recipe: Recipe, flags: tuple[str, ...] = FLAGS, log: Callable[[str], N
     final = root / stem
     mod = module_name(recipe, key)
     if not rebuild and final.is_dir() and entry_problem(final, recipe.name, mod) is None:
-        return _result(recipe, key, final, mod, True)
+        try:
+            return _result(recipe, key, final, mod, True)
+        except CacheError:
+            pass  # removed or replaced meanwhile: decide under the lock
     fd = _open_lock(root / f"{stem}.lock", blocking=True)
     assert fd is not None
     try:
         problem = entry_problem(final, recipe.name, mod) if final.is_dir() else None
+        if isinstance(rebuild, str) and problem is None and record_digest(
+                BuildResult(recipe.name, key, final, mod, True, 0.0, 0.0)) != rebuild:
+            rebuild = False  # rebuilt by another process since it was seen broken
         if final.is_dir() and problem is None and not rebuild:  # another process finished it meanwhile
             return _result(recipe, key, final, mod, True)
         if final.is_dir():
@@ -352,11 +371,11 @@ def build(recipe: Recipe, flags: tuple[str, ...] = FLAGS, log: Callable[[str], N
         _remove_stale_tmp(root, own_stem=stem)
         tmp = root / f".{stem}.tmp-{secrets.token_hex(4)}"
         try:
-            tmp.mkdir()
-            (tmp / ENTRY_MARK).write_text(f"dyncodegen build folder for {stem}\n")
-        except OSError as exc:
-            raise _cache_error(root, exc) from None
-        try:
+            try:
+                tmp.mkdir()
+                (tmp / ENTRY_MARK).write_text(f"dyncodegen build folder for {stem}\n")
+            except OSError as exc:
+                raise _cache_error(root, exc) from None
             gen_s, comp_s = _build_into(recipe, tmp, mod, flags, facts, say)
             if not tmp.is_dir():
                 raise BuildError(f"the build folder {tmp} was removed during the build (by `dyncodegen cache clear`?)")
@@ -380,8 +399,13 @@ def _tell(log: Callable[[str], None] | None, msg: str, warn: bool) -> None:
 
 
 def _result(recipe: Recipe, key: str, final: Path, mod: str, hit: bool) -> BuildResult:
-    info = json.loads((final / "build.json").read_text())
-    return BuildResult(recipe.name, key, final, mod, hit, info["generate_seconds"], info["compile_seconds"])
+    try:
+        info = json.loads((final / "build.json").read_text())
+        library = next(rel for rel in info["files"] if rel.startswith(mod))
+        gen_s, comp_s = float(info.get("generate_seconds", 0.0)), float(info.get("compile_seconds", 0.0))
+    except (OSError, ValueError, KeyError, TypeError, StopIteration) as exc:  # removed or replaced meanwhile
+        raise CacheError(f"cache entry {final}: build.json is unreadable ({type(exc).__name__})") from None
+    return BuildResult(recipe.name, key, final, mod, hit, gen_s, comp_s, final / library)
 
 
 def _build_into(recipe: Recipe, tmp: Path, mod: str, flags: tuple[str, ...], facts: dict[str, Any],
@@ -463,12 +487,11 @@ def load_module(res: BuildResult) -> ModuleType:
     with _loaded_lock:
         if res.module_name in _loaded:
             return _loaded[res.module_name]
-        so = [p for p in res.directory.iterdir() if p.name.startswith(res.module_name)
-              and p.name.endswith(tuple(importlib.machinery.EXTENSION_SUFFIXES))]
-        if not so:
+        so = res.library
+        if so is None or not so.is_file():
             raise CacheError(f"cache entry {res.directory} has no compiled extension")
         try:
-            spec = importlib.util.spec_from_file_location(res.module_name, so[0])
+            spec = importlib.util.spec_from_file_location(res.module_name, so)
             assert spec is not None and spec.loader is not None
             module = importlib.util.module_from_spec(spec)
             spec.loader.exec_module(module)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -102,6 +103,7 @@ def _opcount(args: argparse.Namespace) -> int:
         from .extras import require
 
         require("opcount --plot", "matplotlib")
+        _out_file(args.plot)  # checked before every recipe is built
     out = _out_file(args.out) if args.out else None
     if args.timings:
         text = report.timings(names, plot=args.plot)
@@ -288,11 +290,13 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
-def _delegate(command: str, rest: list[str]) -> int:
+def _delegate(command: str, rest: list[str], debug: bool) -> int:
     """``verify`` and ``lag-study`` parse their own arguments."""
     from . import lagstudy, verify
 
-    return int((verify.main if command == "verify" else lagstudy.main)(rest) or 0)
+    if command == "verify":
+        return int(verify.main(rest, debug=debug) or 0)
+    return int(lagstudy.main(rest) or 0)
 
 
 def _one_line(text: str) -> str:
@@ -311,7 +315,7 @@ def main(argv: list[str] | None = None) -> int:
     command = argv[0] if argv and not argv[0].startswith("-") else "dyncodegen"
     try:
         if argv[:1] in (["verify"], ["lag-study"]):  # own parsers: the experiment modules
-            return _delegate(argv[0], argv[1:])
+            return _delegate(argv[0], argv[1:], debug)
         args = parser().parse_args(argv)
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
@@ -319,10 +323,14 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"dyncodegen {command}: interrupted", file=sys.stderr)
         return 130
-    except BuildError as exc:  # one line of reason; the compiler's own output stays below it
+    except BrokenPipeError:  # the reader went away (`dyncodegen list | head -1`): stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
+    except BuildError as exc:  # one line of reason; a compiler's own output stays below it
         if debug:
             raise
-        print(f"dyncodegen {command}: error: {exc}", file=sys.stderr)
+        text = str(exc) if exc.__class__ is BuildError else _one_line(str(exc))
+        print(f"dyncodegen {command}: error: {text}", file=sys.stderr)
         return 1
     except (DyncodegenError, ValueError, OSError, OverflowError, MemoryError, RecursionError) as exc:
         if debug:

@@ -25,7 +25,7 @@ def missing(*modules: str) -> list[str]:
     for name in modules:
         try:
             importlib.import_module(name)
-        except ImportError:
+        except Exception:  # ImportError, or a broken installation failing while it loads
             out.append(name)
     return out
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import secrets
+import tempfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,22 +38,41 @@ def manifest(name: str, files: Mapping[str, str]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _read_manifest(path: Path, name: str) -> dict[str, str]:
-    """file -> sha256 from an existing manifest; empty when absent or not dyncodegen's."""
+def _read_manifest(path: Path, name: str) -> dict[str, str] | None:
+    """file -> sha256 from model ``name``'s manifest at ``path``: {} when there is none, None when a file
+    of that name exists that is not dyncodegen's manifest."""
     try:
         text = path.read_text()
-    except (OSError, UnicodeDecodeError):
+    except FileNotFoundError:
         return {}
+    except (OSError, UnicodeDecodeError):
+        return None
     lines = text.splitlines()
     if not lines or not lines[0].startswith(MANIFEST_MARK):
-        return {}
+        return None
     out = {}
     for line in lines[1:]:
         digest, _, fname = line.partition("  ")
         # only plain file names of this model: a manifest cannot point outside its folder
-        if len(digest) == 64 and fname.startswith(name) and "/" not in fname and "\\" not in fname:
+        if len(digest) == 64 and _of_model(fname, name):
             out[fname] = digest
     return out
+
+
+def _of_model(fname: str, name: str) -> bool:
+    """Whether ``fname`` is a plain file name model ``name`` could make (``<name>.*`` or ``<name>_*``)."""
+    return ("/" not in fname and "\\" not in fname and fname not in ("", ".", "..")
+            and (fname.startswith(name + ".") or fname.startswith(name + "_")))
+
+
+def _other_models(out: Path, name: str) -> set[str]:
+    """The files the other models' manifests in ``out`` list: never overwritten or removed for ``name``."""
+    taken: set[str] = set()
+    for m in out.glob("*.manifest"):
+        other = m.name[: -len(".manifest")]
+        if other != name and m.is_file():
+            taken |= set(_read_manifest(m, other) or {})
+    return taken
 
 
 def _sha256(path: Path) -> str | None:
@@ -79,16 +98,16 @@ def ensure_dir(path: Path, what: str) -> Path:
 
 
 def _generated_here(path: Path, name: str) -> bool:
-    """Whether an existing file is one dyncodegen generated for model ``name``: a C file with our banner
-    on its first line, or the model's JSON description."""
+    """Whether an existing file is one dyncodegen generated under this very name for model ``name``: a C
+    file whose first line is our banner for it, or the model's JSON description."""
     try:
         data = path.read_bytes()
     except OSError:
         return False
     first = data[:400].split(b"\n", 1)[0]
-    if BANNER.encode() in first:
+    if first.startswith(f"/* {path.name} -- {BANNER} ".encode()):
         return True
-    if path.suffix == ".json":
+    if path.name == f"{name}.json":
         try:
             desc = json.loads(data)
         except ValueError:
@@ -108,29 +127,44 @@ class WriteReport:
 
 
 def write_model(out: Path, name: str, files: Mapping[str, str], what: str = "--out") -> WriteReport:
-    """Write a model's files into ``out`` (created), only where the content changed; remove the
-    files the previous generation of the same model made and this one no longer makes."""
+    """Write a model's files into ``out`` (created), only where the content changed; remove the files
+    the previous generation of the same model made and this one no longer makes.
+
+    Every file is checked before any is written: an existing file is overwritten only when this model's
+    manifest lists it or it carries the generator's banner under its own name (or is the model's JSON
+    description), and never when another model's manifest in the folder lists it. The manifest is
+    written last, so a refused or interrupted write leaves no claim on files that were not written."""
     ensure_dir(out, what)
-    mpath = out / manifest_name(name)
-    old = _read_manifest(mpath, name)
+    mname = manifest_name(name)
+    old = _read_manifest(out / mname, name)
+    if old is None:
+        raise OutputError(f"{what}: {out / mname} exists and is not dyncodegen's manifest of {name}; not "
+                          "overwriting it (move it away or choose another folder)")
+    taken = _other_models(out, name)
     report = WriteReport(out)
+    todo = []
     for fname in sorted(files):
         path = out / fname
-        text = files[fname]
+        if not _of_model(fname, name):
+            raise OutputError(f"{what}: {fname!r} is not a file name of model {name}")
         if path.is_symlink() or (path.exists() and not path.is_file()):
             raise OutputError(f"{what}: {path} exists and is not a regular file; not overwriting it")
+        if fname in taken:
+            raise OutputError(f"{what}: {path} belongs to another model generated into this folder; not "
+                              "overwriting it (choose another folder)")
         if path.exists():
-            if path.read_bytes() == text.encode():
-                report.written.append(path)
+            if path.read_bytes() == files[fname].encode():
                 continue
-            if fname not in old and fname != manifest_name(name) and not _generated_here(path, name):
+            if fname != mname and fname not in old and not _generated_here(path, name):
                 raise OutputError(f"{what}: {path} exists and was not generated by dyncodegen; not overwriting "
                                   "it (move it away or choose another folder)")
-        write_text(path, text, what, sync=False)
-        report.written.append(path)
+        todo.append(fname)
+    for fname in sorted(todo, key=lambda f: f == mname):  # the manifest last
+        write_text(out / fname, files[fname], what, sync=False)
+    report.written = [out / f for f in sorted(files)]
     for fname, digest in sorted(old.items()):
         path = out / fname
-        if fname in files or not path.is_file() or path.is_symlink():
+        if fname in files or fname in taken or not path.is_file() or path.is_symlink():
             continue
         if _sha256(path) == digest:
             path.unlink()
@@ -147,28 +181,55 @@ def write_text(path: Path, text: str, what: str, sync: bool = True) -> Path:
 
 def write_with(path: Path, writer: Callable[[IO[bytes]], object], what: str, sync: bool = True) -> Path:
     """Let ``writer`` fill the file ``path`` (exactly that name: no suffix added), so that every error (a
-    full disk, /dev/full, a folder in the way) surfaces as OutputError naming ``what``. A regular file is
-    written beside its place and renamed over it, so a failed write leaves what was there before; a
-    device or pipe is written directly."""
+    full disk, /dev/full, a folder in the way) surfaces as OutputError naming ``what``.
+
+    A regular file (or the file a symlink points to) is written beside its place under a short temporary
+    name and renamed over it, keeping its permissions, so a failed write leaves what was there before; a
+    device or pipe, or a file in a folder where no temporary file can be made, is written directly."""
     path = Path(path)
     if path.is_dir():
         raise OutputError(f"{what}: {path} is a folder; give a file name")
-    direct = path.exists() and not path.is_file()
-    target = path if direct else path.with_name(f".{path.name}.tmp-{os.getpid()}-{secrets.token_hex(3)}")
+    real = path.resolve() if path.is_symlink() else path
+    direct = real.exists() and not real.is_file()
+    tmp = None
     try:
-        with open(target, "wb") as fh:
+        if not direct:
+            try:
+                fd, name = tempfile.mkstemp(prefix=".dcg-", suffix=".tmp", dir=real.parent)
+                tmp = Path(name)
+                os.close(fd)
+                if real.exists():
+                    os.chmod(tmp, real.stat().st_mode & 0o7777)
+                else:
+                    os.chmod(tmp, 0o666 & ~_umask())
+            except PermissionError:
+                tmp = None  # a read-only folder: write the (writable) file itself
+        with open(tmp or real, "wb") as fh:
             writer(fh)
             fh.flush()
-            if sync and not direct:
+            if sync and tmp is not None:
                 os.fsync(fh.fileno())
-        if not direct:
-            os.replace(target, path)
+        if tmp is not None:
+            os.replace(tmp, real)
+            tmp = None
     except OSError as exc:
         reason = exc.strerror or str(exc)
         if isinstance(exc, (NotADirectoryError, FileNotFoundError)):
             reason = f"{reason} (a part of the path is missing or is a file)"
         raise OutputError(f"{what}: cannot write {path}: {reason}") from None
     finally:
-        if not direct and target.exists():
-            target.unlink(missing_ok=True)
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
     return path
+
+
+def _umask() -> int:
+    """The process's umask, read without changing it (Linux: /proc/self/status), else the usual 022."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    return 0o022

@@ -136,7 +136,7 @@ def parse(data: Mapping[str, Any], path: Path | None, overrides: Mapping[str, An
         if key not in data:
             raise RecipeError(where, key, "missing")
     name = data["name"]
-    if not isinstance(name, str) or not IDENT.match(name) or name in C_KEYWORDS:
+    if not isinstance(name, str) or not IDENT.fullmatch(name) or name in C_KEYWORDS:
         raise RecipeError(where, "name", f"{_short(repr(name))} is not a valid C identifier (letters, digits, _; "
                                          "starts with a letter; not a C keyword)")
     if len(name) > NAME_MAX:
@@ -182,9 +182,13 @@ def _parameters(where: object, table: Any, specs: tuple[ParamSpec, ...], prefix:
         if key not in by_name:
             raise RecipeError(where, k, f"unknown parameter (expected: {', '.join(by_name)})")
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise RecipeError(where, k, f"must be a number, got {value!r}")
-        if not math.isfinite(value):
-            raise RecipeError(where, k, f"must be finite, got {value!r}")
+            raise RecipeError(where, k, f"must be a number, got {_short(repr(value))}")
+        try:
+            finite = math.isfinite(value)
+        except OverflowError:  # an integer beyond any float
+            finite = False
+        if not finite:
+            raise RecipeError(where, k, f"must be finite, got {_short(repr(value))}")
         why = by_name[key].violation(float(value))
         if why:
             raise RecipeError(where, k, why)

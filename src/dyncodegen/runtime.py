@@ -39,11 +39,17 @@ def load(name: str | Path, params: Mapping[str, Any] | None = None, log: Any = N
     said so (through ``log``, or a RuntimeWarning)."""
     recipe = load_recipe(name, params)
     res = _build.build(recipe, log=log)
-    try:
-        return Mechanism(recipe, res)
-    except CacheError as exc:
-        _build._tell(log, f"{exc}: the entry is broken; rebuilding it", warn=True)
-        return Mechanism(recipe, _build.build(recipe, log=log, rebuild=True))
+    for _ in range(3):
+        try:
+            return Mechanism(recipe, res)
+        except CacheError as exc:
+            seen = _build.record_digest(res)
+            if seen is None or not res.directory.is_dir():  # removed meanwhile (cache clear): build again
+                res = _build.build(recipe, log=log)
+                continue
+            _build._tell(log, f"{exc}: the entry is broken; rebuilding it", warn=True)
+            res = _build.build(recipe, log=log, rebuild=seen)
+    return Mechanism(recipe, res)
 
 
 class _Work(threading.local):
@@ -139,7 +145,7 @@ class Mechanism:
         raise StatusError(fn, status, msg, index)
 
     def _method(self, method: str) -> str:
-        if method not in self.methods:
+        if not isinstance(method, str) or method not in self.methods:
             raise ValueError(f"method: {method!r} is not generated for {self.name} (have: {', '.join(self.methods)})")
         return f"forward_{method}"
 
@@ -192,7 +198,10 @@ class Mechanism:
         ``scdd_lagged`` also takes ``ddq_lagged``, the lagged independent accelerations."""
         q, dq, tau = _vec(q, self.nq, "q"), _vec(dq, self.nq, "dq"), _vec(tau, self.nu, "tau")
         fe = None if f_ext is None else _vec(f_ext, self.nf, "f_ext")
-        direct = self._direct.get(method)
+        try:
+            direct = self._direct.get(method)
+        except TypeError:  # not a name at all (a list, ...): refused below with the method's message
+            direct = None
         if direct is not None and ddq_lagged is None and backend == "c":  # the hot path, kept thin
             ffi, ddq = self._ffi, np.empty(self.nq)
             fc = np.empty(self.ncut) if return_forces else None
@@ -435,7 +444,7 @@ def _description(res: _build.BuildResult, name: str, ffi: Any, lib: Any) -> dict
     CacheError (a broken entry) when they disagree, so no buffer is ever sized from a wrong number."""
     where = res.sources / f"{name}.json"
     try:
-        d = json.loads(where.read_text())
+        d = json.loads(where.read_text())  # FileNotFoundError too: the entry was removed meanwhile
     except (OSError, UnicodeDecodeError, ValueError) as exc:
         raise CacheError(f"cache entry {res.directory}: {where.name} is unreadable ({type(exc).__name__})") from None
     dims = ffi.new(f"{name}_dims *")

@@ -45,7 +45,7 @@ CLOSURE_LIMIT = 1e-6  # m
 # A run is cut into pieces of about PIECE_SECONDS of C each (the C resumes exactly where it stopped), so
 # Ctrl-C stops it within about that long and progress is reported; the first piece is FIRST_PIECE steps.
 PIECE_SECONDS = 0.25
-FIRST_PIECE = 1000
+FIRST_PIECE = 64
 # The recorded output of one call may take at most min(MAX_BYTES, half the available memory) unless
 # max_bytes says otherwise: a run whose size is known is refused before it starts, not when memory runs out.
 MAX_BYTES = 4 << 30
@@ -252,13 +252,18 @@ class Recording:
         return cls(np.empty((rows, mech.nq)), np.empty((rows, mech.nq)), np.empty((rows, mech.ncut)) if forces
                    else None, np.zeros((rows, 2)) if lagged else None, np.zeros(rows), row0, every)
 
-    def result(self, opt: Options, dt: float, rows: int) -> SimulationResult:
-        """The first ``rows`` rows as a SimulationResult (views, no copies)."""
+    def result(self, opt: Options, dt: float, rows: int, copy: bool = False) -> SimulationResult:
+        """The first ``rows`` rows as a SimulationResult: views of the whole recording when it is complete,
+        copies for a part (``copy``: a partial result does not keep the whole buffer alive)."""
         t = (self.row0 + np.arange(rows)) * self.every * dt
         lag = self.lag
-        return SimulationResult(opt.method, float(dt), t, self.q[:rows], self.dq[:rows], self.err[:rows],
-                                _head(self.f, rows), None if lag is None else lag[:rows, 0],
-                                None if lag is None else lag[:rows, 1], opt.as_dict())
+
+        def part(a: np.ndarray | None) -> np.ndarray | None:
+            return None if a is None else (a[:rows].copy() if copy else a[:rows])
+
+        return SimulationResult(opt.method, float(dt), t, part(self.q), part(self.dq), part(self.err),
+                                part(self.f), None if lag is None else lag[:rows, 0].copy(),
+                                None if lag is None else lag[:rows, 1].copy(), opt.as_dict())
 
     def rows_through(self, step: int) -> int:
         """How many of its rows lie at steps <= ``step`` (absolute)."""
@@ -288,7 +293,6 @@ class Runner:
         c.lag_max_iter, c.lag_tol, c.lag_relax = opt.lag_max_iter, opt.lag_tol, opt.lag_relax
         self.steps_done = 0  # steps since the start of the run (the torque table's row of the next step)
         self.started = False
-        self.fill_base = 0  # the step the current fill started at: rec holds nothing before it
         self.per = FIRST_PIECE
 
     def fill(self, rec: Recording, steps: int, q0: np.ndarray, dq0: np.ndarray, table: np.ndarray, dt: float,
@@ -296,7 +300,7 @@ class Runner:
              ) -> None:
         """Advance ``steps`` steps from where the run stands (from (q0, dq0) on the first call), writing
         the rows of the recorded steps among them into ``rec``."""
-        base = self.fill_base = self.steps_done
+        base = self.steps_done
         try:
             while self.steps_done < base + steps:
                 k = self._piece(base + steps, rec.every, max_piece)
@@ -315,7 +319,7 @@ class Runner:
             rows = rec.rows_through(self.steps_done) if self.steps_done > base else 0
             exc = KeyboardInterrupt(f"simulate: interrupted at step {self.steps_done} (t = {self.steps_done * dt:.6g} "
                                     f"s); the {rows} rows recorded before are on .partial")
-            exc.partial = rec.result(self.opt, dt, rows)  # type: ignore[attr-defined]
+            exc.partial = rec.result(self.opt, dt, rows, copy=True)  # type: ignore[attr-defined]
             raise exc from None
 
     def _piece(self, end: int, every: int, max_piece: int | None) -> int:
@@ -382,7 +386,8 @@ class Runner:
         raise SimulationError(self.m.status["ERR_CLOSURE"], f"{self.opt.method} ({self.opt.state} state): the "
                               f"closure error {rec.err[r]:.3g} m at t = {step * dt:.6g} s exceeds "
                               f"closure_limit = {limit:g} m (the chains drifted apart; closure_limit=None or "
-                              "faithful=True lets the run go on)", step, step * dt, rec.result(self.opt, dt, r))
+                              "faithful=True lets the run go on)", step, step * dt,
+                              rec.result(self.opt, dt, r, copy=True))
 
     def _fail(self, st: int, rec: Recording, a: int, j: int, first: bool, q0: Any, dq0: Any, dt: float) -> None:
         """The exception for status ``st`` at step j of the piece that started at step a."""
@@ -395,11 +400,10 @@ class Runner:
                 raise AssemblyError(f"simulate: the start state q0 = {np.asarray(q0).tolist()} does not assemble")
             m._raise("simulate", st, {"q0": q0, "dq0": dq0})
         when = a + j  # the step that failed
-        # the rows of the steps before it; at j = 0 also the state the previous piece ended on
-        rows = rec.rows_through(when - 1 if j or a == self.fill_base else when)
+        rows = rec.rows_through(when - 1)  # the rows of the steps before it, as one call records them
         self._errors(rec, rec.rows_through(a - 1), rows)
         self._check_closure(rec, rec.rows_through(a - 1), rows, dt)  # a drift past the limit came first
-        partial = rec.result(self.opt, dt, rows)
+        partial = rec.result(self.opt, dt, rows, copy=True)
         msg = m._ffi.string(getattr(m._lib, f"{m.name}_status_string")(st)).decode()
         if st == code["ERR_SINGULAR"] and self.opt.method == "scdd_lagged" and self.opt.lag == "newton":
             msg += (" (with lag='newton' this includes I - A of the lag map, singular where the map has an "

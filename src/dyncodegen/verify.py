@@ -737,8 +737,8 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run the experiment from the command line; 0 on success, 2 on a refused input."""
+def main(argv: Sequence[str] | None = None, debug: bool = False) -> int:
+    """Run the experiment from the command line; 0 on success, 2 on a refused input (``debug``: raise it)."""
     a = parser().parse_args(argv)
     try:
         from .extras import require
@@ -749,7 +749,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         run(a.recipe, a.out, tuple(a.p_a), tuple(a.p_e), a.t_move, a.t_rest, tuple(a.dt) if a.dt else DTS,
             tuple(a.method) if a.method else METHODS)
     except (DyncodegenError, ValueError) as exc:
-        print(f"dyncodegen verify: error: {exc}", file=sys.stderr)
+        if debug:
+            raise
+        print(f"dyncodegen verify: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     return 0
 
