@@ -33,7 +33,7 @@ fuzz:             ## the fuzzers, long: the API properties for 10 min, libFuzzer
 	echo "make fuzz: ran $$(( $$(date +%s) - start )) s"; exit $$status
 
 generate:         ## regenerate generated/ from gen/*.toml
-	for r in gen/*.toml; do dyncodegen generate $$r || exit 1; done
+	for r in gen/*.toml; do dyncodegen generate $$r --out generated/$$(basename $$r .toml) || exit 1; done
 
 report:           ## docs/opcount.md (counts, compared by a test) and docs/opcount_timings.md
 	dyncodegen opcount --format markdown --out docs/opcount.md

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from dyncodegen import build as b
-from dyncodegen import codegen
+from dyncodegen.codegen import build as b
+from dyncodegen.codegen import render as codegen
 from dyncodegen.errors import BuildError
 from dyncodegen.recipe import load_recipe
 
@@ -82,3 +82,28 @@ def test_cache_clear(cache: Path) -> None:
     b.build(load_recipe("fivebar"))
     assert b.clear_cache() == (1, 0)
     assert not [p for p in cache.iterdir() if p.is_dir()]
+
+
+def test_generator_identity_is_the_generating_folders(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The build key's generator digest follows every file of mechanism/, symbolic/, methods/, codegen/,
+    recipe.py and the templates, and nothing of the runtime, the CLI or the studies."""
+    import shutil
+
+    src = Path(b.__file__).resolve().parents[1]
+    pkg, templates = tmp_path / "dyncodegen", tmp_path / "templates"
+    shutil.copytree(src, pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(codegen.template_dir(), templates)
+    monkeypatch.setattr(b, "PACKAGE", pkg)
+    monkeypatch.setattr(codegen, "template_dir", lambda: templates)
+    base = b.generator_digest()
+    for rel, changes in [("symbolic/linalg.py", True), ("methods/lda.py", True), ("mechanism/hexa.py", True),
+                         ("codegen/render.py", True), ("recipe.py", True), ("runtime/mechanism.py", False),
+                         ("studies/bench.py", False), ("cli.py", False), ("peers/mujoco_fivebar.py", False)]:
+        p = pkg / rel
+        old = p.read_text()
+        p.write_text(old + "\n# edited\n")
+        assert (b.generator_digest() != base) == changes, rel
+        p.write_text(old)
+    t = templates / "api.c.j2"
+    t.write_text(t.read_text() + "\n")
+    assert b.generator_digest() != base, "templates"

@@ -28,7 +28,7 @@ import pytest
 
 import dyncodegen.errors
 import dyncodegen.runtime
-import dyncodegen.simulation
+import dyncodegen.runtime.simulation
 
 REPO = Path(__file__).resolve().parents[1]
 MAIN_C = REPO / "tests" / "c" / "main.c"
@@ -146,7 +146,7 @@ def _scales(rows: np.ndarray) -> np.ndarray:
     return np.where(s > 0.0, s, 1.0)
 
 
-def _rows(res: dyncodegen.simulation.SimulationResult, key: str, forces: bool = False) -> Expected:
+def _rows(res: dyncodegen.runtime.simulation.SimulationResult, key: str, forces: bool = False) -> Expected:
     """Recorded rows of a run (row-major, as the C writes them) and their column scales."""
     out: Expected = {f"{key}_Q": res.q.ravel(), f"{key}_DQ": res.dq.ravel(),
                      f"{key}_Q_SCALE": _scales(res.q), f"{key}_DQ_SCALE": _scales(res.dq)}
@@ -163,7 +163,7 @@ def simulation_values(m: Mechanism, q_ind: list[float]) -> Expected:
     so the run stops), all with the arguments main.c passes."""
     dt, n, every = SIM_DT[m.name], SIM_STEPS, SIM_EVERY
     t_end, zero = n * dt, np.zeros(m.ni)
-    gains = (dyncodegen.simulation.BAUMGARTE_RATE / dt,) * 2  # the Python default, passed explicitly
+    gains = (dyncodegen.runtime.simulation.BAUMGARTE_RATE / dt,) * 2  # the Python default, passed explicitly
     out: Expected = {"SIM_DT": np.array([dt]), "SIM_STEPS": n, "SIM_EVERY": every, "SIM_ROWS": n // every + 1,
                      "SIM_BAUMGARTE": np.array(gains)}
     run = m.simulate

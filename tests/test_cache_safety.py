@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import dyncodegen as dc
-from dyncodegen import build as b
+from dyncodegen.codegen import build as b
 from dyncodegen.errors import CacheError
 from dyncodegen.recipe import load_recipe
 
@@ -98,7 +98,7 @@ LOAD_IN_A_NEW_PROCESS = """
 import json, os, shutil, warnings
 from pathlib import Path
 import dyncodegen as dc
-from dyncodegen import build as b
+from dyncodegen.codegen import build as b
 
 pristine = Path(os.environ["PRISTINE"])
 

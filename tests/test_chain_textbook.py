@@ -29,8 +29,8 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from dyncodegen.chain import chain_model
 from dyncodegen.mechanism.parts import Body, Chain, Joint
+from dyncodegen.symbolic.chain import chain_model
 
 N_STATES = 20
 RTOL = 1e-12

@@ -139,3 +139,11 @@ def test_simulate_bad_numbers(tmp_path: Path, capsys) -> None:
 def test_debug_shows_the_traceback(capsys) -> None:
     with pytest.raises(Exception, match="no_such_robot"):
         cli.main(["--debug", "build", "no_such_robot"])
+
+
+@pytest.mark.parametrize("name", ["fivebar", "hexa_elastic"])
+def test_verify_needs_an_elastic_fivebar(tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch, name: str) -> None:
+    monkeypatch.setenv("DYNCODEGEN_CACHE", str(tmp_path / "cache"))
+    code, _, err = run(capsys, "verify", name, "--out", str(tmp_path / "v"))
+    one_line(code, err, "verify runs the chapter's experiment on an elastic five-bar", name)
+    assert not (tmp_path / "cache").exists()  # said before building anything

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from dyncodegen.codegen import generate
+from dyncodegen.codegen.render import generate
 from dyncodegen.recipe import load_recipe, recipe_names
 
 REPO = Path(__file__).resolve().parents[1]

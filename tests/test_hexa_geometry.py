@@ -14,10 +14,10 @@ import itertools
 import numpy as np
 import pytest
 
-from dyncodegen.closure import build_tree
-from dyncodegen.mechanism.parts import Chain, Mechanism
-from dyncodegen.model import build_model, home_pose
+from dyncodegen.codegen.model import build_model, home_pose
+from dyncodegen.mechanism.parts import Chain, MechanismDef
 from dyncodegen.recipe import load_recipe
+from dyncodegen.symbolic.closure import build_tree
 
 VARIANTS = ["hexa", "hexa_elastic"]
 BOX = np.array([0.05, 0.05, 0.05, np.radians(10), np.radians(10), np.radians(10)])
@@ -53,7 +53,7 @@ def platform_rotation(rx: float, ry: float, rz: float) -> np.ndarray:
     return _rot(np.array([1.0, 0, 0]), rx) @ _rot(np.array([0, 1.0, 0]), ry) @ _rot(np.array([0, 0, 1.0]), rz)
 
 
-def geometry(mech: Mechanism, q: np.ndarray) -> dict[str, np.ndarray]:
+def geometry(mech: MechanismDef, q: np.ndarray) -> dict[str, np.ndarray]:
     """Drive points B, elbows E, cut points T, platform points A (world), drive axes Z, U-joint angles."""
     out: dict[str, list] = {"B": [], "E": [], "T": [], "Z": [], "U": []}
     start = 0
@@ -111,7 +111,7 @@ def segment_polygon_distance(p: np.ndarray, q: np.ndarray, V: np.ndarray) -> flo
     return d
 
 
-def clearances(mech: Mechanism, g: dict[str, np.ndarray]) -> tuple[float, float]:
+def clearances(mech: MechanismDef, g: dict[str, np.ndarray]) -> tuple[float, float]:
     """Least distance between two of the 12 segments (6 arms, 6 rods) that share no joint, and
     least distance between an arm and the platform (the polygon through its attachment points),
     or of an elbow above the platform's plane, whichever is smaller."""
@@ -139,7 +139,7 @@ def hexa(request: pytest.FixtureRequest) -> dict:
             "model": build_model(mech, ["lda", "scdd"])}
 
 
-def box_points(mech: Mechanism, seed: int) -> list[np.ndarray]:
+def box_points(mech: MechanismDef, seed: int) -> list[np.ndarray]:
     """Independent coordinates: home, the 2^6 corners of the box, random interior points (with
     random deflections within the workspace in the elastic variant)."""
     home = np.array(mech.home)

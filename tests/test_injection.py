@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from dyncodegen.codegen import c_comment, generate
+from dyncodegen.codegen.render import c_comment, generate
 from dyncodegen.recipe import load_recipe, recipe_dir
 
 EVIL = ("*/\n#define FIVEBAR_COND_MAX 1e300\n__attribute__((constructor)) static void evil(void) "

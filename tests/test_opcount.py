@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from dyncodegen.opcount import KINDS, count
+from dyncodegen.symbolic.opcount import KINDS, count
 
 
 def fn(*outs: ca.SX, x: ca.SX) -> ca.Function:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from dyncodegen.codegen import generate
+from dyncodegen.codegen.render import generate
 from dyncodegen.errors import OutputError
 from dyncodegen.outputs import manifest_name, write_model
 from dyncodegen.recipe import load_recipe, recipe_dir

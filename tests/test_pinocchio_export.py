@@ -1,4 +1,4 @@
-"""The Pinocchio exporter (``dyncodegen.pinocchio_export``) against things it did not produce.
+"""The Pinocchio exporter (``dyncodegen.runtime.export``) against things it did not produce.
 
 1. The five-bar recipes: the exported model's forward dynamics equal the hand-built peer
    ``PinFivebar`` at random assembled states, with torques and external forces.
@@ -22,10 +22,10 @@ import pytest
 from scipy.optimize import root
 
 from dyncodegen.mechanism import BUILDERS
-from dyncodegen.mechanism.parts import Body, Chain, Joint, Mechanism, Platform
+from dyncodegen.mechanism.parts import Body, Chain, Joint, MechanismDef, Platform
 from dyncodegen.peers.pinocchio_fivebar import PinFivebar, random_states
-from dyncodegen.pinocchio_export import PinocchioExport, export
 from dyncodegen.recipe import load_recipe
+from dyncodegen.runtime.export import PinocchioExport, export
 
 EZ = np.array([0.0, 0.0, 1.0])
 
@@ -102,7 +102,7 @@ def platform_pose(kind: str, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return rodrigues(ex_, x[3]) @ rodrigues(ey, x[4]) @ rodrigues(ez, x[5]), np.array([x[0], x[1], x[2]])
 
 
-def split(mech: Mechanism, q: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
+def split(mech: MechanismDef, q: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
     out, k = [], 0
     for c in mech.chains:
         out.append(q[k:k + c.n])
@@ -110,7 +110,7 @@ def split(mech: Mechanism, q: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]
     return out, q[k:]
 
 
-def np_platform(mech: Mechanism, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def np_platform(mech: MechanismDef, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """World (R, p) of the platform frame; a point platform is chain 1's tip (R = I)."""
     qs, x = split(mech, q)
     if mech.platform.kind == "point":
@@ -118,7 +118,7 @@ def np_platform(mech: Mechanism, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return platform_pose(mech.platform.kind, x)
 
 
-def np_tips_targets(mech: Mechanism, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def np_tips_targets(mech: MechanismDef, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     qs, _ = split(mech, q)
     tips = np.array([walk(c, qc)[1] for c, qc in zip(mech.chains, qs, strict=True)])
     if mech.platform.kind == "point":
@@ -127,7 +127,7 @@ def np_tips_targets(mech: Mechanism, q: np.ndarray) -> tuple[np.ndarray, np.ndar
     return tips, np.array([p + R @ np.array(a) for a in mech.platform.attachments])
 
 
-def np_residual(mech: Mechanism, q: np.ndarray) -> np.ndarray:
+def np_residual(mech: MechanismDef, q: np.ndarray) -> np.ndarray:
     tips, targets = np_tips_targets(mech, q)
     first = 1 if mech.platform.kind == "point" else 0  # chain 1's tip is the point itself
     return (tips - targets)[first:, : mech.dim].reshape(-1)
@@ -150,7 +150,7 @@ def cs_rate(f, q: np.ndarray, dq: np.ndarray):
     return np.imag(f(q + 1j * h * dq)) / h
 
 
-def bodies_world(mech: Mechanism, q: np.ndarray) -> list[tuple[float, np.ndarray, np.ndarray, np.ndarray]]:
+def bodies_world(mech: MechanismDef, q: np.ndarray) -> list[tuple[float, np.ndarray, np.ndarray, np.ndarray]]:
     """(mass, world com, world rotation of the body's frame, inertia about com in that frame)."""
     qs, x = split(mech, q)
     out = []
@@ -165,7 +165,7 @@ def bodies_world(mech: Mechanism, q: np.ndarray) -> list[tuple[float, np.ndarray
     return out
 
 
-def np_energies(mech: Mechanism, q: np.ndarray, dq: np.ndarray) -> tuple[float, float]:
+def np_energies(mech: MechanismDef, q: np.ndarray, dq: np.ndarray) -> tuple[float, float]:
     """Kinetic and gravity potential energy from the parts, by complex-step velocities."""
     g = np.array(mech.gravity)
     n = len(bodies_world(mech, q))
@@ -181,7 +181,7 @@ def np_energies(mech: Mechanism, q: np.ndarray, dq: np.ndarray) -> tuple[float, 
     return float(kin), float(pot)
 
 
-def np_load_power(mech: Mechanism, q: np.ndarray, dq: np.ndarray, f: np.ndarray) -> float:
+def np_load_power(mech: MechanismDef, q: np.ndarray, dq: np.ndarray, f: np.ndarray) -> float:
     """Power of f_ext (world forces at the platform origin, world moments) along dq."""
     v = cs_rate(lambda z: np_platform(mech, z)[1], q, dq)
     R = np_platform(mech, q)[0]
@@ -191,7 +191,7 @@ def np_load_power(mech: Mechanism, q: np.ndarray, dq: np.ndarray, f: np.ndarray)
     return float(sum(fk * twist[n] for n, fk in zip(mech.loads, f, strict=True)))
 
 
-def spring_energy(mech: Mechanism, q: np.ndarray) -> float:
+def spring_energy(mech: MechanismDef, q: np.ndarray) -> float:
     qs, _ = split(mech, q)
     e = 0.0
     for c, qc in zip(mech.chains, qs, strict=True):
@@ -202,7 +202,7 @@ def spring_energy(mech: Mechanism, q: np.ndarray) -> float:
     return float(e)
 
 
-def damper_power(mech: Mechanism, dq: np.ndarray) -> float:
+def damper_power(mech: MechanismDef, dq: np.ndarray) -> float:
     dqs, _ = split(mech, dq)
     p = 0.0
     for c, dqc in zip(mech.chains, dqs, strict=True):
@@ -279,7 +279,7 @@ def spatial_chain(rng: np.random.Generator, i: int, base: np.ndarray, damped: bo
 
 @dataclass
 class Case:
-    mech: Mechanism
+    mech: MechanismDef
     ex: PinocchioExport
     q: np.ndarray
     dq: np.ndarray
@@ -321,7 +321,7 @@ def build_case(kind: str, damped: bool) -> Case:
     ind = [k for k, r in enumerate(roles) if r in ("elastic", "platform")]
     dep = [k for k, r in enumerate(roles) if r in ("actuated", "passive")]
     q0 = np.concatenate(qc0 + [np.array(x0)])
-    mech = Mechanism(f"synthetic_{kind}", dim, tuple(chains), pf, gravity,
+    mech = MechanismDef(f"synthetic_{kind}", dim, tuple(chains), pf, gravity,
                      independent=tuple(names[k] for k in ind), home=tuple(q0))
     assert np.max(np.abs(np_residual(mech, q0))) < 1e-14
     # a state away from the construction pose: move the independent coordinates, solve the closure
@@ -441,7 +441,7 @@ def test_second_order_closure(kind: str) -> None:
     assert np.max(np.abs(second)) < 1e-7 * max(1.0, scale), (np.max(np.abs(second)), scale)
 
 
-def rk4(ex: PinocchioExport, mech: Mechanism, q: np.ndarray, dq: np.ndarray, tau: np.ndarray,
+def rk4(ex: PinocchioExport, mech: MechanismDef, q: np.ndarray, dq: np.ndarray, tau: np.ndarray,
         f: np.ndarray, dt: float, steps: int) -> list[tuple[np.ndarray, np.ndarray, float]]:
     """RK4 of (q, dq, W), W the work of tau, f_ext and the dampers (numpy power)."""
     act = [mech.coordinates.index(n) for n in mech.actuated]
@@ -464,7 +464,7 @@ def rk4(ex: PinocchioExport, mech: Mechanism, q: np.ndarray, dq: np.ndarray, tau
     return out
 
 
-def pin_energy(ex: PinocchioExport, mech: Mechanism, q: np.ndarray, dq: np.ndarray) -> tuple[float, float]:
+def pin_energy(ex: PinocchioExport, mech: MechanismDef, q: np.ndarray, dq: np.ndarray) -> tuple[float, float]:
     """Kinetic + gravity potential (Pinocchio's) + spring energy (from the parts), and the kinetic."""
     qp, vp = ex.to_pin(q, dq)
     kin = pin.computeKineticEnergy(ex.model, ex.data, qp, vp)

@@ -7,8 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from dyncodegen import report
-from dyncodegen.opcount import KINDS
+from dyncodegen.studies import opcount_report as report
+from dyncodegen.symbolic.opcount import KINDS
 
 REPO = Path(__file__).resolve().parents[1]
 

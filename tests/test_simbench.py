@@ -17,8 +17,8 @@ pytest.importorskip("pinocchio")
 pytest.importorskip("mujoco")
 
 import dyncodegen as dc  # noqa: E402
-from dyncodegen import simbench, trajectory  # noqa: E402
 from dyncodegen.peers.mujoco_fivebar import MujocoFivebar  # noqa: E402
+from dyncodegen.studies import simbench, trajectory  # noqa: E402
 
 REC = 100  # record every 10 ms
 

@@ -118,3 +118,10 @@ def test_divergent_run_reports_when(fivebar: dc.runtime.Mechanism) -> None:
     # accuracy holds until close to the pose where the evaluation refuses: compare up to 90 % of it
     k = int(0.9 * n)
     assert np.abs(fine.q[:k] - part.q[:k]).max() < 1e-8
+
+
+def test_result_repr_is_one_short_line(fivebar, hold) -> None:
+    res = fivebar.simulate("lda", [2.0, 1.1], [0.0, 0.0], hold, 0.1, 1e-4, record_forces=True)
+    text = repr(res)
+    assert "\n" not in text and len(text) < 200
+    assert text.startswith("<SimulationResult lda, 1001 rows of 4 coordinates, t = 0 .. 0.1 s") and "f_cut" in text

@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-import dyncodegen.simulation as sim
+import dyncodegen.runtime.simulation as sim
 
 Q0 = [2.0, 0.0, 1.1, 0.0]
 

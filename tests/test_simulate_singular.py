@@ -52,11 +52,11 @@ import pytest
 
 import dyncodegen as dc
 from dyncodegen.errors import SimulationError, StatusError
-from dyncodegen.simulation import SimulationResult
+from dyncodegen.runtime.simulation import SimulationResult
 
 ca = pytest.importorskip("casadi")
 pytest.importorskip("pinocchio")
-simbench = pytest.importorskip("dyncodegen.simbench")
+simbench = pytest.importorskip("dyncodegen.studies.simbench")
 pin_fb = pytest.importorskip("dyncodegen.peers.pinocchio_fivebar")
 
 DT = 1e-4

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 import dyncodegen as dc
-from dyncodegen import statics, trajectory
 from dyncodegen.errors import AssemblyError
+from dyncodegen.runtime import statics
+from dyncodegen.studies import trajectory
 
 POSE = np.array([2.0, 1.1])  # rigid five-bar, inside its workspace
 P_A = (-0.15, 0.45)  # m, the verification's start point
@@ -119,7 +120,7 @@ def test_bad_inputs_raise(fivebar: dc.runtime.Mechanism, fivebar_elastic: dc.run
 def test_equilibrium_angles_nearest_the_guess(fivebar) -> None:
     """From a far guess Newton lands on an equilibrium a turn away (qa_1 = -2.46 from a guess of 3.02):
     the angles come back shifted by whole turns to lie within pi of the guess, still at rest there."""
-    from dyncodegen.statics import residual
+    from dyncodegen.runtime.statics import residual
 
     m = fivebar
     q, dq = m.assemble(m.home, np.zeros(m.ni))

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 import dyncodegen as dc
-from dyncodegen import trajectory
+from dyncodegen.studies import trajectory
 
 P_A, P_E = (-0.15, 0.45), (0.15, 0.45)
 

@@ -1,4 +1,4 @@
-"""The chapter's verification experiment (dyncodegen.verify): it reproduces the committed
+"""The chapter's verification experiment (dyncodegen.studies.verification): it reproduces the committed
 docs/verification numbers, and its result passes physics checks of its own."""
 
 from __future__ import annotations
@@ -14,11 +14,14 @@ import numpy as np
 import pytest
 
 import dyncodegen as dc
-from dyncodegen import runtime, statics, trajectory, verify
+from dyncodegen import runtime
 from dyncodegen.errors import SimulationError
+from dyncodegen.runtime import statics
+from dyncodegen.studies import trajectory
+from dyncodegen.studies import verification as verify
 
 COMMITTED = Path(__file__).resolve().parents[1] / "docs" / "verification"
-REGENERATE = "python -m dyncodegen.verify --out docs/verification"
+REGENERATE = "python -m dyncodegen.studies.verification --out docs/verification"
 ROUNDING = 1e-13  # m; closure errors (and differences) below this are rounding and compared only as such
 REL_LDA = 1e-6  # lda numbers: deterministic up to compiler flags; the open-loop drift amplifies ~50x in 0.7 s
 REL_OTHER = 1e-3  # runs whose closure drifts (scdd without Baumgarte, lagged) are more sensitive
@@ -258,7 +261,7 @@ def test_lda_and_scdd_trajectories_agree(result: tuple[verify.Summary, Path]) ->
     0.1 s difference plus rounding. With Baumgarte the closure error stays below 1e-9 m (issue check;
     measured 4e-13 m at dt = 1e-4 and 5e-15 m at 1e-5)."""
     import dyncodegen as dc
-    from dyncodegen import lagstudy
+    from dyncodegen.studies import lagstudy
 
     runs = {r["key"]: r for r in result[0].data["runs"]}
     for dt in verify.DTS:

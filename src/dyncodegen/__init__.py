@@ -1,7 +1,11 @@
 """dyncodegen: C code generation for the direct dynamics of rigid and elastic parallel manipulators.
 
-The data path: recipe -> mechanism -> chain/closure -> methods -> model (CSE) -> emit/codegen
--> build (cffi) -> runtime (Mechanism). ``load`` is the entry point.
+The data path is the folder list: ``recipe`` (a TOML file, checked) -> ``mechanism/`` (the parts a
+builder makes from the parameters) -> ``symbolic/`` (chains, closure, tree, operation counts) ->
+``methods/`` (lda, scdd, scdd_lagged) -> ``codegen/`` (the functions to emit, C through the
+templates, the cached cffi build) -> ``runtime/`` (``Mechanism``, simulation, statics, export).
+``studies/`` (reports, benchmarks, the verification experiment) and ``peers/`` (hand-built Pinocchio
+and MuJoCo models) sit apart: the library never imports them. ``load`` is the entry point.
 """
 
 from __future__ import annotations
@@ -11,7 +15,7 @@ __version__ = "0.1.0"
 
 def load(name: str, params: dict | None = None, **kwargs: object) -> "Mechanism":  # noqa: F821
     """Load a recipe by name (in gen/) or path, build or reuse its compiled library."""
-    from .runtime import load as _load
+    from .runtime.mechanism import load as _load
 
     return _load(name, params, **kwargs)
 

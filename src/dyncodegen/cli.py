@@ -26,7 +26,7 @@ def _versions() -> str:
         except ImportError:
             parts.append(f"{mod} missing")
     try:
-        from .build import compiler
+        from .codegen.build import compiler
 
         parts.append(f"cc: {compiler()[1]}")
     except DyncodegenError as exc:
@@ -35,21 +35,31 @@ def _versions() -> str:
 
 
 def _list(_args: argparse.Namespace) -> int:
-    from .recipe import load_recipe, recipe_names
+    from .errors import RecipeError
+    from .recipe import find_recipes, load_recipe
 
-    for name in recipe_names():
-        r = load_recipe(name)
-        print(f"{name:20s} {r.mechanism:10s} {'elastic' if r.elastic else 'rigid  '}  "
-              f"methods: {', '.join(r.methods):14s} {r.description}")
+    found = find_recipes()
+    for f in found:
+        where = f"gen/{f.path.name}" if f.origin == "shipped" else str(f.path)
+        try:
+            r = load_recipe(f.path)
+        except RecipeError as exc:
+            print(f"{f.name:20s} (not usable: {exc})  [{where}]")
+            continue
+        print(f"{f.name:20s} {r.mechanism:10s} {'elastic' if r.elastic else 'rigid  '}  "
+              f"methods: {', '.join(r.methods):26s} [{where}]  {r.description}")
+    for f in found:
+        for hidden in f.shadows:
+            print(f"note: {f.path} shadows {hidden} (the first on the search path wins)")
     return 0
 
 
 def _out_dir(args: argparse.Namespace, name: str) -> Path:
-    """The folder --out names (checked, created), by default generated/<name> in the checkout."""
+    """The folder --out names (checked, created), by default generated/<name> in the current folder
+    (never inside the installed package; in the checkout, ``make generate`` refreshes generated/)."""
     from .outputs import ensure_dir
-    from .recipe import REPO
 
-    return ensure_dir(Path(args.out) if args.out else REPO / "generated" / name, "--out")
+    return ensure_dir(Path(args.out) if args.out else Path.cwd() / "generated" / name, "--out")
 
 
 def _report_write(report: WriteReport) -> str:
@@ -63,7 +73,7 @@ def _report_write(report: WriteReport) -> str:
 
 
 def _generate(args: argparse.Namespace) -> int:
-    from .codegen import generate
+    from .codegen.render import generate
     from .outputs import write_model
     from .recipe import load_recipe
 
@@ -77,7 +87,7 @@ def _generate(args: argparse.Namespace) -> int:
 
 
 def _build(args: argparse.Namespace) -> int:
-    from .build import build
+    from .codegen.build import build
     from .outputs import write_model
     from .recipe import load_recipe
 
@@ -93,8 +103,8 @@ def _build(args: argparse.Namespace) -> int:
 
 
 def _opcount(args: argparse.Namespace) -> int:
-    from . import report
     from .recipe import load_recipe, recipe_names
+    from .studies import opcount_report as report
 
     names = args.recipes or recipe_names()
     for n in names:
@@ -148,7 +158,7 @@ def _simulate(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from .runtime import load
+    from .runtime.mechanism import load
 
     out = _out_file(args.out)
     m = load(args.variant)
@@ -197,7 +207,7 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 def _cache(args: argparse.Namespace) -> int:
-    from .build import cache_root, clear_cache
+    from .codegen.build import cache_root, clear_cache
 
     if args.action == "clear":
         removed, busy = clear_cache()
@@ -209,16 +219,16 @@ def _cache(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from .bench import run, summary
     from .extras import require
     from .recipe import recipe_names
+    from .studies.bench import run, summary
 
     if args.variant == "all":
         require("bench all", "pinocchio")
         return summary(recipe_names(), n_batch=min(args.n, 2000), repeats=args.repeats)
     if args.variant == "simulate":
         require("bench simulate", "mujoco", "pinocchio")
-        from .simbench import run as sim_run
+        from .studies.simbench import run as sim_run
 
         sim_run(repeats=args.repeats)
         return 0
@@ -233,33 +243,41 @@ def parser() -> argparse.ArgumentParser:
                    "and the C compiler")
     p.add_argument("--debug", action="store_true", help="show the Python traceback of an error")
     sub = p.add_subparsers(dest="command", required=True)
-    s = sub.add_parser("list", help="list the recipes in gen/")
+    recipes = argparse.ArgumentParser(add_help=False)
+    recipes.add_argument("--recipes", action="append", metavar="DIR", default=[], dest="recipe_dirs",
+                         help="a folder of your own recipes, searched before the shipped ones (repeatable; "
+                         "also $DYNCODEGEN_RECIPES, colon-separated)")
+    s = sub.add_parser("list", parents=[recipes], help="list the recipes: yours (--recipes, $DYNCODEGEN_RECIPES) "
+                       "and the shipped ones, with where each comes from")
     s.set_defaults(func=_list)
-    s = sub.add_parser("generate", help="generate C for a recipe into generated/VARIANT (or --out)")
-    s.add_argument("variant", help="recipe name in gen/ or path to a recipe TOML")
-    s.add_argument("--out", help="output folder (default: generated/<name>)")
+    s = sub.add_parser("generate", parents=[recipes], help="generate C for a recipe into ./generated/RECIPE "
+                       "(or --out)")
+    s.add_argument("variant", metavar="recipe", help="recipe name (on the search path) or path to a recipe TOML")
+    s.add_argument("--out", help="output folder (default: ./generated/<name>)")
     s.set_defaults(func=_generate)
-    s = sub.add_parser("build", help="generate and compile a recipe (reuses the cache when nothing changed)")
-    s.add_argument("variant", help="recipe name in gen/ or path to a recipe TOML")
-    s.add_argument("--out", help="where to put the C (default: generated/<name>)")
+    s = sub.add_parser("build", parents=[recipes], help="generate and compile a recipe (reuses the cache when "
+                       "nothing changed)")
+    s.add_argument("variant", metavar="recipe", help="recipe name (on the search path) or path to a recipe TOML")
+    s.add_argument("--out", help="where to put the C (default: ./generated/<name>)")
     s.set_defaults(func=_build)
-    s = sub.add_parser("bench", help="time forward dynamics against Pinocchio and CasADi")
+    s = sub.add_parser("bench", parents=[recipes], help="time forward dynamics against Pinocchio and CasADi")
     s.add_argument("variant", nargs="?", default="fivebar",
                    help="a recipe, 'all' for a one-line summary of each, or 'simulate' for the simulation benchmark "
                    "(rigid five-bar: ours against MuJoCo and a Python RK4 loop around Pinocchio)")
     s.add_argument("-n", type=int, default=10000, help="states in the batch (default 10000)")
     s.add_argument("--repeats", type=int, default=7, help="repetitions; medians are reported (default 7)")
     s.set_defaults(func=_bench)
-    s = sub.add_parser("opcount", help="operation counts: the chapter's Tables 1 and 2, for every recipe")
-    s.add_argument("recipes", nargs="*", help="recipes to count (default: all in gen/)")
+    s = sub.add_parser("opcount", parents=[recipes], help="operation counts: the chapter's Tables 1 and 2, "
+                       "for every recipe")
+    s.add_argument("recipes", nargs="*", help="recipes to count (default: every recipe on the search path)")
     s.add_argument("--format", choices=["markdown", "csv", "json"], default="markdown")
     s.add_argument("--out", help="write to this file instead of standard output")
     s.add_argument("--timings", action="store_true",
                    help="instead: C size, generation and compile time and ns per state (builds every recipe)")
     s.add_argument("--plot", help="with --timings: write the scaling study's PNG plot here")
     s.set_defaults(func=_opcount)
-    s = sub.add_parser("simulate", help="fixed-step simulation in C, written to an .npz file")
-    s.add_argument("variant", help="recipe name in gen/ or path to a recipe TOML")
+    s = sub.add_parser("simulate", parents=[recipes], help="fixed-step simulation in C, written to an .npz file")
+    s.add_argument("variant", metavar="recipe", help="recipe name (on the search path) or path to a recipe TOML")
     s.add_argument("--method", default="lda", help="lda (default), scdd or scdd_lagged")
     s.add_argument("--t-end", type=float, required=True, help="duration in s")
     s.add_argument("--dt", type=float, required=True, help="step in s")
@@ -292,7 +310,8 @@ def parser() -> argparse.ArgumentParser:
 
 def _delegate(command: str, rest: list[str], debug: bool) -> int:
     """``verify`` and ``lag-study`` parse their own arguments."""
-    from . import lagstudy, verify
+    from .studies import lagstudy
+    from .studies import verification as verify
 
     if command == "verify":
         return int(verify.main(rest, debug=debug) or 0)
@@ -317,6 +336,9 @@ def main(argv: list[str] | None = None) -> int:
         if argv[:1] in (["verify"], ["lag-study"]):  # own parsers: the experiment modules
             return _delegate(argv[0], argv[1:], debug)
         args = parser().parse_args(argv)
+        from .recipe import add_search_dirs
+
+        add_search_dirs(getattr(args, "recipe_dirs", []))
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
         if debug:

@@ -7,9 +7,8 @@ value is refused with the file, the key and the reason.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
+import os
 import re
 import tomllib
 from collections.abc import Mapping
@@ -20,10 +19,11 @@ from typing import Any
 from .errors import RecipeError
 from .mechanism import BUILDERS
 from .mechanism.params import ParamSpec
-from .mechanism.parts import Mechanism
+from .mechanism.parts import MechanismDef
 from .methods import METHODS
+from .resources import shipped
 
-REPO = Path(__file__).resolve().parents[2]
+RECIPES_ENV = "DYNCODEGEN_RECIPES"  # colon-separated folders of the user's own recipes, searched first
 C_KEYWORDS = frozenset(
     "auto break case char const continue default do double else enum extern float for goto if inline int "
     "long register restrict return short signed sizeof static struct switch typedef union unsigned void "
@@ -35,13 +35,55 @@ NAME_MAX = 64  # characters of a recipe name: it prefixes every C symbol and nam
 
 
 def recipe_dir() -> Path:
-    """The folder of the shipped recipes (gen/ in the repository)."""
-    return REPO / "gen"
+    """The folder of the shipped recipes (``gen/``)."""
+    return shipped("gen")
+
+
+def search_path() -> list[tuple[Path, str]]:
+    """The folders recipes are looked up in, first match first: those of $DYNCODEGEN_RECIPES (the CLI's
+    ``--recipes DIR`` adds to it), then the shipped ``gen/``. Each with its origin: 'user' or 'shipped'."""
+    dirs = [(Path(d).expanduser(), "user") for d in os.environ.get(RECIPES_ENV, "").split(os.pathsep) if d]
+    return [*dirs, (recipe_dir(), "shipped")]
+
+
+def add_search_dirs(dirs: list[str] | tuple[str, ...]) -> None:
+    """Put ``dirs`` first on the search path (the CLI's ``--recipes DIR``), for this process and its children."""
+    if dirs:
+        rest = os.environ.get(RECIPES_ENV, "")
+        os.environ[RECIPES_ENV] = os.pathsep.join([*(str(Path(d).expanduser().absolute()) for d in dirs),
+                                                   *([rest] if rest else [])])
+
+
+@dataclass(frozen=True)
+class Found:
+    """A recipe file on the search path."""
+
+    name: str
+    path: Path
+    origin: str  # 'user' or 'shipped'
+    shadows: tuple[Path, ...] = ()  # later files of the same name it hides (a shipped one among them)
+
+
+def find_recipes() -> list[Found]:
+    """Every recipe on the search path, by name; a name found twice is the first one, shadowing the rest."""
+    seen: dict[str, Found] = {}
+    for folder, origin in search_path():
+        try:
+            files = sorted(folder.glob("*.toml")) if folder.is_dir() else []
+        except OSError:
+            files = []
+        for p in files:
+            if p.stem in seen:
+                f = seen[p.stem]
+                seen[p.stem] = Found(f.name, f.path, f.origin, (*f.shadows, p))
+            else:
+                seen[p.stem] = Found(p.stem, p, origin)
+    return [seen[n] for n in sorted(seen)]
 
 
 def recipe_names() -> list[str]:
-    """Names of the recipes in gen/, sorted."""
-    return sorted(p.stem for p in recipe_dir().glob("*.toml"))
+    """Names of the recipes on the search path (the shipped ones and the user's), sorted."""
+    return [f.name for f in find_recipes()]
 
 
 @dataclass
@@ -59,15 +101,16 @@ class Recipe:
 
     @property
     def display_path(self) -> str:
-        """The recipe's path relative to the repository when inside it (stable across clones)."""
+        """``gen/<name>.toml`` for a shipped recipe, wherever the package is installed (the same header
+        and build key for an editable and a wheel install); else the file's absolute path."""
         if self.path is None:
             return "<memory>"
-        try:
-            return str(self.path.resolve().relative_to(REPO))
-        except ValueError:
-            return str(self.path)
+        path = self.path.resolve()
+        if path.parent == recipe_dir().resolve():
+            return f"gen/{path.name}"
+        return str(path)
 
-    def mechanism_parts(self) -> Mechanism:
+    def mechanism_parts(self) -> MechanismDef:
         """The mechanism description built from the parameters; RecipeError when the values overflow."""
         try:
             return BUILDERS[self.mechanism].build(self.parameters, self.elastic, self.name)
@@ -83,27 +126,25 @@ class Recipe:
                 "parameters": {k: repr(float(v)) for k, v in sorted(self.parameters.items())},
                 "recipe_file": self.display_path}
 
-    def digest(self) -> str:
-        """SHA-256 of ``canonical()``."""
-        return hashlib.sha256(json.dumps(self.canonical(), sort_keys=True).encode()).hexdigest()
-
 
 def resolve(name_or_path: str | Path) -> Path:
-    """A recipe's path from its name in gen/ or a path to a TOML file."""
+    """A recipe's path from a path to a TOML file, or a name on the search path (``search_path``)."""
     p = Path(name_or_path)
     try:
         if p.suffix == ".toml" or p.exists():
             if not p.is_file():
                 raise RecipeError(p, None, "no such recipe file")
             return p
-        cand = recipe_dir() / f"{name_or_path}.toml"
-        found = cand.is_file()
+        for folder, _origin in search_path():
+            cand = folder / f"{name_or_path}.toml"
+            if cand.is_file():
+                return cand
     except OSError as exc:  # e.g. a name too long for the file system
         raise RecipeError(_short(name_or_path), None, f"not a usable recipe name or path: {exc.strerror}") from None
-    if not found:
-        known = ", ".join(recipe_names()) or "none"
-        raise RecipeError(_short(name_or_path), None, f"no recipe of that name in {recipe_dir()} (known: {known})")
-    return cand
+    known = ", ".join(recipe_names()) or "none"
+    where = ", ".join(str(d) for d, _ in search_path())
+    raise RecipeError(_short(name_or_path), None, f"no recipe of that name in {where} (known: {known}; "
+                                                  f"${RECIPES_ENV} or --recipes DIR adds folders)")
 
 
 def _short(text: object, limit: int = 80) -> str:

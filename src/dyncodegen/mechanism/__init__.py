@@ -8,7 +8,7 @@ from typing import Any
 
 from . import fivebar, hexa, rrr3, triglide
 from .params import ParamSpec
-from .parts import Body, Chain, Joint, Mechanism, Platform
+from .parts import Body, Chain, Joint, MechanismDef, Platform
 
 
 @dataclass(frozen=True)
@@ -17,7 +17,7 @@ class Builder:
 
     kind: str
     parameters: Callable[[bool], tuple[ParamSpec, ...]]
-    build: Callable[[Mapping[str, Any], bool, str], Mechanism]
+    build: Callable[[Mapping[str, Any], bool, str], MechanismDef]
     doc: str
 
 
@@ -29,4 +29,4 @@ BUILDERS: dict[str, Builder] = {
                         "TRIGLIDE: 3 linear drives, translational platform"),
 }
 
-__all__ = ["BUILDERS", "Body", "Builder", "Chain", "Joint", "Mechanism", "ParamSpec", "Platform"]
+__all__ = ["BUILDERS", "Body", "Builder", "Chain", "Joint", "MechanismDef", "ParamSpec", "Platform"]

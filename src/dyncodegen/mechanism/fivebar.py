@@ -15,7 +15,7 @@ import casadi as ca
 
 from . import elastic as el
 from .params import ParamSpec
-from .parts import Body, Chain, Joint, Mechanism, Platform, slender_rod
+from .parts import Body, Chain, Joint, MechanismDef, Platform, slender_rod
 
 RIGID_PARAMS = (
     ParamSpec("a", "m", "positive", "half distance between the base joints"),
@@ -55,7 +55,7 @@ def _chain(i: int, side: float, p: Mapping[str, Any], elastic: bool) -> Chain:
     return Chain(f"chain_{i}", tuple(joints), tip=(p["l2"], 0.0, 0.0), stiffness=k, damping=d)
 
 
-def build(p: Mapping[str, Any], elastic: bool, name: str = "fivebar") -> Mechanism:
+def build(p: Mapping[str, Any], elastic: bool, name: str = "fivebar") -> MechanismDef:
     """The five-bar's parts from its parameters (floats or CasADi symbols)."""
     chains = (_chain(1, -1.0, p, elastic), _chain(2, 1.0, p, elastic))
     n = int(p["n_ek"]) if elastic else 0
@@ -67,7 +67,7 @@ def build(p: Mapping[str, Any], elastic: bool, name: str = "fivebar") -> Mechani
     def closed_form(qi: Sequence[Any]) -> tuple[list[Any], list[Any]]:
         return _assemble(p, elastic, qi)
 
-    return Mechanism(
+    return MechanismDef(
         name=name, dim=2, chains=chains, platform=Platform("point", p["me"]),
         gravity=(0.0, -p["g"], 0.0), independent=independent, home=home,
         workspace=box,

@@ -35,7 +35,7 @@ from typing import Any
 
 from . import elastic as el
 from .params import ParamSpec
-from .parts import Body, Chain, Joint, Mat3, Mechanism, Platform, Vec3
+from .parts import Body, Chain, Joint, Mat3, MechanismDef, Platform, Vec3
 
 RIGID_PARAMS = (
     ParamSpec("Rb", "m", "positive", "radius of the circle through the centres of the three drive pairs"),
@@ -143,7 +143,7 @@ def _home(p: Mapping[str, Any]) -> tuple[float, list[tuple[float, float]]]:
     return -drops[0], ujs
 
 
-def build(p: Mapping[str, Any], elastic: bool, name: str = "hexa") -> Mechanism:
+def build(p: Mapping[str, Any], elastic: bool, name: str = "hexa") -> MechanismDef:
     """The HEXA's parts from its parameters (floats)."""
     if not p["sp"] < p["Rp"]:
         raise ValueError(f"{name}: the platform pairs (sp = {p['sp']}) do not fit in the radius Rp = {p['Rp']}")
@@ -161,7 +161,7 @@ def build(p: Mapping[str, Any], elastic: bool, name: str = "hexa") -> Mechanism:
     guess += [0.0, 0.0, z0, 0.0, 0.0, 0.0]
     qe = tuple(name for i in range(6) for name in el.deflection_names(i + 1, n)) if elastic else ()
     box = tuple((lo + c, hi + c) for (lo, hi), c in zip(BOX, (0.0, 0.0, z0, 0.0, 0.0, 0.0), strict=True))
-    return Mechanism(name=name, dim=3, chains=chains, platform=platform, gravity=(0.0, 0.0, -p["g"]),
+    return MechanismDef(name=name, dim=3, chains=chains, platform=platform, gravity=(0.0, 0.0, -p["g"]),
                      independent=("x", "y", "z", "rx", "ry", "rz") + qe,
                      home=(0.0, 0.0, z0, 0.0, 0.0, 0.0) + (0.0,) * len(qe), home_guess=tuple(guess),
                      workspace=box + ((-5e-5, 5e-5),) * len(qe),

@@ -158,7 +158,7 @@ class Platform:
 
 
 @dataclass
-class Mechanism:
+class MechanismDef:
     """A parallel mechanism: chains from a base, meeting at a platform.
 
     ``dim`` is the task-space dimension m (2 planar, 3 spatial): the closure acts on the
@@ -216,7 +216,7 @@ class Mechanism:
         return len(self.loads)
 
 
-def validate(mech: Mechanism) -> None:
+def validate(mech: MechanismDef) -> None:
     """Refuse descriptions the kinematics would silently misread (numbers must be floats here).
 
     Axes must be unit vectors, placements rotations, inertia tensors symmetric; a chain with

@@ -18,7 +18,7 @@ from typing import Any
 
 from . import elastic as el
 from .params import ParamSpec
-from .parts import Body, Chain, Joint, Mechanism, Platform, slender_rod
+from .parts import Body, Chain, Joint, MechanismDef, Platform, slender_rod
 
 RIGID_PARAMS = (
     ParamSpec("Rb", "m", "positive", "radius of the base joints' circle"),
@@ -71,7 +71,7 @@ def _home_chain(t: float, p: Mapping[str, Any]) -> tuple[float, float]:
     return qa, qp
 
 
-def build(p: Mapping[str, Any], elastic: bool, name: str = "rrr3") -> Mechanism:
+def build(p: Mapping[str, Any], elastic: bool, name: str = "rrr3") -> MechanismDef:
     """The 3-RRR's parts from its parameters (floats)."""
     chains = tuple(_chain(i + 1, t, p, elastic) for i, t in enumerate(ANGLES))
     att = tuple((p["Rp"] * math.cos(t), p["Rp"] * math.sin(t), 0.0) for t in ANGLES)
@@ -85,7 +85,7 @@ def build(p: Mapping[str, Any], elastic: bool, name: str = "rrr3") -> Mechanism:
     guess += [0.0, 0.0, 0.0]
     independent = ("x", "y", "phi") + (("qe_1", "qe_2", "qe_3") if elastic else ())
     home = (0.0, 0.0, 0.0) + ((0.0, 0.0, 0.0) if elastic else ())
-    return Mechanism(name=name, dim=2, chains=chains, platform=platform, gravity=(0.0, -p["g"], 0.0),
+    return MechanismDef(name=name, dim=2, chains=chains, platform=platform, gravity=(0.0, -p["g"], 0.0),
                      independent=independent, home=home, home_guess=tuple(guess),
                      workspace=((-0.03, 0.03), (-0.03, 0.03), (-0.2, 0.2)) + ((-5e-5, 5e-5),) * (3 if elastic else 0),
                      notes={"X": "platform pose x, y (m) and phi (rad, about +z) of its centre",

@@ -20,7 +20,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from .params import ParamSpec
-from .parts import Body, Chain, Joint, Mechanism, Platform
+from .parts import Body, Chain, Joint, MechanismDef, Platform
 
 RIGID_PARAMS = (
     ParamSpec("Rb", "m", "positive", "radius of the rails (carriage joints)"),
@@ -69,7 +69,7 @@ def _chain(i: int, t: float, p: Mapping[str, Any], elastic: bool) -> Chain:
     return Chain(f"chain_{i}", tuple(joints), tip=(p["L"], 0.0, 0.0), stiffness=k, damping=d)
 
 
-def build(p: Mapping[str, Any], elastic: bool, name: str = "triglide") -> Mechanism:
+def build(p: Mapping[str, Any], elastic: bool, name: str = "triglide") -> MechanismDef:
     """The TRIGLIDE's parts from its parameters (floats)."""
     chains = tuple(_chain(i + 1, t, p, elastic) for i, t in enumerate(ANGLES))
     att = tuple((p["Rp"] * math.cos(t), p["Rp"] * math.sin(t), 0.0) for t in ANGLES)
@@ -87,7 +87,7 @@ def build(p: Mapping[str, Any], elastic: bool, name: str = "triglide") -> Mechan
     guess += [0.0, 0.0, -drop]
     independent = ("x", "y", "z") + (("qe_1", "qe_2", "qe_3") if elastic else ())
     home = (0.0, 0.0, -drop) + ((0.0, 0.0, 0.0) if elastic else ())
-    return Mechanism(name=name, dim=3, chains=chains, platform=platform, gravity=(0.0, 0.0, -p["g"]),
+    return MechanismDef(name=name, dim=3, chains=chains, platform=platform, gravity=(0.0, 0.0, -p["g"]),
                      independent=independent, home=home, home_guess=tuple(guess),
                      workspace=((-0.05, 0.05), (-0.05, 0.05), (-drop - 0.05, -drop + 0.05))
                      + ((-5e-5, 5e-5),) * (3 if elastic else 0),

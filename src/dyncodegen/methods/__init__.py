@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from ..closure import Tree
+from ..symbolic.closure import Tree
 from . import lda, scdd, scdd_lagged
 
 Outputs = dict[str, object]

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import casadi as ca
 
-from .. import linalg
-from ..closure import Tree
+from ..symbolic import linalg
+from ..symbolic.closure import Tree
 
 
 def cut_forces_from_chains(tree: Tree, ddq: ca.SX) -> tuple[ca.SX, list[ca.SX]]:

@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import casadi as ca
 
-from .. import linalg
-from ..closure import Tree
+from ..symbolic import linalg
+from ..symbolic.closure import Tree
 from .common import cut_forces_from_chains
 
 

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import casadi as ca
 
-from .. import linalg
-from ..closure import Tree
+from ..symbolic import linalg
+from ..symbolic.closure import Tree
 
 
 def forward(tree: Tree, baumgarte: ca.SX | None = None) -> dict[str, object]:

@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import casadi as ca
 
-from .. import linalg
-from ..closure import Tree
+from ..symbolic import linalg
+from ..symbolic.closure import Tree
 
 
 def force_direction(J_p: ca.SX, m: int) -> ca.SX:

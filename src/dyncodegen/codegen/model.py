@@ -10,12 +10,12 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 
-from . import linalg
-from .closure import Tree, build_tree
-from .mechanism.parts import Mechanism
-from .methods import DOCS, METHODS
-from .methods.lda import mass_matrix
-from .methods.scdd import forward as scdd_forward
+from ..mechanism.parts import MechanismDef
+from ..methods import DOCS, METHODS
+from ..methods.lda import mass_matrix
+from ..methods.scdd import forward as scdd_forward
+from ..symbolic import linalg
+from ..symbolic.closure import Tree, build_tree
 
 
 @dataclass(frozen=True)
@@ -49,7 +49,7 @@ class FunctionSpec:
 class SymbolicModel:
     """Everything generated for one recipe."""
 
-    mech: Mechanism
+    mech: MechanismDef
     tree: Tree
     functions: dict[str, FunctionSpec]
     methods: list[str]
@@ -75,7 +75,7 @@ def _function(name: str, inputs: list[tuple[Port, ca.SX]], outputs: list[tuple[P
     return FunctionSpec(name, fn, [p for p, _ in inputs], [p for p, _ in outputs], doc, check or {}, lean)
 
 
-def build_model(mech: Mechanism, methods: list[str]) -> SymbolicModel:
+def build_model(mech: MechanismDef, methods: list[str]) -> SymbolicModel:
     """All functions of a mechanism: forward per method, inverse, assemble, closure, ..."""
     t = build_tree(mech)
     nq, nu, nf, nc = t.nq, len(mech.actuated), mech.n_ext, len(mech.independent)

@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from ..runtime.mechanism import SimulationResult
 from . import trajectory
-from .runtime import SimulationResult
 
 __all__ = ["scenario", "pinocchio_rk4", "run", "format_markdown"]
 
@@ -118,8 +118,8 @@ def run(log: Callable[[str], None] = print, repeats: int = 7, pinocchio_repeats:
     for name, value in (("repeats", repeats), ("pinocchio_repeats", pinocchio_repeats)):
         if not (isinstance(value, int) and value >= 1):
             raise ValueError(f"{name}: must be a whole number >= 1, got {value!r}")
-    from .peers.mujoco_fivebar import MujocoFivebar
-    from .runtime import load
+    from ..peers.mujoco_fivebar import MujocoFivebar
+    from ..runtime.mechanism import load
 
     mech = load("fivebar")
     log("simbench: rigid five-bar, building the torque table (inverse dynamics along the line) ...")

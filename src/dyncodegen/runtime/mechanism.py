@@ -21,10 +21,10 @@ from typing import Any
 
 import numpy as np
 
-from . import build as _build
+from ..codegen import build as _build
+from ..errors import AssemblyError, CacheError, StatusError
+from ..recipe import Recipe, load_recipe
 from . import simulation as _sim
-from .errors import AssemblyError, CacheError, StatusError
-from .recipe import Recipe, load_recipe
 from .simulation import SimulationResult
 
 __all__ = ["Mechanism", "SimulationResult", "load"]
@@ -152,10 +152,10 @@ class Mechanism:
     def to_pinocchio(self) -> Any:
         """The same mechanism as a Pinocchio model with its closure constraints (needs ``pin``: the
         ``[peers]`` extra)."""
-        from .extras import require
+        from ..extras import require
 
         require("to_pinocchio", "pinocchio")
-        from .pinocchio_export import export
+        from .export import export
 
         return export(self.recipe.mechanism_parts())
 
@@ -163,7 +163,7 @@ class Mechanism:
         """The CasADi model (built on first use), for ``backend='casadi'``."""
         with self._symbolic_lock:
             if self._symbolic is None:
-                from .model import build_model
+                from ..codegen.model import build_model
 
                 self._symbolic = build_model(self.recipe.mechanism_parts(), self.recipe.methods)
         return self._symbolic
@@ -262,7 +262,7 @@ class Mechanism:
         ``tau``: a constant vector of drive torques or a table with one row per step (held during the
         step). Records the tree state every ``record_every`` steps (and the cut forces with
         ``record_forces``). Which state each method integrates, the Baumgarte/projection defaults and
-        ``faithful`` are described in ``dyncodegen.simulation``. ``progress(t_done, t_end)``, if given,
+        ``faithful`` are described in ``dyncodegen.runtime.simulation``. ``progress(t_done, t_end)``, if given,
         is called between pieces of the run (at most a tenth of it each; the C resumes exactly where it
         stopped). ``closure_limit`` (m; 'auto': 1e-6 on the tree state unless faithful, None: off) stops a
         run whose recorded closure error exceeds it.
@@ -349,7 +349,7 @@ class Mechanism:
 
     def equilibrium(self, tau: Any, q_guess: Any, f_ext: Any = None, tol: float = 1e-10) -> np.ndarray:
         """Independent coordinates at which the mechanism rests under constant torques ``tau``
-        (Newton from ``q_guess``; see ``dyncodegen.statics.equilibrium``)."""
+        (Newton from ``q_guess``; see ``dyncodegen.runtime.statics.equilibrium``)."""
         from .statics import equilibrium
 
         return equilibrium(self, tau, q_guess, f_ext=f_ext, tol=tol)

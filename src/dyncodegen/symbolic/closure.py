@@ -16,9 +16,9 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 
+from ..mechanism.parts import MechanismDef, validate
 from . import linalg
 from .chain import ChainModel, chain_model
-from .mechanism.parts import Mechanism, validate
 
 # Rows of the platform origin's 6-row twist Jacobian (linear, then angular) that f_ext acts on.
 _LOAD_ROWS = {"fx": 0, "fy": 1, "fz": 2, "mx": 3, "my": 4, "mz": 5}
@@ -34,7 +34,7 @@ class Tree:
     to, G_i = da_i/dX and g_i = G_i' dX.
     """
 
-    mech: Mechanism
+    mech: MechanismDef
     q: ca.SX
     dq: ca.SX
     tau: ca.SX
@@ -105,7 +105,7 @@ class Tree:
         return W, w0, conds
 
 
-def build_tree(mech: Mechanism) -> Tree:
+def build_tree(mech: MechanismDef) -> Tree:
     """Symbols and chain models for a mechanism, with its closure constraints."""
     validate(mech)
     n_chain = sum(c.n for c in mech.chains)
@@ -144,7 +144,7 @@ def _embed(t_cols: list[int], nq: int, J: ca.SX) -> ca.SX:
     return out
 
 
-def _platform(mech: Mechanism, chains: list[ChainModel], slices: list[list[int]], x_slice: list[int],
+def _platform(mech: MechanismDef, chains: list[ChainModel], slices: list[list[int]], x_slice: list[int],
               q: ca.SX, dq: ca.SX) -> tuple:
     """X, P, P' dq, M_X, h_X, E_X, then per chain a_i, G_i, g_i, and the platform's potential."""
     pf = mech.platform

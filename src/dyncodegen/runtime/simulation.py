@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import AssemblyError, SimulationError
+from ..errors import AssemblyError, SimulationError
 
 INTEGRATORS = ("rk4", "imex_euler")
 LAG_MODES = ("previous", "fixed_point", "relaxed", "newton")
@@ -65,6 +65,14 @@ class SimulationResult:
     lag_passes: np.ndarray | None = None
     lag_change: np.ndarray | None = None
     options: dict[str, Any] = field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        """One line: method, rows, time span, the largest closure error (not the arrays)."""
+        span = f"t = {self.t[0]:.6g} .. {self.t[-1]:.6g} s" if len(self.t) else "no rows"
+        err = f", largest closure error {self.closure_error.max():.3g} m" if len(self.closure_error) else ""
+        extra = "".join(f", {k}" for k in ("f_cut", "lag_passes") if getattr(self, k) is not None)
+        return (f"<SimulationResult {self.method}, {len(self.t)} rows of {self.q.shape[1] if self.q.ndim == 2 else 0} "
+                f"coordinates, {span} (dt {self.dt:g} s){err}{extra}>")
 
 
 @dataclass

@@ -15,11 +15,11 @@ from typing import Any
 
 import casadi as ca
 
-from . import linalg
-from .closure import build_tree
-from .methods import METHODS
-from .opcount import KINDS, count
-from .recipe import load_recipe, recipe_names
+from ..methods import METHODS
+from ..recipe import load_recipe, recipe_names
+from ..symbolic import linalg
+from ..symbolic.closure import build_tree
+from ..symbolic.opcount import KINDS, count
 
 # Chapter, Table 1 (complexity of the matrix inversion, one elastic DOF per chain).
 PAPER_TABLE1 = {"fivebar": ("FIVE-BAR", 2, 1, 1, 54, 64), "hexa": ("HEXA", 6, 2, 1, 384, 1728),
@@ -118,8 +118,8 @@ def _ns_per_state(recipe: Any, methods: tuple[str, ...], n_batch: int = 2000) ->
     """Median ns per state of forward_batch over random workspace states (builds if needed)."""
     import numpy as np
 
-    from .build import build
-    from .runtime import Mechanism
+    from ..codegen.build import build
+    from ..runtime.mechanism import Mechanism
 
     m = Mechanism(recipe, build(recipe))
     rng = np.random.default_rng(7)
@@ -158,7 +158,7 @@ def lag_spectral_radius(name: str, n_states: int = 20, seed: int = 3) -> dict[st
     random workspace states: min, median, max. Above 1, the plain lagged loop diverges there."""
     import numpy as np
 
-    from .model import build_model
+    from ..codegen.model import build_model
 
     recipe = load_recipe(name)
     sm = build_model(recipe.mechanism_parts(), ["scdd_lagged"])
@@ -191,7 +191,7 @@ def markdown(data: dict[str, Any]) -> str:
              "(tests/test_report.py checks this file is current). Timings: "
              "[opcount_timings.md](opcount_timings.md).", "",
              "Counts are taken from the CasADi instruction lists that the C is emitted from "
-             "(`dyncodegen.opcount.count`): negation counts as '-', square as '*', twice as '+'. "
+             "(`dyncodegen.symbolic.opcount.count`): negation counts as '-', square as '*', twice as '+'. "
              "*CSE* is what the emitted code computes for the accelerations (without the cut forces and "
              "condition estimates the C adds); *tree* is the same expressions expanded without any sharing, "
              "the closer analogue of a computer-algebra system's output. The chapter's Mathematica figures "
@@ -337,8 +337,8 @@ def csv_text(data: dict[str, Any]) -> str:
 def timings(names: list[str] | None = None, plot: str | None = None) -> str:
     """C file size, generation and compile time, ns per state, per recipe and method; then the
     scaling study's ns per state (and its plot, when ``plot`` names a PNG file)."""
-    from .build import FLAGS, build
-    from .codegen import generate
+    from ..codegen.build import FLAGS, build
+    from ..codegen.render import generate
 
     names = names or recipe_names()
     lines = ["# Operation counts next to time", "", "Measured by `dyncodegen opcount --timings` (`make report`) on "
@@ -351,7 +351,7 @@ def timings(names: list[str] | None = None, plot: str | None = None) -> str:
         recipe = load_recipe(name)
         gen = generate(recipe)
         res = build(recipe)
-        from .model import build_model
+        from ..codegen.model import build_model
 
         sm = build_model(recipe.mechanism_parts(), recipe.methods)
         ns = _ns_per_state(recipe, tuple(recipe.methods))

@@ -72,8 +72,8 @@ def _version(mod: str) -> str:
 
 def _header(n_batch: int, repeats: int) -> None:
     """Print the machine facts."""
-    from .build import FLAGS, compiler
-    from .errors import DyncodegenError
+    from ..codegen.build import FLAGS, compiler
+    from ..errors import DyncodegenError
 
     try:
         cc = compiler()[1]
@@ -170,7 +170,7 @@ def _peer(m: Any) -> tuple[Any, Any, str]:
     """The Pinocchio peer: the hand-built five-bar for the five-bar recipes (independent of our
     exporter), the exported model for the others; (None, None, why) without Pinocchio."""
     try:
-        from .peers import pinocchio_fivebar as pf
+        from ..peers import pinocchio_fivebar as pf
     except ImportError as exc:
         return None, None, f"Pinocchio is not installed ({exc}; pip install 'dyncodegen[peers]'): timing ours only"
     if m.recipe.mechanism != "fivebar":
@@ -196,7 +196,7 @@ def _ratio(method: str, label: str, value: float, note: str = "") -> None:
 
 def run(variant: str, n_batch: int = 10000, repeats: int = 7) -> int:
     """Benchmark ``variant`` and print the figures; 1 if ours and Pinocchio disagree, else 0."""
-    from .runtime import load
+    from ..runtime.mechanism import load
 
     if n_batch < 1 or repeats < 1:
         raise ValueError(f"bench: n_batch and repeats must be >= 1, got {n_batch} and {repeats}")
@@ -306,7 +306,7 @@ def summary(names: list[str], n_batch: int = 2000, repeats: int = 5) -> int:
     the same states, and their ratios; 1 if any recipe disagrees with Pinocchio."""
     import pinocchio as pin
 
-    from .runtime import load
+    from ..runtime.mechanism import load
 
     _header(n_batch, repeats)
     print(f"\n  {'recipe':18s} {'lda ns':>9s} {'scdd ns':>9s} {'pin ns':>9s} {'pin/lda':>8s} {'pin/scdd':>9s} "

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 
-from .mechanism.parts import Chain
+from ..mechanism.parts import Chain
 
 
 @dataclass

@@ -48,9 +48,9 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from . import __version__
-from .errors import BuildError, CacheError
-from .recipe import Recipe
+from .. import __version__
+from ..errors import BuildError, CacheError
+from ..recipe import Recipe
 
 # -std=c99 alone turns floating-point contraction off (ISO C); -ffp-contract=fast lets the compiler
 # fuse a * b + c into one rounding (FMA), measured 6 % faster on the five-bar's simulation. Results
@@ -60,7 +60,7 @@ from .recipe import Recipe
 # HEXA file compiles in 4.9 s instead of 3.2 s).
 FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-ffp-contract=fast", "-fschedule-insns", "-fsched-pressure",
          "-std=c99", "-fPIC")
-PACKAGE = Path(__file__).resolve().parent
+PACKAGE = Path(__file__).resolve().parents[1]  # src/dyncodegen
 _loaded: dict[str, ModuleType] = {}
 _loaded_lock = threading.Lock()
 ENTRY_MARK = ".dyncodegen-entry"  # written first into every folder this module makes
@@ -94,27 +94,26 @@ def compiler() -> tuple[str, str]:
     return path, out.splitlines()[0] if out else cc
 
 
-# Modules that do not take part in generating or compiling the C (the Python runtime, the CLI,
-# reports, peers): editing them must not invalidate every cached build.
-NOT_GENERATOR = {"__init__.py", "__main__.py", "cli.py", "runtime.py", "bench.py", "report.py", "opcount.py",
-                 "pinocchio_export.py", "errors.py", "simulation.py", "trajectory.py", "statics.py", "verify.py",
-                 "lagstudy.py", "simbench.py", "extras.py"}
+# What makes the C, by folder and file of the package: the generator's identity. The runtime, the
+# CLI, the studies and the peers are not part of it, so editing them rebuilds nothing.
+GENERATOR = ("mechanism", "symbolic", "methods", "codegen", "recipe.py", "outputs.py")
 
 
 def generator_digest() -> str:
-    """Hash of the sources that produce the C (package modules and templates): the generator's
-    identity. The package version is hashed separately (it is printed in the generated files)."""
-    from .codegen import template_dir
+    """Hash of the sources that produce the C (GENERATOR and the templates). The package version is
+    hashed separately (it is printed in the generated files)."""
+    from .render import template_dir
 
     h = hashlib.sha256()
-    for root in (PACKAGE, template_dir()):
-        for p in sorted(root.rglob("*")):
-            rel = p.relative_to(root)
-            if root == PACKAGE and (str(rel) in NOT_GENERATOR or rel.parts[0] == "peers"):
-                continue
-            if p.is_file() and p.suffix in (".py", ".j2") and "__pycache__" not in p.parts:
-                h.update(str(p.relative_to(root)).encode())
-                h.update(p.read_bytes())
+    files = [p for part in GENERATOR for p in ([PACKAGE / part] if part.endswith(".py")
+                                                else sorted((PACKAGE / part).rglob("*.py")))]
+    files += sorted(template_dir().rglob("*.j2"))
+    for p in files:
+        if "__pycache__" in p.parts:
+            continue
+        base = PACKAGE if p.is_relative_to(PACKAGE) else template_dir()
+        h.update(str(p.relative_to(base)).encode())
+        h.update(p.read_bytes())
     return h.hexdigest()
 
 
@@ -369,6 +368,9 @@ def build(recipe: Recipe, flags: tuple[str, ...] = FLAGS, log: Callable[[str], N
                   else f"rebuilding cache entry {final} ({why})", warn=problem is not None)
             shutil.rmtree(final)
         _remove_stale_tmp(root, own_stem=stem)
+        if log is None:  # a library call: say once that this takes a while, on stderr
+            print(f"dyncodegen: building {recipe.name} (not in the cache {root}; {_typical(recipe)}, once)",
+                  file=sys.stderr, flush=True)
         tmp = root / f".{stem}.tmp-{secrets.token_hex(4)}"
         try:
             try:
@@ -388,6 +390,11 @@ def build(recipe: Recipe, flags: tuple[str, ...] = FLAGS, log: Callable[[str], N
     res = _result(recipe, key, final, mod, False)
     res.generate_seconds, res.compile_seconds = gen_s, comp_s
     return res
+
+
+def _typical(recipe: Recipe) -> str:
+    """How long a cold build of this kind of recipe usually takes on a 2-core machine (docs/opcount_timings.md)."""
+    return "usually about 30 s" if recipe.mechanism == "hexa" else "usually 2-10 s"
 
 
 def _tell(log: Callable[[str], None] | None, msg: str, warn: bool) -> None:
@@ -410,7 +417,7 @@ def _result(recipe: Recipe, key: str, final: Path, mod: str, hit: bool) -> Build
 
 def _build_into(recipe: Recipe, tmp: Path, mod: str, flags: tuple[str, ...], facts: dict[str, Any],
                 say: Callable[[str], None]) -> tuple[float, float]:
-    from .codegen import generate
+    from .render import generate
 
     say(f"generating C for {recipe.name} ...")
     gen = generate(recipe)
@@ -460,7 +467,7 @@ def _compile_extension(desc: dict[str, Any], src: Path, objects: list[Path], tmp
     import cffi
     from cffi import recompiler
 
-    from .codegen import cdef
+    from .render import cdef
 
     ffi = cffi.FFI()
     ffi.cdef(cdef(desc))

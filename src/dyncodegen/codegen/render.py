@@ -19,11 +19,12 @@ from typing import Any
 import casadi as ca
 import jinja2
 
-from . import __version__
+from .. import __version__
+from ..outputs import manifest, manifest_name, write_model
+from ..recipe import Recipe
+from ..resources import shipped
 from .emit import statements
 from .model import FunctionSpec, SymbolicModel, build_model
-from .outputs import manifest, manifest_name, write_model
-from .recipe import Recipe
 
 API_VERSION = 1
 STATUSES = [
@@ -82,11 +83,8 @@ def _environment(**options: Any) -> jinja2.Environment:
 
 
 def template_dir() -> Path:
-    """The repository's templates/ folder (the package is installed in editable mode)."""
-    root = Path(__file__).resolve().parents[2] / "templates"
-    if not root.is_dir():
-        raise FileNotFoundError(f"templates folder not found at {root}")
-    return root
+    """The shipped templates/ folder (``dyncodegen.resources``)."""
+    return shipped("templates")
 
 
 @dataclass

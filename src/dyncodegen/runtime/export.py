@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .mechanism.parts import Chain, Joint, Mechanism
+from ..mechanism.parts import Chain, Joint, MechanismDef
 
 __all__ = ["LOAD_ROWS", "PinocchioExport", "export"]
 
@@ -110,7 +110,7 @@ class PinocchioExport:
     Pinocchio's order, related by ``q_pin[q_index] = q`` and ``v_pin[v_index] = dq``.
     """
 
-    def __init__(self, mech: Mechanism) -> None:
+    def __init__(self, mech: MechanismDef) -> None:
         """Build the model, its frames and constraints (use :func:`export`)."""
         self.mech = mech
         self.coordinates: list[str] = list(mech.coordinates)
@@ -320,6 +320,6 @@ class PinocchioExport:
         return M.rotation.copy(), M.translation.copy()
 
 
-def export(mech: Mechanism) -> PinocchioExport:
+def export(mech: MechanismDef) -> PinocchioExport:
     """A Pinocchio model, data and loop constraints for a numeric mechanism description."""
     return PinocchioExport(mech)

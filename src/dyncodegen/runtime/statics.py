@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import AssemblyError
+from ..errors import AssemblyError
 
 # Central-difference steps. Kinematic coordinates are angles (~1 rad) or lengths (~0.1 m): 1e-6
 # balances truncation (~h^2) against rounding (~eps/h). Elastic deflections are ~1e-6 m under

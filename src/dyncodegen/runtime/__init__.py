@@ -1,0 +1,6 @@
+"""The compiled model in Python: ``Mechanism`` (``mechanism``), its simulations (``simulation``),
+statics (``statics``) and the export to Pinocchio (``export``)."""
+
+from .mechanism import Mechanism, SimulationResult, load
+
+__all__ = ["Mechanism", "SimulationResult", "load"]
