@@ -1,12 +1,12 @@
 PYTHON ?= python3
 
-.PHONY: setup clang test lint fuzz generate report verify bench clean
+.PHONY: setup clang test test-fast lint fuzz generate report verify bench clean
 
 setup:            ## install dyncodegen (editable) with its test dependencies, and clang for the libFuzzer test
 	$(PYTHON) -m pip install -e '.[test]'
 	@$(MAKE) --no-print-directory clang
 
-clang:            ## clang with libFuzzer (tests/test_fuzz_c.py): found, or installed with apt-get when root
+clang:            ## clang with libFuzzer (tests/codegen/test_fuzz_c.py): found, or installed with apt-get when root
 	@if command -v clang >/dev/null 2>&1 || command -v clang-14 >/dev/null 2>&1; then \
 	  echo "clang: found"; \
 	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
@@ -14,14 +14,18 @@ clang:            ## clang with libFuzzer (tests/test_fuzz_c.py): found, or inst
 	  export DEBIAN_FRONTEND=noninteractive; \
 	  apt-get install -y -q clang-14 libclang-rt-14-dev >/dev/null 2>&1 \
 	  || { apt-get update -q >/dev/null 2>&1 && apt-get install -y -q clang-14 libclang-rt-14-dev >/dev/null 2>&1; } \
-	  || echo "clang: apt-get failed; tests/test_fuzz_c.py will be skipped"; \
+	  || echo "clang: apt-get failed; tests/codegen/test_fuzz_c.py will be skipped"; \
 	else \
-	  echo "clang: not found; install clang with libFuzzer to run tests/test_fuzz_c.py (skipped without it)"; \
+	  echo "clang: not found; install clang with libFuzzer to run tests/codegen/test_fuzz_c.py (skipped without it)"; \
 	fi
 
-test:             ## lint, then the whole test suite
+test:             ## lint, then the whole test suite (what CI runs)
 	$(PYTHON) -m ruff check src tests
 	$(PYTHON) -m pytest -q
+
+test-fast:        ## the daily loop: lint, then everything but the slow and study tests (under 2 min, warm cache)
+	$(PYTHON) -m ruff check src tests
+	$(PYTHON) -m pytest -q -m "not slow and not study"
 
 lint:
 	$(PYTHON) -m ruff check src tests
@@ -29,7 +33,7 @@ lint:
 fuzz:             ## the fuzzers, long: the API properties for 10 min, libFuzzer 2 min per target
 	@start=$$(date +%s); \
 	DYNCODEGEN_HYPOTHESIS_SECONDS=600 DYNCODEGEN_FUZZ_SECONDS=120 $(PYTHON) -m pytest -q -s \
-	  tests/test_fuzz_api.py tests/test_fuzz_c.py; status=$$?; \
+	  tests/runtime/test_fuzz_api.py tests/codegen/test_fuzz_c.py; status=$$?; \
 	echo "make fuzz: ran $$(( $$(date +%s) - start )) s"; exit $$status
 
 generate:         ## regenerate generated/ from gen/*.toml

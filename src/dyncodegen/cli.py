@@ -77,7 +77,7 @@ def _generate(args: argparse.Namespace) -> int:
     from .outputs import write_model
     from .recipe import load_recipe
 
-    recipe = load_recipe(args.variant)
+    recipe = load_recipe(args.recipe)
     out = _out_dir(args, recipe.name)
     gen = generate(recipe)
     report = write_model(out, recipe.name, gen.files)
@@ -91,7 +91,7 @@ def _build(args: argparse.Namespace) -> int:
     from .outputs import write_model
     from .recipe import load_recipe
 
-    recipe = load_recipe(args.variant)
+    recipe = load_recipe(args.recipe)
     out = _out_dir(args, recipe.name)
     res = build(recipe, log=print)
     files = {p.name: p.read_text() for p in sorted(res.sources.iterdir()) if p.is_file()}
@@ -117,7 +117,7 @@ def _opcount(args: argparse.Namespace) -> int:
     out = _out_file(args.out) if args.out else None
     if args.timings:
         text = report.timings(names, plot=args.plot)
-    else:  # JSON carries the scaling study's ns per state too (it builds those variants)
+    else:  # JSON carries the scaling study's ns per state too (it builds those recipes)
         text = report.render(report.collect(names, measure=args.format == "json"), args.format)
     if out is not None:
         from .outputs import write_text
@@ -161,7 +161,7 @@ def _simulate(args: argparse.Namespace) -> int:
     from .runtime.mechanism import load
 
     out = _out_file(args.out)
-    m = load(args.variant)
+    m = load(args.recipe)
     q0 = _floats(args.q0, "q0", m.ni) or list(m.home)
     dq0 = _floats(args.dq0, "dq0", m.ni) or [0.0] * m.ni
     tau = _floats(args.tau, "tau", m.nu)
@@ -223,16 +223,16 @@ def _bench(args: argparse.Namespace) -> int:
     from .recipe import recipe_names
     from .studies.bench import run, summary
 
-    if args.variant == "all":
+    if args.recipe == "all":
         require("bench all", "pinocchio")
         return summary(recipe_names(), n_batch=min(args.n, 2000), repeats=args.repeats)
-    if args.variant == "simulate":
+    if args.recipe == "simulate":
         require("bench simulate", "mujoco", "pinocchio")
         from .studies.simbench import run as sim_run
 
         sim_run(repeats=args.repeats)
         return 0
-    return run(args.variant, n_batch=args.n, repeats=args.repeats)
+    return run(args.recipe, n_batch=args.n, repeats=args.repeats)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -252,16 +252,16 @@ def parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_list)
     s = sub.add_parser("generate", parents=[recipes], help="generate C for a recipe into ./generated/RECIPE "
                        "(or --out)")
-    s.add_argument("variant", metavar="recipe", help="recipe name (on the search path) or path to a recipe TOML")
+    s.add_argument("recipe", help="recipe name (on the search path) or path to a recipe TOML")
     s.add_argument("--out", help="output folder (default: ./generated/<name>)")
     s.set_defaults(func=_generate)
     s = sub.add_parser("build", parents=[recipes], help="generate and compile a recipe (reuses the cache when "
                        "nothing changed)")
-    s.add_argument("variant", metavar="recipe", help="recipe name (on the search path) or path to a recipe TOML")
+    s.add_argument("recipe", help="recipe name (on the search path) or path to a recipe TOML")
     s.add_argument("--out", help="where to put the C (default: ./generated/<name>)")
     s.set_defaults(func=_build)
     s = sub.add_parser("bench", parents=[recipes], help="time forward dynamics against Pinocchio and CasADi")
-    s.add_argument("variant", nargs="?", default="fivebar",
+    s.add_argument("recipe", nargs="?", default="fivebar",
                    help="a recipe, 'all' for a one-line summary of each, or 'simulate' for the simulation benchmark "
                    "(rigid five-bar: ours against MuJoCo and a Python RK4 loop around Pinocchio)")
     s.add_argument("-n", type=int, default=10000, help="states in the batch (default 10000)")
@@ -277,7 +277,7 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--plot", help="with --timings: write the scaling study's PNG plot here")
     s.set_defaults(func=_opcount)
     s = sub.add_parser("simulate", parents=[recipes], help="fixed-step simulation in C, written to an .npz file")
-    s.add_argument("variant", metavar="recipe", help="recipe name (on the search path) or path to a recipe TOML")
+    s.add_argument("recipe", help="recipe name (on the search path) or path to a recipe TOML")
     s.add_argument("--method", default="lda", help="lda (default), scdd or scdd_lagged")
     s.add_argument("--t-end", type=float, required=True, help="duration in s")
     s.add_argument("--dt", type=float, required=True, help="step in s")

@@ -7,6 +7,8 @@ import pytest
 
 from helpers import rel_err, states
 
+pytestmark = [pytest.mark.pin]
+
 pin_fb = pytest.importorskip("dyncodegen.peers.pinocchio_fivebar")
 
 N = 121  # odd: the batch runs pairs of states, then a single one

@@ -1,4 +1,4 @@
-"""The standing guard on the Python API: tests/fuzz_api.py's hypothesis properties (every public method
+"""The standing guard on the Python API: tests/runtime/fuzz_api.py's hypothesis properties (every public method
 with random good and bad arguments, and calls from threads against serial ones), run in a subprocess
 so that a crash is seen as one. CI runs DYNCODEGEN_HYPOTHESIS_SECONDS (default 20) of it; `make fuzz`
 runs it for ten minutes."""
@@ -11,6 +11,8 @@ import sys
 from pathlib import Path
 
 import pytest
+
+pytestmark = [pytest.mark.slow]
 
 WORKER = Path(__file__).resolve().parent / "fuzz_api.py"
 

@@ -11,6 +11,8 @@ from dyncodegen.mechanism.elastic import stiffness
 from dyncodegen.recipe import load_recipe
 from helpers import rel_err, states
 
+pytestmark = [pytest.mark.pin]
+
 
 def test_stiffness_is_the_inverse_cantilever_flexibility() -> None:
     """Beam theory, independently: a unit force at point k of a cantilever (EI) deflects point j

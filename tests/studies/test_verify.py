@@ -20,7 +20,9 @@ from dyncodegen.runtime import statics
 from dyncodegen.studies import trajectory
 from dyncodegen.studies import verification as verify
 
-COMMITTED = Path(__file__).resolve().parents[1] / "docs" / "verification"
+pytestmark = [pytest.mark.study]
+
+COMMITTED = Path(__file__).resolve().parents[2] / "docs" / "verification"
 REGENERATE = "python -m dyncodegen.studies.verification --out docs/verification"
 ROUNDING = 1e-13  # m; closure errors (and differences) below this are rounding and compared only as such
 REL_LDA = 1e-6  # lda numbers: deterministic up to compiler flags; the open-loop drift amplifies ~50x in 0.7 s
@@ -306,7 +308,7 @@ def test_refuses_mismatched_rigid_model_and_steps() -> None:
 
 def test_refuses_a_rigid_model_that_is_not_the_locked_elastic_one(tmp_path: Path) -> None:
     """With n_ek = 2 the elastic model puts mj / 2 at mid-arm, which the rigid recipe cannot: refused."""
-    text = (Path(__file__).resolve().parents[1] / "gen" / "fivebar_elastic.toml").read_text()
+    text = (Path(__file__).resolve().parents[2] / "gen" / "fivebar_elastic.toml").read_text()
     recipe = tmp_path / "fivebar_elastic_nek2.toml"
     recipe.write_text(text.replace('name = "fivebar_elastic"', 'name = "fivebar_elastic_nek2"')
                       .replace("n_ek = 1 ", "n_ek = 2 "))

@@ -7,9 +7,12 @@ of the joint motion (``end_effector``), and finite differences of the joint posi
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import dyncodegen as dc
 from dyncodegen.studies import trajectory
+
+pytestmark = [pytest.mark.study]
 
 P_A, P_E = (-0.15, 0.45), (0.15, 0.45)
 

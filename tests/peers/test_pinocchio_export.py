@@ -27,6 +27,8 @@ from dyncodegen.peers.pinocchio_fivebar import PinFivebar, random_states
 from dyncodegen.recipe import load_recipe
 from dyncodegen.runtime.export import PinocchioExport, export
 
+pytestmark = [pytest.mark.pin]
+
 EZ = np.array([0.0, 0.0, 1.0])
 
 

@@ -29,6 +29,8 @@ from dyncodegen.peers.pinocchio_fivebar import (
     random_states,
 )
 
+pytestmark = [pytest.mark.pin]
+
 Vec = np.ndarray
 N_STATES = 20
 RTOL = 1e-8

@@ -1,4 +1,4 @@
-"""Property-based fuzzing of the Python API (hypothesis), run by tests/test_fuzz_api.py in a subprocess
+"""Property-based fuzzing of the Python API (hypothesis), run by tests/runtime/test_fuzz_api.py in a subprocess
 so that a crash (a segfault through cffi, an abort) is seen as one; ``make fuzz`` runs it long.
 
 Properties, for every public method of a compiled Mechanism with random good and bad arguments:
@@ -7,7 +7,7 @@ Properties, for every public method of a compiled Mechanism with random good and
   KeyError, AttributeError...) and never a crash;
 - calls from several threads at once give bit for bit the serial results.
 
-Usage: python tests/fuzz_api.py SECONDS  (prints the examples run per property and the time taken)
+Usage: python tests/runtime/fuzz_api.py SECONDS  (prints the examples run per property and the time taken)
 """
 
 from __future__ import annotations

@@ -36,7 +36,9 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
+pytestmark = [pytest.mark.slow]
+
+REPO = Path(__file__).resolve().parents[2]
 FUZZ_C = REPO / "tests" / "c" / "fuzz.c"
 GENERATED = REPO / "generated"
 SAN = ("-fsanitize=address,undefined", "-fno-sanitize-recover=undefined", "-g", "-O1", "-std=c99")

@@ -7,10 +7,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from dyncodegen.studies import opcount_report as report
 from dyncodegen.symbolic.opcount import KINDS
 
-REPO = Path(__file__).resolve().parents[1]
+pytestmark = [pytest.mark.study]
+
+REPO = Path(__file__).resolve().parents[2]
 
 
 def test_committed_report_is_current() -> None:

@@ -11,7 +11,7 @@ import pytest
 from dyncodegen.codegen.render import generate
 from dyncodegen.recipe import load_recipe, recipe_names
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.parametrize("name", recipe_names())

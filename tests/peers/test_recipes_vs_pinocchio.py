@@ -10,6 +10,8 @@ from dyncodegen.mechanism.parts import validate
 from dyncodegen.recipe import load_recipe, recipe_names
 from helpers import rel_err, states
 
+pytestmark = [pytest.mark.pin]
+
 pytest.importorskip("pinocchio")
 
 

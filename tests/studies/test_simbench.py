@@ -20,6 +20,8 @@ import dyncodegen as dc  # noqa: E402
 from dyncodegen.peers.mujoco_fivebar import MujocoFivebar  # noqa: E402
 from dyncodegen.studies import simbench, trajectory  # noqa: E402
 
+pytestmark = [pytest.mark.study]
+
 REC = 100  # record every 10 ms
 
 

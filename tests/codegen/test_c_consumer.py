@@ -30,7 +30,9 @@ import dyncodegen.errors
 import dyncodegen.runtime
 import dyncodegen.runtime.simulation
 
-REPO = Path(__file__).resolve().parents[1]
+pytestmark = [pytest.mark.slow]
+
+REPO = Path(__file__).resolve().parents[2]
 MAIN_C = REPO / "tests" / "c" / "main.c"
 MODELS = ("fivebar", "fivebar_elastic")
 BASE_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2")
@@ -214,7 +216,7 @@ def _c_string(s: str) -> str:
 
 def render_expected(values: Mapping[str, Expected]) -> str:
     """The text of expected.h: one ``static const double`` array per value and model."""
-    lines = ["/* expected.h -- written by tests/test_c_consumer.py from the Python API. */",
+    lines = ["/* expected.h -- written by tests/codegen/test_c_consumer.py from the Python API. */",
              "#ifndef EXPECTED_H", "#define EXPECTED_H", ""]
     for model, vals in values.items():
         pre = {"fivebar": "FB", "fivebar_elastic": "FE"}[model]
