@@ -1,4 +1,4 @@
-"""Lagrange-D'Alembert direct dynamics (method.md section 2).
+"""Lagrange-D'Alembert direct dynamics (docs/method.md section 2).
 
 M_c = W' M_t W, b_c = W' (h_t + M_t w0), q''_c = M_c^-1 (W' Q - b_c), q'' = W q''_c + w0.
 """

@@ -1,4 +1,4 @@
-"""Exact SCDD (method.md section 4): the chapter's split into small chain solves, with the
+"""Exact SCDD (docs/method.md section 4): the chapter's split into small chain solves, with the
 loop closed exactly through the platform instead of lagged.
 
 Per chain: r''_i = b_i - A_i f_i with A_i = J M^-1 J', b_i = J M^-1 (tau - h) + J' dq.

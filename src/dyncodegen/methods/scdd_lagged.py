@@ -1,4 +1,4 @@
-"""The chapter's SCDD, steps 1-5 (method.md section 3), as a function of lagged independent
+"""The chapter's SCDD, steps 1-5 (docs/method.md section 3), as a function of lagged independent
 accelerations ``ddq_lagged``; fed the exact ones it returns them unchanged.
 
 2. Tree accelerations from the lagged independent ones through the closure: ddq_L = W ddq_c + w0.
