@@ -129,15 +129,10 @@ def _opcount(args: argparse.Namespace) -> int:
 
 
 def _out_file(text: str) -> Path:
-    """A file --out names: its folder created, refused early when it is a folder itself."""
-    from .errors import OutputError
-    from .outputs import ensure_dir
+    """A file --out names, checked before the long part (``outputs.out_file``)."""
+    from .outputs import out_file
 
-    out = Path(text)
-    if out.is_dir():
-        raise OutputError(f"--out: {out} is a folder; give a file name")
-    ensure_dir(out.parent, "--out")
-    return out
+    return out_file(text, "--out")
 
 
 def _floats(text: str | None, name: str, n: int) -> list[float] | None:

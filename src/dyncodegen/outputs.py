@@ -75,9 +75,18 @@ def _other_models(out: Path, name: str) -> set[str]:
     return taken
 
 
+def sha256_file(path: Path) -> str:
+    """SHA-256 of a file's bytes, read in blocks (OSError when it cannot be read)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
 def _sha256(path: Path) -> str | None:
     try:
-        return hashlib.sha256(path.read_bytes()).hexdigest()
+        return sha256_file(path)
     except OSError:
         return None
 
@@ -95,6 +104,15 @@ def ensure_dir(path: Path, what: str) -> Path:
     if not path.is_dir():
         raise OutputError(f"{what}: {path} exists and is not a folder")
     return path
+
+
+def out_file(path: Path | str, what: str) -> Path:
+    """A file an option names, checked before the work: not a folder, its folder created."""
+    out = Path(path)
+    if out.is_dir():
+        raise OutputError(f"{what}: {out} is a folder; give a file name")
+    ensure_dir(out.parent, what)
+    return out
 
 
 def _generated_here(path: Path, name: str) -> bool:

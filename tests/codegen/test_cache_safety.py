@@ -164,7 +164,7 @@ def test_edited_sizes_are_caught_by_the_library(cache: Path, fivebar) -> None:
         d["work_size"] = 3
         desc.write_text(json.dumps(d))
         info = json.loads((entry / "build.json").read_text())
-        info["files"]["src/fivebar.json"] = {"size": desc.stat().st_size, "sha256": b._sha256_file(desc)}
+        info["files"]["src/fivebar.json"] = {"size": desc.stat().st_size, "sha256": b.sha256_file(desc)}
         (entry / "build.json").write_text(json.dumps(info))
 
     _broken_load(cache, fivebar, spoil)

@@ -50,6 +50,7 @@ from typing import Any
 
 from .. import __version__
 from ..errors import BuildError, CacheError
+from ..outputs import sha256_file
 from ..recipe import Recipe
 
 # -std=c99 alone turns floating-point contraction off (ISO C); -ffp-contract=fast lets the compiler
@@ -289,14 +290,6 @@ def clear_cache() -> tuple[int, int]:
 
 
 # -- entries ---------------------------------------------------------------------------------------
-def _sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def entry_problem(final: Path, name: str, mod: str) -> str | None:
     """Why the cache entry ``final`` cannot be used, or None when it is whole."""
     try:
@@ -317,7 +310,7 @@ def entry_problem(final: Path, name: str, mod: str) -> str | None:
             return f"{rel} is missing"
         if size != rec.get("size"):
             return f"{rel} has {size} bytes, {rec.get('size')} recorded"
-        if _sha256_file(path) != rec.get("sha256"):
+        if sha256_file(path) != rec.get("sha256"):
             return f"{rel} does not match its recorded SHA-256"
     if not any(rel.startswith(mod) for rel in info["files"]) or f"src/{name}.json" not in info["files"]:
         return "build.json does not record the library and the description"
@@ -325,13 +318,13 @@ def entry_problem(final: Path, name: str, mod: str) -> str | None:
 
 
 def _record(final: Path, rels: list[str]) -> dict[str, dict[str, Any]]:
-    return {rel: {"size": (final / rel).stat().st_size, "sha256": _sha256_file(final / rel)} for rel in rels}
+    return {rel: {"size": (final / rel).stat().st_size, "sha256": sha256_file(final / rel)} for rel in rels}
 
 
 def record_digest(res: BuildResult) -> str | None:
     """SHA-256 of an entry's build.json (None when unreadable): which build of the entry one has seen."""
     try:
-        return _sha256_file(res.directory / "build.json")
+        return sha256_file(res.directory / "build.json")
     except OSError:
         return None
 

@@ -23,7 +23,6 @@ import argparse
 import json
 import time
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -166,13 +165,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     out = None
     if args.out:  # checked before the long part
-        from ..errors import OutputError
-        from ..outputs import ensure_dir, write_text
+        from ..outputs import out_file, write_text
 
-        out = Path(args.out)
-        if out.is_dir():
-            raise OutputError(f"--out: {out} is a folder; give a file name")
-        ensure_dir(out.parent, "--out")
+        out = out_file(args.out, "--out")
     results = [measure(c) for c in (args.case or ["rigid", "elastic"])]
     text = markdown(results)
     if out is not None:
