@@ -236,6 +236,8 @@ int fivebar_energy_batch(size_t n, const double *q, const double *dq, double *en
 #define FIVEBAR_LAG_NEWTON 3
 #define FIVEBAR_STATE_INDEPENDENT 0
 #define FIVEBAR_STATE_TREE 1
+/* The Baumgarte gains Python's simulate uses on scdd's tree state: alpha = beta = this / dt (1/s). */
+#define FIVEBAR_SIM_BAUMGARTE_RATE 0.02
 
 typedef struct {
   int method;          /* FIVEBAR_METHOD_LDA, ... */
@@ -252,7 +254,9 @@ typedef struct {
 } fivebar_sim_options;
 
 size_t fivebar_simulate_work_size(void);
-/* Defaults: the first generated method, independent state, RK4, no stabilisation, previous-lag,
+/* Defaults (the same as Python's Mechanism.simulate for this method): FIVEBAR_METHOD_LDA,
+ * state FIVEBAR_STATE_INDEPENDENT,
+ * FIVEBAR_INTEGRATOR_RK4, no stabilisation, FIVEBAR_LAG_NEWTON,
  * 50 passes, tolerance 1e-12, relaxation 0.5. */
 void fivebar_sim_options_default(fivebar_sim_options *opt);
 int fivebar_simulate(const fivebar_sim_options *opt, size_t n_steps, double dt, const double *q_ind0,

@@ -240,6 +240,8 @@ int fivebar_elastic_energy_batch(size_t n, const double *q, const double *dq, do
 #define FIVEBAR_ELASTIC_LAG_NEWTON 3
 #define FIVEBAR_ELASTIC_STATE_INDEPENDENT 0
 #define FIVEBAR_ELASTIC_STATE_TREE 1
+/* The Baumgarte gains Python's simulate uses on scdd's tree state: alpha = beta = this / dt (1/s). */
+#define FIVEBAR_ELASTIC_SIM_BAUMGARTE_RATE 0.02
 
 typedef struct {
   int method;          /* FIVEBAR_ELASTIC_METHOD_LDA, ... */
@@ -256,7 +258,9 @@ typedef struct {
 } fivebar_elastic_sim_options;
 
 size_t fivebar_elastic_simulate_work_size(void);
-/* Defaults: the first generated method, independent state, RK4, no stabilisation, previous-lag,
+/* Defaults (the same as Python's Mechanism.simulate for this method): FIVEBAR_ELASTIC_METHOD_LDA,
+ * state FIVEBAR_ELASTIC_STATE_INDEPENDENT,
+ * FIVEBAR_ELASTIC_INTEGRATOR_RK4, no stabilisation, FIVEBAR_ELASTIC_LAG_NEWTON,
  * 50 passes, tolerance 1e-12, relaxation 0.5. */
 void fivebar_elastic_sim_options_default(fivebar_elastic_sim_options *opt);
 int fivebar_elastic_simulate(const fivebar_elastic_sim_options *opt, size_t n_steps, double dt, const double *q_ind0,

@@ -26,7 +26,7 @@ void fivebar_elastic_sim_options_default(fivebar_elastic_sim_options *opt) {
   opt->method = FIVEBAR_ELASTIC_METHOD_LDA;
   opt->state = FIVEBAR_ELASTIC_STATE_INDEPENDENT;
   opt->integrator = FIVEBAR_ELASTIC_INTEGRATOR_RK4;
-  opt->lag = FIVEBAR_ELASTIC_LAG_PREVIOUS;
+  opt->lag = FIVEBAR_ELASTIC_LAG_NEWTON;
   opt->lag_max_iter = 50;
   opt->lag_tol = 1e-12;
   opt->lag_relax = 0.5;

@@ -241,6 +241,8 @@ int hexa_energy_batch(size_t n, const double *q, const double *dq, double *energ
 #define HEXA_LAG_NEWTON 3
 #define HEXA_STATE_INDEPENDENT 0
 #define HEXA_STATE_TREE 1
+/* The Baumgarte gains Python's simulate uses on scdd's tree state: alpha = beta = this / dt (1/s). */
+#define HEXA_SIM_BAUMGARTE_RATE 0.02
 
 typedef struct {
   int method;          /* HEXA_METHOD_LDA, ... */
@@ -257,7 +259,9 @@ typedef struct {
 } hexa_sim_options;
 
 size_t hexa_simulate_work_size(void);
-/* Defaults: the first generated method, independent state, RK4, no stabilisation, previous-lag,
+/* Defaults (the same as Python's Mechanism.simulate for this method): HEXA_METHOD_LDA,
+ * state HEXA_STATE_INDEPENDENT,
+ * HEXA_INTEGRATOR_RK4, no stabilisation, HEXA_LAG_NEWTON,
  * 50 passes, tolerance 1e-12, relaxation 0.5. */
 void hexa_sim_options_default(hexa_sim_options *opt);
 int hexa_simulate(const hexa_sim_options *opt, size_t n_steps, double dt, const double *q_ind0,

@@ -26,7 +26,7 @@ void hexa_sim_options_default(hexa_sim_options *opt) {
   opt->method = HEXA_METHOD_LDA;
   opt->state = HEXA_STATE_INDEPENDENT;
   opt->integrator = HEXA_INTEGRATOR_RK4;
-  opt->lag = HEXA_LAG_PREVIOUS;
+  opt->lag = HEXA_LAG_NEWTON;
   opt->lag_max_iter = 50;
   opt->lag_tol = 1e-12;
   opt->lag_relax = 0.5;

@@ -26,7 +26,7 @@ void hexa_elastic_sim_options_default(hexa_elastic_sim_options *opt) {
   opt->method = HEXA_ELASTIC_METHOD_LDA;
   opt->state = HEXA_ELASTIC_STATE_INDEPENDENT;
   opt->integrator = HEXA_ELASTIC_INTEGRATOR_RK4;
-  opt->lag = HEXA_ELASTIC_LAG_PREVIOUS;
+  opt->lag = HEXA_ELASTIC_LAG_NEWTON;
   opt->lag_max_iter = 50;
   opt->lag_tol = 1e-12;
   opt->lag_relax = 0.5;

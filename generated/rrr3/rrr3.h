@@ -238,6 +238,8 @@ int rrr3_energy_batch(size_t n, const double *q, const double *dq, double *energ
 #define RRR3_LAG_NEWTON 3
 #define RRR3_STATE_INDEPENDENT 0
 #define RRR3_STATE_TREE 1
+/* The Baumgarte gains Python's simulate uses on scdd's tree state: alpha = beta = this / dt (1/s). */
+#define RRR3_SIM_BAUMGARTE_RATE 0.02
 
 typedef struct {
   int method;          /* RRR3_METHOD_LDA, ... */
@@ -254,7 +256,9 @@ typedef struct {
 } rrr3_sim_options;
 
 size_t rrr3_simulate_work_size(void);
-/* Defaults: the first generated method, independent state, RK4, no stabilisation, previous-lag,
+/* Defaults (the same as Python's Mechanism.simulate for this method): RRR3_METHOD_LDA,
+ * state RRR3_STATE_INDEPENDENT,
+ * RRR3_INTEGRATOR_RK4, no stabilisation, RRR3_LAG_NEWTON,
  * 50 passes, tolerance 1e-12, relaxation 0.5. */
 void rrr3_sim_options_default(rrr3_sim_options *opt);
 int rrr3_simulate(const rrr3_sim_options *opt, size_t n_steps, double dt, const double *q_ind0,

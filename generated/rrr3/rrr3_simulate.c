@@ -26,7 +26,7 @@ void rrr3_sim_options_default(rrr3_sim_options *opt) {
   opt->method = RRR3_METHOD_LDA;
   opt->state = RRR3_STATE_INDEPENDENT;
   opt->integrator = RRR3_INTEGRATOR_RK4;
-  opt->lag = RRR3_LAG_PREVIOUS;
+  opt->lag = RRR3_LAG_NEWTON;
   opt->lag_max_iter = 50;
   opt->lag_tol = 1e-12;
   opt->lag_relax = 0.5;

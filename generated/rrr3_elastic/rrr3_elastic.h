@@ -241,6 +241,8 @@ int rrr3_elastic_energy_batch(size_t n, const double *q, const double *dq, doubl
 #define RRR3_ELASTIC_LAG_NEWTON 3
 #define RRR3_ELASTIC_STATE_INDEPENDENT 0
 #define RRR3_ELASTIC_STATE_TREE 1
+/* The Baumgarte gains Python's simulate uses on scdd's tree state: alpha = beta = this / dt (1/s). */
+#define RRR3_ELASTIC_SIM_BAUMGARTE_RATE 0.02
 
 typedef struct {
   int method;          /* RRR3_ELASTIC_METHOD_LDA, ... */
@@ -257,7 +259,9 @@ typedef struct {
 } rrr3_elastic_sim_options;
 
 size_t rrr3_elastic_simulate_work_size(void);
-/* Defaults: the first generated method, independent state, RK4, no stabilisation, previous-lag,
+/* Defaults (the same as Python's Mechanism.simulate for this method): RRR3_ELASTIC_METHOD_LDA,
+ * state RRR3_ELASTIC_STATE_INDEPENDENT,
+ * RRR3_ELASTIC_INTEGRATOR_RK4, no stabilisation, RRR3_ELASTIC_LAG_NEWTON,
  * 50 passes, tolerance 1e-12, relaxation 0.5. */
 void rrr3_elastic_sim_options_default(rrr3_elastic_sim_options *opt);
 int rrr3_elastic_simulate(const rrr3_elastic_sim_options *opt, size_t n_steps, double dt, const double *q_ind0,

@@ -239,6 +239,8 @@ int triglide_elastic_energy_batch(size_t n, const double *q, const double *dq, d
 #define TRIGLIDE_ELASTIC_LAG_NEWTON 3
 #define TRIGLIDE_ELASTIC_STATE_INDEPENDENT 0
 #define TRIGLIDE_ELASTIC_STATE_TREE 1
+/* The Baumgarte gains Python's simulate uses on scdd's tree state: alpha = beta = this / dt (1/s). */
+#define TRIGLIDE_ELASTIC_SIM_BAUMGARTE_RATE 0.02
 
 typedef struct {
   int method;          /* TRIGLIDE_ELASTIC_METHOD_LDA, ... */
@@ -255,7 +257,9 @@ typedef struct {
 } triglide_elastic_sim_options;
 
 size_t triglide_elastic_simulate_work_size(void);
-/* Defaults: the first generated method, independent state, RK4, no stabilisation, previous-lag,
+/* Defaults (the same as Python's Mechanism.simulate for this method): TRIGLIDE_ELASTIC_METHOD_LDA,
+ * state TRIGLIDE_ELASTIC_STATE_INDEPENDENT,
+ * TRIGLIDE_ELASTIC_INTEGRATOR_RK4, no stabilisation, TRIGLIDE_ELASTIC_LAG_NEWTON,
  * 50 passes, tolerance 1e-12, relaxation 0.5. */
 void triglide_elastic_sim_options_default(triglide_elastic_sim_options *opt);
 int triglide_elastic_simulate(const triglide_elastic_sim_options *opt, size_t n_steps, double dt, const double *q_ind0,

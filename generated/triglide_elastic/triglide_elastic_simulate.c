@@ -26,7 +26,7 @@ void triglide_elastic_sim_options_default(triglide_elastic_sim_options *opt) {
   opt->method = TRIGLIDE_ELASTIC_METHOD_LDA;
   opt->state = TRIGLIDE_ELASTIC_STATE_INDEPENDENT;
   opt->integrator = TRIGLIDE_ELASTIC_INTEGRATOR_RK4;
-  opt->lag = TRIGLIDE_ELASTIC_LAG_PREVIOUS;
+  opt->lag = TRIGLIDE_ELASTIC_LAG_NEWTON;
   opt->lag_max_iter = 50;
   opt->lag_tol = 1e-12;
   opt->lag_relax = 0.5;

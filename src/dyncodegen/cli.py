@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from . import __version__
+from .codegen import simulator
 from .errors import BuildError, DyncodegenError
 
 if TYPE_CHECKING:
@@ -273,19 +274,20 @@ def parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_opcount)
     s = sub.add_parser("simulate", parents=[recipes], help="fixed-step simulation in C, written to an .npz file")
     s.add_argument("recipe", help="recipe name (on the search path) or path to a recipe TOML")
-    s.add_argument("--method", default="lda", help="lda (default), scdd or scdd_lagged")
+    s.add_argument("--method", default="lda", choices=simulator.METHODS, help="default lda")
     s.add_argument("--t-end", type=float, required=True, help="duration in s")
     s.add_argument("--dt", type=float, required=True, help="step in s")
-    s.add_argument("--integrator", default="rk4", choices=["rk4", "imex_euler"], help="default rk4")
+    s.add_argument("--integrator", default=simulator.DEFAULTS.integrator, choices=simulator.INTEGRATORS,
+                   help=f"default {simulator.DEFAULTS.integrator}")
     s.add_argument("--q0", help="independent start coordinates, comma-separated (default: the home pose)")
     s.add_argument("--dq0", help="independent start rates, comma-separated (default: at rest)")
     s.add_argument("--tau", help="constant drive torques, comma-separated (default: those holding the start pose)")
     s.add_argument("--baumgarte", help="'off', or alpha,beta in 1/s (default: scdd on the tree is stabilised "
-                   "with alpha = beta = 0.02/dt)")
+                   f"with alpha = beta = {simulator.BAUMGARTE_RATE}/dt)")
     s.add_argument("--project", choices=["auto", "on", "off"], default="auto",
                    help="re-assemble the tree after every step (default: on for scdd_lagged only)")
-    s.add_argument("--lag", choices=["previous", "fixed_point", "relaxed", "newton"],
-                   help="how scdd_lagged closes its loop (default newton; the chapter's: previous)")
+    s.add_argument("--lag", choices=simulator.LAG_MODES, help="how scdd_lagged closes its loop (default "
+                   f"{simulator.DEFAULTS.lag}; the chapter's: {simulator.FAITHFUL_LAG})")
     s.add_argument("--faithful", action="store_true",
                    help="the chapter's behaviour: no Baumgarte, no projection, previous-step lag")
     s.add_argument("--record-every", type=int, default=1, help="record every k steps (default 1)")

@@ -836,7 +836,7 @@ static int check_sim_meta(const Model *m) {
   memset(&o, 0xff, sizeof o); /* the defaults must overwrite every field */
   s->options_default(&o);
   ok = o.method == s->lda && o.state == s->independent && o.integrator == s->rk4 && o.baumgarte[0] == 0.0 &&
-       o.baumgarte[1] == 0.0 && o.project == 0 && o.lag == s->lag_previous && o.lag_max_iter == 50 &&
+       o.baumgarte[1] == 0.0 && o.project == 0 && o.lag == s->lag_newton && o.lag_max_iter == 50 &&
        o.lag_tol == 1e-12 && o.lag_relax == 0.5 && o.resume == 0;
   snprintf(detail, sizeof detail, "method %d state %d integrator %d baumgarte {%g, %g} project %d lag %d "
            "lag_max_iter %d lag_tol %g lag_relax %g resume %d", o.method, o.state, o.integrator, o.baumgarte[0],

@@ -176,12 +176,12 @@ def test_dimensions_export_matches_the_header(fivebar_elastic) -> None:
     header = (m.build_info.sources / f"{m.name}.h").read_text()
     macros = {ln.split()[1]: ln.split()[2] for ln in header.splitlines() if ln.startswith("#define FIVEBAR_ELASTIC_N")
               or ln.startswith("#define FIVEBAR_ELASTIC_WORK_SIZE")}
-    dims = m._ffi.new("fivebar_elastic_dims *")
-    assert m._lib.fivebar_elastic_dimensions(dims) == 0
+    dims = m.library.new("dims *")
+    assert m.library.function("dimensions")(dims) == 0
     for field in ("nq", "ni", "nu", "nf", "ne", "ncut", "work_size"):
         assert getattr(dims, field) == int(macros[f"FIVEBAR_ELASTIC_{field.upper()}"]), field
-    assert dims.simulate_work_size == m._lib.fivebar_elastic_simulate_work_size()
-    assert m._lib.fivebar_elastic_dimensions(m._ffi.NULL) == m.status["ERR_NULL"]
+    assert dims.simulate_work_size == m.library.function("simulate_work_size")()
+    assert m.library.function("dimensions")(m.library.ffi.NULL) == m.status["ERR_NULL"]
 
 
 def test_unusable_cache_folder_is_named(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

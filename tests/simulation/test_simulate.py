@@ -4,6 +4,8 @@ The methods, states, stabilisation, lag closings and the IMEX scheme: test_simul
 
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 import pytest
 
@@ -125,3 +127,34 @@ def test_result_repr_is_one_short_line(fivebar, hold) -> None:
     text = repr(res)
     assert "\n" not in text and len(text) < 200
     assert text.startswith("<SimulationResult lda, 1001 rows of 4 coordinates, t = 0 .. 0.1 s") and "f_cut" in text
+
+
+@pytest.mark.parametrize("recipe", ["fivebar", "fivebar_elastic"])
+def test_c_defaults_are_pythons(recipe: str) -> None:
+    """<p>_sim_options_default fills in what Mechanism.simulate resolves when given no options (for the
+    default method), and the enumerations the C defines are the names the runtime and CLI accept."""
+    from dyncodegen.cli import parser
+    from dyncodegen.runtime.simulation import resolve
+
+    m = dc.load(recipe)
+    c = m.library.new("sim_options *")
+    m.library.function("sim_options_default")(c)
+    sim = m.description["sim"]
+    method = sim["methods"][c.method]
+    d = {k: v.default for k, v in inspect.signature(dc.runtime.Mechanism.simulate).parameters.items()}
+    opt = resolve(m, method, 1e-4, d["integrator"], d["state"], d["baumgarte"], d["project"], d["lag"],
+                  d["lag_max_iter"], d["lag_tol"], d["lag_relax"], d["faithful"])
+    assert method == m.methods[0]
+    assert (sim["states"][c.state], sim["integrators"][c.integrator], sim["lag_modes"][c.lag]) == \
+        (opt.state, opt.integrator, opt.lag)
+    assert (list(c.baumgarte), bool(c.project)) == ([0.0, 0.0], opt.project) and opt.baumgarte is None
+    assert (c.lag_max_iter, c.lag_tol, c.lag_relax, c.resume) == (opt.lag_max_iter, opt.lag_tol, opt.lag_relax, 0)
+    header = (m.build_info.sources / f"{m.name}.h").read_text()
+    for kind, names in (("METHOD", sim["methods"]), ("STATE", sim["states"]), ("INTEGRATOR", sim["integrators"]),
+                        ("LAG", sim["lag_modes"])):
+        for k, name in enumerate(names):
+            assert f"#define {m.name.upper()}_{kind}_{name.upper()} {k}" in header
+    sub = parser()._subparsers._group_actions[0].choices["simulate"]  # noqa: SLF001
+    choices = {a.dest: a.choices for a in sub._actions}  # noqa: SLF001
+    assert list(choices["integrator"]) == sim["integrators"] and list(choices["lag"]) == sim["lag_modes"]
+    assert list(choices["method"]) == sim["methods"]

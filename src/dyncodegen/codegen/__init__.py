@@ -1,2 +1,3 @@
 """From the methods' CasADi functions to compiled C: the functions to emit (``model``), CasADi's
-statements (``emit``), the jinja2 templates (``render``) and the cached cffi build (``build``)."""
+statements (``emit``), the simulator's choices and defaults (``simulator``), the jinja2 templates
+(``render``) and the cached cffi build (``build``)."""

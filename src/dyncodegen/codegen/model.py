@@ -7,6 +7,7 @@ code generator, the op counter and the Python runtime read the same description.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import casadi as ca
 
@@ -34,6 +35,11 @@ class FunctionSpec:
     ``check`` maps an output name to a kind: ``cond`` (each entry must lie in
     [0, COND_MAX]), ``margin`` (each entry must be > 0), ``closure`` (entry 0 must be
     <= CLOSURE_TOL * entry 1).
+
+    What the emitter makes of a function follows from its flags, never from its name: ``role``
+    (one of ROLES), ``method`` (the direct method a forward function computes), ``pair`` (its
+    batch gets a kernel that takes two states at once, interleaved), ``trig`` (it gets a kernel
+    that reads sin and cos of q, which the tree-state simulator supplies).
     """
 
     name: str
@@ -43,6 +49,20 @@ class FunctionSpec:
     doc: str
     check: dict[str, str] = field(default_factory=dict)
     lean: ca.Function | None = None
+    role: str = "other"
+    method: str | None = None
+    pair: bool = False
+    trig: bool = False
+
+    def __post_init__(self) -> None:
+        if self.role not in ROLES:
+            raise ValueError(f"{self.name}: role {self.role!r} is not one of {', '.join(ROLES)}")
+
+
+# What a generated function is for: a direct method's forward dynamics, the Baumgarte-stabilised
+# forward function of the tree-state simulator, or one of the other functions of every model.
+ROLES = ("forward", "stabilised", "inverse", "assemble", "closure_error", "mass_matrix", "spring_matrices",
+         "energy", "other")
 
 
 @dataclass
@@ -56,11 +76,13 @@ class SymbolicModel:
 
 
 def _function(name: str, inputs: list[tuple[Port, ca.SX]], outputs: list[tuple[Port, ca.SX]],
-              doc: str, check: dict[str, str] | None = None, optional: tuple[str, ...] = ()) -> FunctionSpec:
+              doc: str, check: dict[str, str] | None = None, optional: tuple[str, ...] = (),
+              **flags: Any) -> FunctionSpec:
     """A CasADi function over dense outputs after common-subexpression elimination.
 
     Outputs named in ``optional`` may be left out by the caller; when dropping them saves at
     least 5 % of the operations, a ``lean`` variant that writes zeros there is made too.
+    ``flags``: role, method, pair, trig (FunctionSpec); the role defaults to the name.
     """
     def make(fname: str, exprs: list[ca.SX]) -> ca.Function:
         return ca.Function(fname, [e for _, e in inputs], ca.cse([ca.densify(e) for e in exprs]),
@@ -72,7 +94,8 @@ def _function(name: str, inputs: list[tuple[Port, ca.SX]], outputs: list[tuple[P
         lean = make(name + "_lean", [ca.SX.zeros(e.shape) if p.name in optional else e for p, e in outputs])
         if lean.n_instructions() > 0.95 * fn.n_instructions():
             lean = None
-    return FunctionSpec(name, fn, [p for p, _ in inputs], [p for p, _ in outputs], doc, check or {}, lean)
+    flags.setdefault("role", name)
+    return FunctionSpec(name, fn, [p for p, _ in inputs], [p for p, _ in outputs], doc, check or {}, lean, **flags)
 
 
 def build_model(mech: MechanismDef, methods: list[str]) -> SymbolicModel:
@@ -94,7 +117,7 @@ def build_model(mech: MechanismDef, methods: list[str]) -> SymbolicModel:
             [(Port("ddq", nq, "tree accelerations"), out["ddq"]),
              (Port("f_cut", n_cut, "force each chain exerts on the end effector, stacked"), out["f_cut"]),
              (Port("cond", int(cond.numel()), "condition estimates of the inverted matrices"), cond)],
-            DOCS[meth], {"cond": "cond"}, optional=("f_cut",))
+            DOCS[meth], {"cond": "cond"}, optional=("f_cut",), role="forward", method=meth, pair=True, trig=True)
     if "scdd" in methods:  # the tree-state simulation's stabilised SCDD (not a method of its own)
         bg = ca.SX.sym("baumgarte", 2)
         out = scdd_forward(t, bg)
@@ -105,7 +128,7 @@ def build_model(mech: MechanismDef, methods: list[str]) -> SymbolicModel:
              (Port("f_cut", n_cut, "force each chain exerts on the end effector, stacked"), out["f_cut"]),
              (Port("cond", int(out["cond"].numel()), "condition estimates"), out["cond"])],
             "exact SCDD with Baumgarte stabilisation c'' + 2 alpha c' + beta^2 c = 0 of the chain ends' closure",
-            {"cond": "cond"}, optional=("f_cut",))
+            {"cond": "cond"}, optional=("f_cut",), role="stabilised", method="scdd", trig=True)
     fns["inverse"] = _inverse(t, p_q, p_dq, p_f)
     fns["assemble"] = _assemble(t, nc)
     fns["closure_error"] = _function(

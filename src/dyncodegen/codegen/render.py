@@ -23,6 +23,7 @@ from .. import __version__
 from ..outputs import manifest, manifest_name, write_model
 from ..recipe import Recipe
 from ..resources import shipped
+from . import simulator
 from .emit import statements
 from .model import FunctionSpec, SymbolicModel, build_model
 
@@ -39,10 +40,6 @@ STATUSES = [
     ("ERR_DIVERGED", 8, "the run diverged: the state became NaN or infinite, or a step no longer resolved the motion"),
     ("ERR_NO_CONVERGENCE", 9, "the lagged loop did not converge within its iteration limit"),
 ]
-# Simulation choices, as C enumerations (values are part of the API).
-SIM_METHODS = ["lda", "scdd", "scdd_lagged"]
-SIM_INTEGRATORS = ["rk4", "imex_euler"]
-SIM_LAG = ["previous", "fixed_point", "relaxed", "newton"]
 # Inputs a caller may pass as NULL, with the C expression used instead.
 OPTIONAL_INPUTS = {"f_ext": "zero"}
 # Outputs a caller may pass as NULL (not wanted); the first output is always required.
@@ -111,10 +108,9 @@ def _function_entry(prefix: str, spec: FunctionSpec) -> dict[str, Any]:
     f = spec.function
     P = prefix.upper()
     lean_for = [o.name for o in spec.outputs if o.name in OPTIONAL_OUTPUTS]
-    # Forward functions get a pair kernel for batches: two states interleaved statement by
-    # statement, so the processor overlaps their dependency chains (measured ~15 % per state).
-    is_method = spec.name.startswith("forward_") and not spec.name.endswith("_stab")
-    pair_src = (spec.lean if spec.lean is not None else f) if is_method else None
+    # A pair kernel for batches (spec.pair: the methods' forward functions): two states interleaved
+    # statement by statement, so the processor overlaps their dependency chains (measured ~15 % per state).
+    pair_src = (spec.lean if spec.lean is not None else f) if spec.pair else None
     base = max(f.sz_w(), spec.lean.sz_w() if spec.lean is not None else 0)
     offset = 2 * base if pair_src is not None else base
     outputs = []
@@ -136,7 +132,7 @@ def _function_entry(prefix: str, spec: FunctionSpec) -> dict[str, Any]:
         kernels.append(_kernel(spec.name + "_lean", f"the same without {', '.join(lean_for)} (written as zeros)",
                                statements(spec.lean), spec.lean.sz_w()))
     sc = None
-    if spec.name.startswith("forward_"):
+    if spec.trig:
         # The tree-state simulator knows sin and cos of q at every RK4 stage (from the step's
         # start by the angle-addition formula), so forward functions get a kernel that reads them.
         sc_src = spec.lean if spec.lean is not None else f
@@ -155,7 +151,8 @@ def _function_entry(prefix: str, spec: FunctionSpec) -> dict[str, Any]:
         kernels.append(_kernel(spec.name + "_pair", "two states at once, interleaved",
                                _interleave(statements(pair_src)), pair_src.sz_w(), pair=base))
         offset += pair["scratch"]
-    return {"name": spec.name, "doc": spec.doc, "inputs": inputs, "outputs": outputs, "args": args,
+    return {"name": spec.name, "role": spec.role, "method": spec.method, "doc": spec.doc, "inputs": inputs,
+            "outputs": outputs, "args": args,
             "c_args": ", ".join(f"{'const ' if a['input'] else ''}double *{a['name']}" for a in args)
             + ", double *work",
             "required": [a["name"] for a in args if not a["optional"]] + ["work"], "errors": errors,
@@ -221,9 +218,8 @@ def describe(recipe: Recipe, sm: SymbolicModel) -> dict[str, Any]:
         "statuses": [{"name": n, "code": c, "doc": d} for n, c, d in STATUSES],
         "functions": functions, "work_size": max(f["work"] for f in functions),
         "independent_index": [mech.coordinates.index(n) for n in mech.independent],
-        "simulate": [m for m in SIM_METHODS if m in sm.methods],
-        "sim_methods": SIM_METHODS, "sim_integrators": SIM_INTEGRATORS, "sim_lag": SIM_LAG,
-        "stabilised": "forward_scdd_stab" in sm.functions,
+        "simulate": [m for m in simulator.METHODS if m in sm.methods], "sim": simulator.description(sm.methods),
+        "stabilised": any(s.role == "stabilised" for s in sm.functions.values()),
         "trig_q": sorted({k for f in functions if f["sc"] for k in f["sc"]["q"]}),
     }
 

@@ -22,9 +22,11 @@ from typing import Any
 import numpy as np
 
 from ..codegen import build as _build
-from ..errors import AssemblyError, CacheError, StatusError
+from ..codegen.simulator import DEFAULTS as _DEF
+from ..errors import CacheError
 from ..recipe import Recipe, load_recipe
 from . import simulation as _sim
+from .library import CLibrary
 from .simulation import SimulationResult
 
 __all__ = ["Mechanism", "SimulationResult", "load"]
@@ -94,9 +96,11 @@ class Mechanism:
         self.recipe = recipe
         self.build_info = res
         mod = _build.load_module(res)
-        self._ffi, self._lib = mod.ffi, mod.lib
         self.description: dict[str, Any] = _description(res, recipe.name, mod.ffi, mod.lib)
         d = self.description
+        # the compiled C, for the simulation runner and for callers who want its functions directly
+        self.library = CLibrary(recipe.name, mod.ffi, mod.lib, d["statuses"])
+        self._ffi = mod.ffi  # the hot paths' shortcut
         self.name: str = recipe.name
         self.coordinates: list[str] = d["coordinates"]
         self.independent: list[str] = d["independent"]
@@ -110,15 +114,18 @@ class Mechanism:
         self.nq, self.ni, self.nu, self.nf, self.ne = d["nq"], d["ni"], d["nu"], d["nf"], d["ne"]
         self.ncut = d["ncut"]
         self._tls = _Work(self._ffi, d["work_size"])
-        self._fn = {f["name"]: getattr(self._lib, f"{self.name}_{f['name']}") for f in d["functions"]}
-        self._fn.update({f["name"] + "_batch": getattr(self._lib, f"{self.name}_{f['name']}_batch")
-                         for f in d["functions"]})
+        self._fn = {f["name"]: self.library.function(f["name"]) for f in d["functions"]}
+        self._fn.update({f["name"] + "_batch": self.library.function(f["name"] + "_batch") for f in d["functions"]})
         self._symbolic: Any = None
         self._symbolic_lock = threading.Lock()
         # status codes by name, from the generated description (the C's own macros)
-        self.status: dict[str, int] = {st["name"]: st["code"] for st in d["statuses"]}
-        # methods whose C forward takes exactly (q, dq, tau, f_ext): the fast path of forward()
-        self._direct = {m: self._fn[f"forward_{m}"] for m in self.methods if m != "scdd_lagged"}
+        self.status: dict[str, int] = self.library.status
+        # each method's forward function (by its flags), and those taking exactly (q, dq, tau, f_ext):
+        # the fast path of forward()
+        forward = [f for f in d["functions"] if f["role"] == "forward"]
+        self._forward_fn: dict[str, str] = {f["method"]: f["name"] for f in forward}
+        self._direct = {f["method"]: self._fn[f["name"]] for f in forward if len(f["inputs"]) == 4}
+        self._lagged = {f["method"] for f in forward if [x["name"] for x in f["inputs"][4:]] == ["ddq_lagged"]}
 
     @property
     def _pw(self) -> Any:
@@ -133,21 +140,13 @@ class Mechanism:
         return self._ffi.NULL if a is None else self._ffi.from_buffer("double[]", a)
 
     def _raise(self, fn: str, status: int, named: dict[str, np.ndarray], index: int | None = None) -> None:
-        msg = self._ffi.string(getattr(self._lib, f"{self.name}_status_string")(status)).decode()
-        if status == self.status["ERR_NONFINITE_INPUT"]:
-            bad = [k for k, v in named.items() if v is not None and not np.all(np.isfinite(v))]
-            at = f" (state {index})" if index is not None else ""
-            raise ValueError(f"{fn}: {', '.join(bad) or 'an input'} contains NaN or inf{at}")
-        if status == self.status["ERR_NO_ASSEMBLY"]:
-            raise AssemblyError(f"{fn}: {msg}" + (f" (state {index})" if index is not None else ""))
-        if status == self.status["ERR_CLOSURE"]:
-            raise ValueError(f"{fn}: ddq {msg}" + (f" (state {index})" if index is not None else ""))
-        raise StatusError(fn, status, msg, index)
+        raise self.library.error(fn, status, named, index)
 
     def _method(self, method: str) -> str:
-        if not isinstance(method, str) or method not in self.methods:
+        """The C forward function of ``method``, or ValueError naming the methods there are."""
+        if not isinstance(method, str) or method not in self._forward_fn:
             raise ValueError(f"method: {method!r} is not generated for {self.name} (have: {', '.join(self.methods)})")
-        return f"forward_{method}"
+        return self._forward_fn[method]
 
     def to_pinocchio(self) -> Any:
         """The same mechanism as a Pinocchio model with its closure constraints (needs ``pin``: the
@@ -180,7 +179,7 @@ class Mechanism:
 
     def _extra(self, method: str, ddq_lagged: Any, n: int | None) -> list[np.ndarray]:
         """The lagged input of ``scdd_lagged`` (required there, refused elsewhere), checked."""
-        needs = method == "scdd_lagged"
+        needs = method in self._lagged
         if needs and ddq_lagged is None:
             raise ValueError("ddq_lagged: scdd_lagged needs the lagged independent accelerations")
         if not needs and ddq_lagged is not None:
@@ -210,7 +209,7 @@ class Mechanism:
                         ffi.from_buffer("double[]", ddq), ffi.NULL if fc is None else ffi.from_buffer("double[]", fc),
                         self._tls.ptr)
             if st:
-                self._raise(f"forward_{method}", st, {"q": q, "dq": dq, "tau": tau, "f_ext": fe})
+                self._raise(self._forward_fn[method], st, {"q": q, "dq": dq, "tau": tau, "f_ext": fe})
             return (ddq, fc) if return_forces else ddq
         fn = self._method(method)
         extra = self._extra(method, ddq_lagged, None)
@@ -252,11 +251,13 @@ class Mechanism:
                                             **({"DDQ_LAGGED": extra[0][k]} if extra else {})}, k)
         return (ddq, fc) if return_forces else ddq
 
-    def simulate(self, method: str, q0: Any, dq0: Any, tau: Any, t_end: float, dt: float, integrator: str = "rk4",
-                 record_every: int = 1, baumgarte: Any = "auto", project: Any = "auto", state: str | None = None,
-                 lag: str | None = None, lag_max_iter: int = 50, lag_tol: float = 1e-12, lag_relax: float = 0.5,
-                 faithful: bool = False, record_forces: bool = False, f_ext: Any = None,
-                 progress: Any = None, closure_limit: Any = "auto", max_bytes: Any = None) -> SimulationResult:
+    def simulate(self, method: str, q0: Any, dq0: Any, tau: Any, t_end: float, dt: float,
+                 integrator: str = _DEF.integrator, record_every: int = 1, baumgarte: Any = "auto",
+                 project: Any = "auto", state: str | None = None, lag: str | None = None,
+                 lag_max_iter: int = _DEF.lag_max_iter, lag_tol: float = _DEF.lag_tol,
+                 lag_relax: float = _DEF.lag_relax, faithful: bool = False, record_forces: bool = False,
+                 f_ext: Any = None, progress: Any = None, closure_limit: Any = "auto",
+                 max_bytes: Any = None) -> SimulationResult:
         """Integrate from the independent state (q0, dq0) for t_end seconds in fixed steps of dt in C.
 
         ``tau``: a constant vector of drive torques or a table with one row per step (held during the
@@ -291,9 +292,10 @@ class Mechanism:
         return rec.result(opt, dt, rows)
 
     def simulate_chunks(self, method: str, q0: Any, dq0: Any, tau: Any, t_end: float, dt: float,
-                        chunk_steps: int, integrator: str = "rk4", record_every: int = 1, baumgarte: Any = "auto",
-                        project: Any = "auto", state: str | None = None, lag: str | None = None,
-                        lag_max_iter: int = 50, lag_tol: float = 1e-12, lag_relax: float = 0.5,
+                        chunk_steps: int, integrator: str = _DEF.integrator, record_every: int = 1,
+                        baumgarte: Any = "auto", project: Any = "auto", state: str | None = None,
+                        lag: str | None = None, lag_max_iter: int = _DEF.lag_max_iter,
+                        lag_tol: float = _DEF.lag_tol, lag_relax: float = _DEF.lag_relax,
                         faithful: bool = False, record_forces: bool = False, f_ext: Any = None,
                         closure_limit: Any = "auto", max_bytes: Any = None) -> Iterator[SimulationResult]:
         """``simulate`` as a generator of pieces of ``chunk_steps`` steps (a multiple of record_every), each
@@ -406,12 +408,12 @@ class Mechanism:
             self._raise("closure_error", st, {"q": q})
         return float(out[0])
 
-    def _closure_errors(self, Q: np.ndarray) -> np.ndarray:
-        """closure_error of every row of Q, in one C call."""
+    def closure_error_batch(self, Q: Any) -> np.ndarray:
+        """closure_error of every row (state) of Q, in one C call."""
+        Q = _mat(Q, self.nq, "Q")
         out = np.empty(len(Q))
         failed = self._ffi.new("size_t *")
-        st = self._fn["closure_error_batch"](len(Q), self._p(np.ascontiguousarray(Q)), self._p(out), self._tls.ptr,
-                                             failed)
+        st = self._fn["closure_error_batch"](len(Q), self._p(Q), self._p(out), self._tls.ptr, failed)
         if st:
             self._raise("closure_error", st, {"q": Q[int(failed[0])]}, int(failed[0]))
         return out

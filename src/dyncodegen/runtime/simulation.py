@@ -6,10 +6,12 @@ The state a method integrates by default:
   the closure holds to rounding and never drifts.
 - ``scdd`` and ``scdd_lagged``: the tree, chains as separate states, the way the chapter does; the
   closure drifts at the integrator's accuracy. Defaults keep it bounded: Baumgarte gains for
-  ``scdd`` (alpha = beta = BAUMGARTE_RATE / dt = 0.02 / dt) and, for ``scdd_lagged`` (which has no stabilised
-  variant), projection back onto the closure after every step plus the affine-exact ``newton``
+  ``scdd`` (alpha = beta = BAUMGARTE_RATE / dt = 0.02 / dt) and, for ``scdd_lagged`` (which has no
+  stabilised variant), projection back onto the closure after every step plus the affine-exact ``newton``
   closing of its loop; a tree-state run whose closure error passes CLOSURE_LIMIT stops with
   SimulationError. ``faithful=True`` switches all of that off: the chapter's behaviour.
+
+The choices and the defaults they share with the C are defined in ``dyncodegen.codegen.simulator``.
 
 For the FIVE-BAR's point end effector, X is chain 1's tip: the Baumgarte terms pull chain 2's end
 towards chain 1's (c = r_2 - r_1), and chain 1's own end is the reported end-effector position.
@@ -26,19 +28,9 @@ from typing import Any
 
 import numpy as np
 
+from ..codegen.simulator import BAUMGARTE_RATE, DEFAULTS, FAITHFUL_LAG, INTEGRATORS, LAG_MODES, STATES, default_state
 from ..errors import AssemblyError, SimulationError
 
-INTEGRATORS = ("rk4", "imex_euler")
-LAG_MODES = ("previous", "fixed_point", "relaxed", "newton")
-STATES = ("independent", "tree")
-# Baumgarte's alpha = beta = BAUMGARTE_RATE / dt: the closure error's own dynamics then has a
-# double pole at -BAUMGARTE_RATE / dt, far inside RK4's stability region (-2.78 / dt) at any step.
-# Measured on the five-bars (docs/simulation.md): larger gains hold a truncation-driven drift
-# tighter but amplify the RK4 stages' own off-closure excursions (error ~ gain^2 where the faithful
-# drift is at rounding level), and they cost velocity accuracy, about as gain^3 (tests/c/main.c runs:
-# dq error 9e-13 at 0.02/dt, 1.2e-11 at 0.05/dt, 8e-10 at 0.2/dt). 0.02 keeps the closure below
-# 2e-13 m at dt = 1e-4 and 2e-4 and the velocities within about 1e-12 of lda's.
-BAUMGARTE_RATE = 0.02
 # Tree-state runs stop (SimulationError) when a recorded state's closure error exceeds this, unless
 # faithful=True or closure_limit=None: a drifting tree is reported, never returned silently.
 CLOSURE_LIMIT = 1e-6  # m
@@ -104,7 +96,7 @@ def resolve(mech: Any, method: str, dt: float, integrator: str, state: str | Non
     if integrator not in INTEGRATORS:
         raise ValueError(f"integrator: expected one of {', '.join(INTEGRATORS)}, got {integrator!r}")
     if state is None:
-        state = "independent" if method == "lda" or integrator == "imex_euler" else "tree"
+        state = default_state(method, integrator)
     if state not in STATES:
         raise ValueError(f"state: expected one of {', '.join(STATES)}, got {state!r}")
     tree = state == "tree"
@@ -136,7 +128,7 @@ def resolve(mech: Any, method: str, dt: float, integrator: str, state: str | Non
     if project and faithful:
         raise ValueError("project: faithful=True runs without projection")
     if lag is None:
-        lag = "previous" if faithful else "newton"
+        lag = FAITHFUL_LAG if faithful else DEFAULTS.lag
     if lag not in LAG_MODES:
         raise ValueError(f"lag: expected one of {', '.join(LAG_MODES)}, got {lag!r}")
     if not (isinstance(lag_max_iter, int) and lag_max_iter >= 1):
@@ -286,18 +278,19 @@ class Runner:
 
     def __init__(self, mech: Any, opt: Options) -> None:
         self.m, self.opt = mech, opt
-        ffi, lib, p = mech._ffi, mech._lib, mech.name
-        self.fn = getattr(lib, f"{p}_simulate")
-        self.work = np.zeros(getattr(lib, f"{p}_simulate_work_size")())
-        self.copt = ffi.new(f"{p}_sim_options *")
-        getattr(lib, f"{p}_sim_options_default")(self.copt)
+        c_lib = self.c = mech.library
+        self.fn = c_lib.function("simulate")
+        self.work = np.zeros(c_lib.function("simulate_work_size")())
+        self.copt = c_lib.new("sim_options *")
+        c_lib.function("sim_options_default")(self.copt)
         c = self.copt
-        c.method = mech.description["sim_methods"].index(opt.method)
-        c.state = STATES.index(opt.state)
-        c.integrator = INTEGRATORS.index(opt.integrator)
+        sim = mech.description["sim"]  # the C enumerations, from the same definitions as ours
+        c.method = sim["methods"].index(opt.method)
+        c.state = sim["states"].index(opt.state)
+        c.integrator = sim["integrators"].index(opt.integrator)
         c.baumgarte = list(opt.baumgarte) if opt.baumgarte else [0.0, 0.0]
         c.project = int(opt.project)
-        c.lag = LAG_MODES.index(opt.lag)
+        c.lag = sim["lag_modes"].index(opt.lag)
         c.lag_max_iter, c.lag_tol, c.lag_relax = opt.lag_max_iter, opt.lag_tol, opt.lag_relax
         self.steps_done = 0  # steps since the start of the run (the torque table's row of the next step)
         self.started = False
@@ -358,12 +351,11 @@ class Runner:
             lo = None if rec.lag is None else np.zeros((2, 2))
             step_every = k
         rows = table if table.shape[0] == 1 else table[a:a + k]
-        failed = m._ffi.new("size_t *")
+        failed, p = self.c.new("size_t *"), self.c.ptr
         first = not self.started
         self.copt.resume = int(self.started)
-        st = self.fn(self.copt, k, float(dt), m._p(q0 if first else None), m._p(dq0 if first else None), m._p(rows),
-                     rows.shape[0], m._p(f_ext), step_every, m._p(qo), m._p(dqo), m._p(fo), m._p(lo),
-                     m._p(self.work), failed)
+        st = self.fn(self.copt, k, float(dt), p(q0 if first else None), p(dq0 if first else None), p(rows),
+                     rows.shape[0], p(f_ext), step_every, p(qo), p(dqo), p(fo), p(lo), p(self.work), failed)
         self.started = True
         if st:
             self._fail(st, rec, a, int(failed[0]), first, q0, dq0, dt)
@@ -381,7 +373,7 @@ class Runner:
         """Closure errors of rows [lo, hi) (those written but not yet measured are among them)."""
         lo, hi = max(0, lo), min(hi, len(rec.err))
         if hi > lo:
-            rec.err[lo:hi] = self.m._closure_errors(rec.q[lo:hi])
+            rec.err[lo:hi] = self.m.closure_error_batch(rec.q[lo:hi])
 
     def _check_closure(self, rec: Recording, lo: int, hi: int, dt: float) -> None:
         """SimulationError at the first recorded state of rows [lo, hi) whose closure error passes the limit."""
@@ -406,13 +398,13 @@ class Runner:
         if j == 0 and first and st in (code["ERR_NO_ASSEMBLY"], code["ERR_NONFINITE_INPUT"]):
             if st == code["ERR_NO_ASSEMBLY"]:
                 raise AssemblyError(f"simulate: the start state q0 = {np.asarray(q0).tolist()} does not assemble")
-            m._raise("simulate", st, {"q0": q0, "dq0": dq0})
+            raise self.c.error("simulate", st, {"q0": q0, "dq0": dq0})
         when = a + j  # the step that failed
         rows = rec.rows_through(when - 1)  # the rows of the steps before it, as one call records them
         self._errors(rec, rec.rows_through(a - 1), rows)
         self._check_closure(rec, rec.rows_through(a - 1), rows, dt)  # a drift past the limit came first
         partial = rec.result(self.opt, dt, rows, copy=True)
-        msg = m._ffi.string(getattr(m._lib, f"{m.name}_status_string")(st)).decode()
+        msg = self.c.status_text(st)
         if st == code["ERR_SINGULAR"] and self.opt.method == "scdd_lagged" and self.opt.lag == "newton":
             msg += (" (with lag='newton' this includes I - A of the lag map, singular where the map has an "
                     "eigenvalue 1, as on robots whose platform coordinates are independent: docs/lagged.md)")

@@ -1,0 +1,59 @@
+"""The generated C simulator's choices and defaults, defined once.
+
+The templates receive them through the description (``describe``: the enumerations' values are
+part of the C API, so the order of each tuple is fixed), the runtime converts names to those values
+and takes its defaults from here, and the CLI offers the same names as its ``choices``. The C's
+``<name>_sim_options_default`` and Python's ``Mechanism.simulate`` therefore agree.
+
+What depends on the method (which state it integrates, Baumgarte gains, projection) is decided in
+``dyncodegen.runtime.simulation.resolve``, from the definitions here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+METHODS = ("lda", "scdd", "scdd_lagged")  # the methods a simulator can integrate, in C enumeration order
+STATES = ("independent", "tree")
+INTEGRATORS = ("rk4", "imex_euler")
+LAG_MODES = ("previous", "fixed_point", "relaxed", "newton")
+FAITHFUL_LAG = "previous"  # the chapter's lagged loop: the previous evaluation's accelerations
+
+# Baumgarte's alpha = beta = BAUMGARTE_RATE / dt: the closure error's own dynamics then has a
+# double pole at -BAUMGARTE_RATE / dt, far inside RK4's stability region (-2.78 / dt) at any step.
+# Measured on the five-bars (docs/simulation.md): larger gains hold a truncation-driven drift
+# tighter but amplify the RK4 stages' own off-closure excursions (error ~ gain^2 where the faithful
+# drift is at rounding level), and they cost velocity accuracy, about as gain^3 (tests/c/main.c runs:
+# dq error 9e-13 at 0.02/dt, 1.2e-11 at 0.05/dt, 8e-10 at 0.2/dt). 0.02 keeps the closure below
+# 2e-13 m at dt = 1e-4 and 2e-4 and the velocities within about 1e-12 of lda's.
+BAUMGARTE_RATE = 0.02
+
+
+@dataclass(frozen=True)
+class Defaults:
+    """The options a run gets when the caller names none (C and Python alike)."""
+
+    integrator: str = "rk4"
+    lag: str = "newton"  # affine-exact closing of the lagged loop (faithful runs: FAITHFUL_LAG)
+    lag_max_iter: int = 50  # passes allowed per evaluation (fixed point, relaxed)
+    lag_tol: float = 1e-12  # relative change at which the iteration stops
+    lag_relax: float = 0.5  # w of the relaxed iteration
+
+
+DEFAULTS = Defaults()
+
+
+def default_state(method: str, integrator: str) -> str:
+    """The state a method integrates unless told: lda and the IMEX integrator the independent
+    coordinates, scdd and scdd_lagged the tree (chains as separate states, as the chapter does)."""
+    return "independent" if method == "lda" or integrator == "imex_euler" else "tree"
+
+
+def description(methods: list[str]) -> dict[str, Any]:
+    """What the templates and the runtime read about the simulator of a model generated with
+    ``methods`` (``description["sim"]``); its default method is the first of them it can integrate."""
+    first = next((m for m in METHODS if m in methods), None)
+    return {"default_method": first, "default_state": first and default_state(first, DEFAULTS.integrator),
+            "methods": list(METHODS), "states": list(STATES), "integrators": list(INTEGRATORS),
+            "lag_modes": list(LAG_MODES), "defaults": asdict(DEFAULTS), "baumgarte_rate": BAUMGARTE_RATE}
