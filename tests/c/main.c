@@ -1,11 +1,12 @@
 /* main.c -- a C-only consumer of the generated five-bar models, the way a controller uses them.
+ * This is the test harness; the example to copy into a controller is examples/c/ (docs/embedding.md).
  *
  * Includes both generated headers and is linked with both models' generated .c files into one
  * program, so any symbol the two prefixes fail to keep apart breaks the link. Calls every public
  * function of both models with work arrays this program owns (stack arrays of exactly
  * <P>_WORK_SIZE doubles, filled with NaN before every call: the functions must not read work they
  * did not write), compares results at known states with the values the Python API computed
- * (expected.h, written by tests/test_c_consumer.py), and checks the error paths: NULL pointers,
+ * (expected.h, written by tests/codegen/test_c_consumer.py), and checks the error paths: NULL pointers,
  * non-finite inputs, no assembly, inconsistent accelerations, a singular configuration, batch
  * failures, and that outputs are left untouched whenever a call fails. Then runs the simulator
  * (<p>_simulate with options from <p>_sim_options_default and work of <P>_SIMULATE_WORK_SIZE
