@@ -29,6 +29,9 @@ from typing import Any
 
 import numpy as np
 
+from .sampling import rel_err as _rel_err
+from .sampling import states as _random_states
+
 SEED = 20240607
 N_CALLS = 2000  # Python calls in one timed loop of the per-call rows
 N_CYCLE = 8  # distinct states the per-call loops cycle through
@@ -127,21 +130,6 @@ def _cycled(rows: list[tuple[Any, ...]]) -> list[tuple[Any, ...]]:
     return [rows[k % len(rows)] for k in range(N_CALLS)]
 
 
-def _rel_err(a: np.ndarray, b: np.ndarray) -> float:
-    """max|a - b| / max(1, max|b|)."""
-    return float(np.max(np.abs(a - b)) / max(1.0, float(np.max(np.abs(b)))))
-
-
-def _generic_states(m: Any, n: int, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
-    """Assembled random states, uniform in the recipe's workspace box, through ``m.assemble``."""
-    lo, hi = m.workspace[:, 0], m.workspace[:, 1]
-    dq_sd = np.array([0.01 if c in m.elastic else (2.0 if c.startswith("qa") else 0.3) for c in m.independent])
-    Q, dQ = np.empty((n, m.nq)), np.empty((n, m.nq))
-    for k in range(n):
-        Q[k], dQ[k] = m.assemble(rng.uniform(lo, hi), rng.normal(0.0, 1.0, m.ni) * dq_sd)
-    return Q, dQ, rng.normal(0.0, 2.0, (n, m.nu)), rng.normal(0.0, 5.0, (n, m.nf))
-
-
 class _ExportPeer:
     """The exported Pinocchio model (Mechanism.to_pinocchio) with the peer interface below."""
 
@@ -214,7 +202,7 @@ def run(variant: str, n_batch: int = 10000, repeats: int = 7) -> int:
     else:
         if why:
             print(f"  note       {why}")
-        Q, dQ, TAU, FE = _generic_states(m, n_batch, rng)
+        Q, dQ, TAU, FE = _random_states(m, n_batch, SEED)
         source = "Mechanism.assemble in the recipe's workspace"
     if fb is not None:
         print(f"  peer       {'hand-built Pinocchio five-bar' if pf is not None else 'Mechanism.to_pinocchio()'}")
@@ -315,8 +303,7 @@ def summary(names: list[str], n_batch: int = 2000, repeats: int = 5) -> int:
     for name in names:
         m = load(name)
         _, peer, _ = _peer(m)
-        rng = np.random.default_rng(SEED)
-        Q, dQ, TAU, FE = _generic_states(m, n_batch, rng)
+        Q, dQ, TAU, FE = _random_states(m, n_batch, SEED)
         t = {meth: _time_runs(partial(m.forward_batch, meth, Q, dQ, TAU, FE), repeats, n_batch)[0]
              for meth in ("lda", "scdd")}
         few = list(zip(Q[:N_CYCLE], dQ[:N_CYCLE], TAU[:N_CYCLE], FE[:N_CYCLE], strict=True))
