@@ -9,15 +9,15 @@ import dyncodegen as dc
 from dyncodegen.errors import AssemblyError
 from dyncodegen.runtime import statics
 from dyncodegen.studies import trajectory
+from dyncodegen.studies.scenario import P_A, RIGID_RECIPE, locked_rigid_params
 
 POSE = np.array([2.0, 1.1])  # rigid five-bar, inside its workspace
-P_A = (-0.15, 0.45)  # m, the verification's start point
 
 
 @pytest.fixture(scope="module")
 def rigid_mj() -> dc.runtime.Mechanism:
     """The rigid five-bar with the elastic one's elbow masses: its elastic coordinates locked."""
-    return dc.load("fivebar", {"mj": 0.2})
+    return dc.load(RIGID_RECIPE, locked_rigid_params())
 
 
 def _hold(m: dc.runtime.Mechanism, q_ind: np.ndarray, f_ext: np.ndarray | None = None) -> np.ndarray:

@@ -11,10 +11,9 @@ import pytest
 
 import dyncodegen as dc
 from dyncodegen.studies import trajectory
+from dyncodegen.studies.scenario import P_A, P_E
 
 pytestmark = [pytest.mark.study]
-
-P_A, P_E = (-0.15, 0.45), (0.15, 0.45)
 
 
 def test_line_out_and_back() -> None:

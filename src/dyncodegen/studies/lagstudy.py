@@ -30,10 +30,10 @@ import numpy as np
 from ..errors import SimulationError
 from ..runtime import statics
 from . import trajectory
+from .scenario import P_A, P_E, RECIPE, RIGID_RECIPE, T_MOVE, T_REST, locked_rigid_params
 
-P_A, P_E, T_MOVE, T_REST = (-0.15, 0.45), (0.15, 0.45), 0.5, 0.2
 LAGS = ("previous", "fixed_point", "relaxed", "newton")
-CASES = {"rigid": ("fivebar", {"mj": 0.2}, (1e-4, 5e-5)), "elastic": ("fivebar_elastic", None, (1e-5, 5e-6))}
+CASES = {"rigid": (RIGID_RECIPE, (1e-4, 5e-5)), "elastic": (RECIPE, (1e-5, 5e-6))}  # recipe, steps (s)
 RECORD_DT = 1e-3  # s between recorded states
 MAX_PASSES = 500  # per evaluation: a contraction of 0.95 reaches 1e-12 in about 540 passes
 
@@ -62,9 +62,11 @@ def measure(case: str, log: Callable[[str], None] = print) -> dict[str, Any]:
     """Every lag closing at both steps for one case ('rigid' or 'elastic')."""
     from ..runtime.mechanism import load
 
-    name, params, dts = CASES[case]
+    name, dts = CASES[case]
+    locked = locked_rigid_params()  # the rigid five-bar is the elastic one with its deflections locked
+    params = locked if case == "rigid" else None
     mech = load(name, params)
-    rigid = load("fivebar", {"mj": 0.2})
+    rigid = load(RIGID_RECIPE, locked)
     ind = [mech.coordinates.index(c) for c in mech.independent]
     out: dict[str, Any] = {"case": case, "recipe": name, "params": params or {}, "runs": []}
     for dt in dts:

@@ -19,10 +19,10 @@ import pinocchio as pin
 
 from ..runtime.mechanism import SimulationResult
 from . import trajectory
+from .scenario import P_A, P_E
 
 __all__ = ["scenario", "pinocchio_rk4", "run", "format_markdown"]
 
-P_A, P_E = (-0.15, 0.45), (0.15, 0.45)  # m
 T_MOVE = 0.5  # s, each way
 DT = 1e-4  # s
 N_STEPS = 10_000  # 1 s
