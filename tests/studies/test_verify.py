@@ -270,7 +270,8 @@ def test_lda_and_scdd_trajectories_agree(result: tuple[verify.Summary, Path]) ->
         assert runs[f"scdd_baumgarte_dt{dt:g}"]["status"] == "ok"
         assert runs[f"scdd_baumgarte_dt{dt:g}"]["closure_error_max_m"] < 1e-9
     m, dt = dc.load("fivebar_elastic"), 1e-5
-    q0, tau, n = lagstudy._setup(m, dc.load("fivebar", {"mj": 0.2}), dt)  # same start and torques, built anew
+    rigid = dc.load(verify.RIGID_RECIPE, verify.locked_rigid_params())
+    q0, tau, n = lagstudy._setup(m, rigid, dt)  # same start and torques, built anew
     assert np.abs(q0 - np.array(result[0].data["start"]["q_ind"])).max() < 1e-9
     a = m.simulate("lda", q0, np.zeros(m.ni), tau, n * dt, dt, record_every=100)
     for kw in ({"faithful": True}, {}):
@@ -359,7 +360,8 @@ def test_command_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> Non
 
 def test_rigid_model_matches_the_default_recipe_check() -> None:
     """The default rigid model is the elastic one with its deflections locked: same shared parameters."""
-    e, r = dc.load(verify.RECIPE), dc.load(verify.RIGID_RECIPE, dict(verify.RIGID_OVERRIDES))
+    assert verify.locked_rigid_params() == {"mj": 0.2}  # the elbow masses, read from the two recipes
+    e, r = dc.load(verify.RECIPE), dc.load(verify.RIGID_RECIPE, verify.locked_rigid_params())
     assert all(e.params[k] == v for k, v in r.params.items())
     # and its holding torques at p_A are the experiment's tau(0)
     m = trajectory.joint_motion(r, np.zeros(1), *trajectory.line(np.zeros(1), verify.P_A, verify.P_E, verify.T_MOVE))
