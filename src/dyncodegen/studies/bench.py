@@ -182,6 +182,128 @@ def _ratio(method: str, label: str, value: float, note: str = "") -> None:
     print(f"    {method:5s} {label:40s} {value:9.2f}x  {note}".rstrip())
 
 
+@dataclass
+class _Ours:
+    """Our timings of one recipe: the table rows, and per method the batch accelerations and the median
+    ns of the batch (per state), the single call and the CasADi Function (per call)."""
+
+    rows: list[Timing]
+    ddq: dict[str, np.ndarray]
+    batch: dict[str, float]
+    single: dict[str, float]
+    casadi: dict[str, float]
+
+
+@dataclass
+class _Pinocchio:
+    """The Pinocchio side: bare-call median (None: no peer), its gap to the peer's wrapper, and ours
+    against the peer per method."""
+
+    bare: float | None = None
+    bare_err: float = 0.0
+    err: dict[str, float] | None = None
+    agree: bool = True
+
+
+def _states(m: Any, pf: Any, fb: Any, why: str, n_batch: int) -> tuple[np.ndarray, ...]:
+    """The batch states: the hand-built peer's own for the five-bars, else ours in the workspace."""
+    if pf is not None:
+        Q, dQ, TAU, FE = pf.random_states(n_batch, np.random.default_rng(SEED), bool(m.elastic), m.params)
+        source = "peer random_states"
+    else:
+        if why:
+            print(f"  note       {why}")
+        Q, dQ, TAU, FE = _random_states(m, n_batch, SEED)
+        source = "Mechanism.assemble in the recipe's workspace"
+    if fb is not None:
+        print(f"  peer       {'hand-built Pinocchio five-bar' if pf is not None else 'Mechanism.to_pinocchio()'}")
+    print(f"  states     {n_batch} assembled random states ({source}), with f_ext; "
+          f"max closure error {max(m.closure_error(q) for q in Q[:200]):.1e} (first 200)")
+    return Q, dQ, TAU, FE
+
+
+def _time_ours(m: Any, methods: list[str], states: tuple[np.ndarray, ...], few: list[tuple[Any, ...]],
+               repeats: int) -> _Ours:
+    """Per method: the batch call, the single call from Python and the CasADi Function."""
+    Q, dQ, TAU, FE = states
+    n_batch = len(Q)
+    sym = m.symbolic()
+    ours = _Ours([], {}, {}, {}, {})
+    for meth in methods:
+        ours.ddq[meth] = m.forward_batch(meth, Q, dQ, TAU, FE)
+        t = _time_runs(lambda meth=meth: m.forward_batch(meth, Q, dQ, TAU, FE), repeats, n_batch)
+        ours.rows.append(Timing("ours forward_batch (C, one call)", meth, *t, "state"))
+        ours.batch[meth] = t[0]
+        t = _per_call(lambda q, dq, tau, fe, meth=meth: m.forward(meth, q, dq, tau, fe), _cycled(few), repeats)
+        ours.rows.append(Timing("ours forward (Python -> C)", meth, *t, "call"))
+        ours.single[meth] = t[0]
+        fn = sym.functions[f"forward_{meth}"].function
+        t = _per_call(fn, _cycled(few), repeats)
+        ours.rows.append(Timing("CasADi Function (Python)", meth, *t, "call"))
+        ours.casadi[meth] = t[0]
+    return ours
+
+
+def _self_agreement(m: Any, methods: list[str], few: list[tuple[Any, ...]], ours: _Ours) -> dict[str, float]:
+    """Consistency of our own paths: single call and CasADi against the batch, on the cycled states."""
+    sym = m.symbolic()
+    return {meth: max(max(_rel_err(m.forward(meth, *a), ours.ddq[meth][k]),
+                          _rel_err(np.array(sym.functions[f"forward_{meth}"].function(*a)[0]).ravel(),
+                                   ours.ddq[meth][k]))
+                      for k, a in enumerate(few)) for meth in methods}
+
+
+def _time_pinocchio(fb: Any, methods: list[str], states: tuple[np.ndarray, ...], few: list[tuple[Any, ...]],
+                    ours: _Ours, repeats: int) -> _Pinocchio:
+    """Ours against the peer on every batch state; the bare constraintDynamics call on prepared arrays
+    and the peer's wrapper timed (their rows appended to ``ours.rows``)."""
+    import pinocchio as pin
+
+    ref = np.array([fb.forward(*a) for a in zip(*states, strict=True)])
+    err = {meth: _rel_err(ours.ddq[meth], ref) for meth in methods}
+    prepared = []
+    for q, dq, tau, fe in few:
+        qp, vp = fb.to_pin(q, dq)
+        prepared.append((fb.model, fb.data, qp, vp, fb.generalized_forces(q, dq, tau, fe),
+                         fb.constraint_models, fb.constraint_datas, fb.prox))
+    # the bare call on prepared arrays gives the same accelerations as the wrapper
+    bare_err = max(_rel_err(np.array(pin.constraintDynamics(*p))[fb.idx], fb.forward(*a))
+                   for p, a in zip(prepared, few, strict=True))
+    t = _per_call(pin.constraintDynamics, _cycled(prepared), repeats)
+    ours.rows.append(Timing("Pinocchio constraintDynamics (bare)", "-", *t, "call"))
+    bare = t[0]
+    t = _per_call(fb.forward, _cycled(few), repeats)
+    ours.rows.append(Timing("Pinocchio peer forward (wrapper)", "-", *t, "call"))
+    return _Pinocchio(bare, bare_err, err, all(e <= AGREE_TOL for e in err.values()))
+
+
+def _print_agreement(methods: list[str], self_err: dict[str, float], pin: _Pinocchio, n_batch: int) -> None:
+    print("\n  agreement (max|a-b| / max(1, max|b|))")
+    for meth in methods:
+        print(f"    ours {meth:4s} single call & CasADi vs ours batch   {self_err[meth]:9.2e}  ({N_CYCLE} states)")
+    if pin.err is not None:
+        print(f"    Pinocchio bare call vs peer forward             {pin.bare_err:9.2e}  ({N_CYCLE} states)")
+        for meth in methods:
+            print(f"    ours {meth:4s} batch vs Pinocchio                  {pin.err[meth]:9.2e}  ({n_batch} states)")
+        print(f"    ours and Pinocchio agree (tol {AGREE_TOL:.0e}): {'yes' if pin.agree else 'NO'}")
+
+
+def _print_ratios(m: Any, methods: list[str], ours: _Ours, pin_bare: float | None) -> None:
+    print("\n  ratios" + (" (peer: the bare Pinocchio call)" if pin_bare is not None else ""))
+    fivebar_rigid = m.recipe.mechanism == "fivebar" and not m.elastic
+    goal_batch = TARGET_BATCH if fivebar_rigid else TARGET_BATCH_ANY
+    for meth in methods:
+        if pin_bare is not None:
+            r = pin_bare / ours.batch[meth]
+            _ratio(meth, "Pinocchio call / ours batch per state", r,
+                   f"target >= {goal_batch:.0f}x: {'met' if r >= goal_batch else 'not met'}")
+            r = ours.single[meth] / pin_bare
+            note = f"target <= {TARGET_SINGLE:.0f}x: {'met' if r <= TARGET_SINGLE else 'not met'}"
+            _ratio(meth, "ours single call / Pinocchio call", r, note if m.recipe.mechanism == "fivebar" else "")
+        _ratio(meth, "CasADi call / ours single call", ours.casadi[meth] / ours.single[meth])
+        _ratio(meth, "ours single call / ours batch per state", ours.single[meth] / ours.batch[meth])
+
+
 def run(variant: str, n_batch: int = 10000, repeats: int = 7) -> int:
     """Benchmark ``variant`` and print the figures; 1 if ours and Pinocchio disagree, else 0."""
     from ..runtime.mechanism import load
@@ -193,100 +315,18 @@ def run(variant: str, n_batch: int = 10000, repeats: int = 7) -> int:
     m = load(variant)
     print(f"  model      {m!r}, built in {m.build_info.directory} "
           f"({'cache hit' if m.build_info.cache_hit else 'fresh build'})")
-
     pf, fb, why = _peer(m)
-    rng = np.random.default_rng(SEED)
-    if pf is not None:
-        Q, dQ, TAU, FE = pf.random_states(n_batch, rng, bool(m.elastic), m.params)
-        source = "peer random_states"
-    else:
-        if why:
-            print(f"  note       {why}")
-        Q, dQ, TAU, FE = _random_states(m, n_batch, SEED)
-        source = "Mechanism.assemble in the recipe's workspace"
-    if fb is not None:
-        print(f"  peer       {'hand-built Pinocchio five-bar' if pf is not None else 'Mechanism.to_pinocchio()'}")
-    print(f"  states     {n_batch} assembled random states ({source}), with f_ext; "
-          f"max closure error {max(m.closure_error(q) for q in Q[:200]):.1e} (first 200)")
-
-    rows: list[Timing] = []
-    single: dict[str, float] = {}
-    batch: dict[str, float] = {}
-    casadi: dict[str, float] = {}
-    ours_ddq: dict[str, np.ndarray] = {}
-    few = list(zip(Q[:N_CYCLE], dQ[:N_CYCLE], TAU[:N_CYCLE], FE[:N_CYCLE], strict=True))
-    sym = m.symbolic()
+    states = _states(m, pf, fb, why, n_batch)
+    few = list(zip(*(a[:N_CYCLE] for a in states), strict=True))
     methods = [meth for meth in m.methods if meth != "scdd_lagged"]  # direct methods only
-    for meth in methods:
-        ours_ddq[meth] = m.forward_batch(meth, Q, dQ, TAU, FE)
-        t = _time_runs(lambda meth=meth: m.forward_batch(meth, Q, dQ, TAU, FE), repeats, n_batch)
-        rows.append(Timing("ours forward_batch (C, one call)", meth, *t, "state"))
-        batch[meth] = t[0]
-        t = _per_call(lambda q, dq, tau, fe, meth=meth: m.forward(meth, q, dq, tau, fe), _cycled(few), repeats)
-        rows.append(Timing("ours forward (Python -> C)", meth, *t, "call"))
-        single[meth] = t[0]
-        fn = sym.functions[f"forward_{meth}"].function
-        t = _per_call(fn, _cycled(few), repeats)
-        rows.append(Timing("CasADi Function (Python)", meth, *t, "call"))
-        casadi[meth] = t[0]
-
-    # Consistency of our own paths: single call and CasADi against the batch, on the cycled states.
-    self_err = {meth: max(max(_rel_err(m.forward(meth, *a), ours_ddq[meth][k]),
-                              _rel_err(np.array(sym.functions[f"forward_{meth}"].function(*a)[0]).ravel(),
-                                       ours_ddq[meth][k]))
-                          for k, a in enumerate(few)) for meth in methods}
-
-    pin_bare: float | None = None
-    bare_err = 0.0
-    agree_ok = True
-    pin_err: dict[str, float] = {}
-    if fb is not None:
-        import pinocchio as pin
-
-        ref = np.array([fb.forward(*a) for a in zip(Q, dQ, TAU, FE, strict=True)])
-        pin_err = {meth: _rel_err(ours_ddq[meth], ref) for meth in methods}
-        agree_ok = all(e <= AGREE_TOL for e in pin_err.values())
-
-        prepared = []
-        for q, dq, tau, fe in few:
-            qp, vp = fb.to_pin(q, dq)
-            prepared.append((fb.model, fb.data, qp, vp, fb.generalized_forces(q, dq, tau, fe),
-                             fb.constraint_models, fb.constraint_datas, fb.prox))
-        # the bare call on prepared arrays gives the same accelerations as the wrapper
-        bare_err = max(_rel_err(np.array(pin.constraintDynamics(*p))[fb.idx], fb.forward(*a))
-                       for p, a in zip(prepared, few, strict=True))
-        t = _per_call(pin.constraintDynamics, _cycled(prepared), repeats)
-        rows.append(Timing("Pinocchio constraintDynamics (bare)", "-", *t, "call"))
-        pin_bare = t[0]
-        t = _per_call(fb.forward, _cycled(few), repeats)
-        rows.append(Timing("Pinocchio peer forward (wrapper)", "-", *t, "call"))
-
-    _table(rows)
-
-    print("\n  agreement (max|a-b| / max(1, max|b|))")
-    for meth in methods:
-        print(f"    ours {meth:4s} single call & CasADi vs ours batch   {self_err[meth]:9.2e}  ({N_CYCLE} states)")
-    if fb is not None:
-        print(f"    Pinocchio bare call vs peer forward             {bare_err:9.2e}  ({N_CYCLE} states)")
-        for meth in methods:
-            print(f"    ours {meth:4s} batch vs Pinocchio                  {pin_err[meth]:9.2e}  ({n_batch} states)")
-        print(f"    ours and Pinocchio agree (tol {AGREE_TOL:.0e}): {'yes' if agree_ok else 'NO'}")
-
-    print("\n  ratios" + (" (peer: the bare Pinocchio call)" if pin_bare is not None else ""))
-    fivebar_rigid = m.recipe.mechanism == "fivebar" and not m.elastic
-    goal_batch = TARGET_BATCH if fivebar_rigid else TARGET_BATCH_ANY
-    for meth in methods:
-        if pin_bare is not None:
-            r = pin_bare / batch[meth]
-            _ratio(meth, "Pinocchio call / ours batch per state", r,
-                   f"target >= {goal_batch:.0f}x: {'met' if r >= goal_batch else 'not met'}")
-            r = single[meth] / pin_bare
-            note = f"target <= {TARGET_SINGLE:.0f}x: {'met' if r <= TARGET_SINGLE else 'not met'}"
-            _ratio(meth, "ours single call / Pinocchio call", r, note if m.recipe.mechanism == "fivebar" else "")
-        _ratio(meth, "CasADi call / ours single call", casadi[meth] / single[meth])
-        _ratio(meth, "ours single call / ours batch per state", single[meth] / batch[meth])
+    ours = _time_ours(m, methods, states, few, repeats)
+    self_err = _self_agreement(m, methods, few, ours)
+    pin = _time_pinocchio(fb, methods, states, few, ours, repeats) if fb is not None else _Pinocchio()
+    _table(ours.rows)
+    _print_agreement(methods, self_err, pin, n_batch)
+    _print_ratios(m, methods, ours, pin.bare)
     print(f"\n  total {time.perf_counter() - t_start:.1f} s")
-    return 0 if agree_ok else 1
+    return 0 if pin.agree else 1
 
 
 def summary(names: list[str], n_batch: int = 2000, repeats: int = 5) -> int:
