@@ -104,6 +104,51 @@ def _diffs(t: np.ndarray, q: np.ndarray, dq: np.ndarray, ref: Any, dt: float) ->
     return out
 
 
+def _simulators(log: Callable[[str], None]) -> tuple[dict[str, Callable[..., Any]], float, int]:
+    """The scenario's start and torque table on the rigid five-bar, and one call per simulator (each
+    takes ``record_every``): ours lda and scdd (tree state, default Baumgarte), MuJoCo by rollout and
+    by a Python loop of mj_step, and the Pinocchio RK4 loop. Returns them, dt and the number of steps."""
+    from ..peers.mujoco_fivebar import MujocoFivebar
+    from ..runtime.mechanism import load
+
+    mech = load("fivebar")
+    log("simbench: rigid five-bar, building the torque table (inverse dynamics along the line) ...")
+    t0 = time.perf_counter()
+    q0i, dq0i, tau, dt, n = scenario(mech)
+    log(f"simbench: {n} steps of {dt} s, table ready in {time.perf_counter() - t0:.2f} s")
+    q0, dq0 = mech.assemble(q0i, dq0i)
+    t_end = n * dt
+    mj = MujocoFivebar.from_mechanism(mech, dt)
+    export = mech.to_pinocchio()
+
+    def mujoco_run(how: str, rec: int) -> Any:
+        mj.reset(q0, dq0)
+        return mj.run(tau, rec, how)
+
+    return {
+        "ours": lambda rec=RECORD_EVERY: mech.simulate("lda", q0i, dq0i, tau, t_end, dt, record_every=rec),
+        "ours_scdd": lambda rec=RECORD_EVERY: mech.simulate("scdd", q0i, dq0i, tau, t_end, dt, record_every=rec),
+        "mujoco": lambda rec=RECORD_EVERY: mujoco_run("rollout", rec),
+        "mujoco_loop": lambda rec=RECORD_EVERY: mujoco_run("loop", rec),
+        "pinocchio": lambda rec=RECORD_EVERY: pinocchio_rk4(mech, q0, dq0, tau, dt, n, rec, export=export),
+    }, dt, n
+
+
+def _rounds(sims: dict[str, Callable[..., Any]], repeats: int, pinocchio_repeats: int,
+            log: Callable[[str], None]) -> tuple[dict[str, list[float]], dict[str, Any]]:
+    """The timed calls, round-robin: every simulator once per round (Pinocchio in the first
+    ``pinocchio_repeats`` rounds); the wall times and each simulator's last result."""
+    times: dict[str, list[float]] = {key: [] for key in sims}
+    res: dict[str, Any] = {}
+    for k in range(repeats):
+        for key, sim in sims.items():
+            if key != "pinocchio" or k < pinocchio_repeats:
+                res[key] = _timed(sim, times[key])
+        log(f"simbench: repeat {k + 1}/{repeats}: " + ", ".join(f"{key} {v[-1] * 1e3:.1f} ms"
+                                                               for key, v in times.items() if len(v) > k))
+    return times, res
+
+
 def run(log: Callable[[str], None] = print, repeats: int = 7, pinocchio_repeats: int | None = None) -> dict[str, Any]:
     """Time and compare the three simulators on the scenario; returns a dict of the figures.
 
@@ -118,48 +163,11 @@ def run(log: Callable[[str], None] = print, repeats: int = 7, pinocchio_repeats:
     for name, value in (("repeats", repeats), ("pinocchio_repeats", pinocchio_repeats)):
         if not (isinstance(value, int) and value >= 1):
             raise ValueError(f"{name}: must be a whole number >= 1, got {value!r}")
-    from ..peers.mujoco_fivebar import MujocoFivebar
-    from ..runtime.mechanism import load
-
-    mech = load("fivebar")
-    log("simbench: rigid five-bar, building the torque table (inverse dynamics along the line) ...")
-    t0 = time.perf_counter()
-    q0i, dq0i, tau, dt, n = scenario(mech)
-    log(f"simbench: {n} steps of {dt} s, table ready in {time.perf_counter() - t0:.2f} s")
-    q0, dq0 = mech.assemble(q0i, dq0i)
-    t_end = n * dt
-    mj = MujocoFivebar.from_mechanism(mech, dt)
-    export = mech.to_pinocchio()
-
-    def ours(rec: int = RECORD_EVERY) -> SimulationResult:
-        return mech.simulate("lda", q0i, dq0i, tau, t_end, dt, record_every=rec)
-
-    def ours_scdd(rec: int = RECORD_EVERY) -> SimulationResult:  # tree state, default Baumgarte
-        return mech.simulate("scdd", q0i, dq0i, tau, t_end, dt, record_every=rec)
-
-    def mujoco_run(how: str, rec: int = RECORD_EVERY) -> Any:
-        mj.reset(q0, dq0)
-        return mj.run(tau, rec, how)
-
-    def pino(rec: int = RECORD_EVERY) -> SimulationResult:
-        return pinocchio_rk4(mech, q0, dq0, tau, dt, n, rec, export=export)
-
-    times: dict[str, list[float]] = {"ours": [], "ours_scdd": [], "mujoco": [], "mujoco_loop": [], "pinocchio": []}
-    res: dict[str, Any] = {}
-    for k in range(repeats):
-        res["ours"] = _timed(ours, times["ours"])
-        res["ours_scdd"] = _timed(ours_scdd, times["ours_scdd"])
-        res["mujoco"] = _timed(lambda: mujoco_run("rollout"), times["mujoco"])
-        res["mujoco_loop"] = _timed(lambda: mujoco_run("loop"), times["mujoco_loop"])
-        if k < pinocchio_repeats:
-            res["pinocchio"] = _timed(pino, times["pinocchio"])
-        log(f"simbench: repeat {k + 1}/{repeats}: " + ", ".join(f"{key} {v[-1] * 1e3:.1f} ms"
-                                                               for key, v in times.items() if len(v) > k))
+    sims, dt, n = _simulators(log)
+    times, res = _rounds(sims, repeats, pinocchio_repeats, log)
     med = {key: float(np.median(v)) for key, v in times.items()}
     log("simbench: closure errors over every step (untimed runs) ...")
-    closure = {"ours": float(ours(1).closure_error.max()), "ours_scdd": float(ours_scdd(1).closure_error.max()),
-               "mujoco": float(mujoco_run("rollout", 1).closure_error.max()),
-               "pinocchio": float(pino(1).closure_error.max())}
+    closure = {key: float(sims[key](1).closure_error.max()) for key in ("ours", "ours_scdd", "mujoco", "pinocchio")}
     ref = res["ours"]
     out = {
         "n_steps": n, "dt": dt, "repeats": repeats, "pinocchio_repeats": pinocchio_repeats,
