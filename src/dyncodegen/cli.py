@@ -272,7 +272,21 @@ def parser() -> argparse.ArgumentParser:
                    help="instead: C size, generation and compile time and ns per state (builds every recipe)")
     s.add_argument("--plot", help="with --timings: write the scaling study's PNG plot here")
     s.set_defaults(func=_opcount)
-    s = sub.add_parser("simulate", parents=[recipes], help="fixed-step simulation in C, written to an .npz file")
+    _simulate_parser(sub.add_parser("simulate", parents=[recipes], help="fixed-step simulation in C, written to "
+                                    "an .npz file"))
+    # Listed for --help; main() hands their arguments to the modules' own parsers.
+    sub.add_parser("verify", help="the chapter's verification experiment on the elastic five-bar "
+                   "(figures, CSV, summary); see dyncodegen verify --help", add_help=False)
+    sub.add_parser("lag-study", help="how the lagged SCDD's loop closings behave in simulation; "
+                   "see dyncodegen lag-study --help", add_help=False)
+    s = sub.add_parser("cache", help="show or clear the build cache ($DYNCODEGEN_CACHE)")
+    s.add_argument("action", choices=["clear", "path"])
+    s.set_defaults(func=_cache)
+    return p
+
+
+def _simulate_parser(s: argparse.ArgumentParser) -> None:
+    """The options of ``simulate``: the simulator's choices and defaults (``codegen.simulator``)."""
     s.add_argument("recipe", help="recipe name (on the search path) or path to a recipe TOML")
     s.add_argument("--method", default="lda", choices=simulator.METHODS, help="default lda")
     s.add_argument("--t-end", type=float, required=True, help="duration in s")
@@ -294,15 +308,6 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--record-forces", action="store_true", help="also record the cut forces (f_cut)")
     s.add_argument("--out", required=True, help="the .npz file (t, q, dq, closure_error, coordinates, options, ...)")
     s.set_defaults(func=_simulate)
-    # Listed for --help; main() hands their arguments to the modules' own parsers.
-    sub.add_parser("verify", help="the chapter's verification experiment on the elastic five-bar "
-                   "(figures, CSV, summary); see dyncodegen verify --help", add_help=False)
-    sub.add_parser("lag-study", help="how the lagged SCDD's loop closings behave in simulation; "
-                   "see dyncodegen lag-study --help", add_help=False)
-    s = sub.add_parser("cache", help="show or clear the build cache ($DYNCODEGEN_CACHE)")
-    s.add_argument("action", choices=["clear", "path"])
-    s.set_defaults(func=_cache)
-    return p
 
 
 def _delegate(command: str, rest: list[str], debug: bool) -> int:

@@ -1,4 +1,4 @@
-"""Recipes: one TOML file per mechanism variant, parsed and checked key by key.
+"""Recipes: one TOML file per mechanism variant (a "recipe", the one word for it), parsed and checked.
 
 A recipe names the mechanism kind, whether it is elastic, the methods to emit and every
 physical parameter. Nothing is defaulted: a missing, unknown, non-numeric or non-physical

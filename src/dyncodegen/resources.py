@@ -23,9 +23,3 @@ def shipped(name: str) -> Path:
             return candidate
     raise FileNotFoundError(f"dyncodegen's {name}/ folder is missing from {PACKAGE} (a broken installation: "
                             "reinstall dyncodegen)")
-
-
-def checkout() -> Path | None:
-    """The source checkout this package runs from (an editable install), or None when installed."""
-    root = PACKAGE.parents[1]
-    return root if (root / "pyproject.toml").is_file() and (root / "gen").is_dir() else None

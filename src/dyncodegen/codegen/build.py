@@ -51,6 +51,7 @@ from typing import Any
 from .. import __version__
 from ..errors import BuildError, CacheError
 from ..outputs import sha256_file
+from ..progress import Progress
 from ..recipe import Recipe
 
 # -std=c99 alone turns floating-point contraction off (ISO C); -ffp-contract=fast lets the compiler
@@ -413,14 +414,18 @@ def _build_into(recipe: Recipe, tmp: Path, mod: str, flags: tuple[str, ...], fac
     from .render import generate
 
     say(f"generating C for {recipe.name} ...")
-    gen = generate(recipe)
+    with Progress(f"dyncodegen: {recipe.name}", what="generating C (CasADi, CSE)"):
+        gen = generate(recipe)
     src = tmp / "src"
     gen.write(src, "the build folder")
     say(f"  {len(gen.files)} files, {sum(len(t) for t in gen.files.values()) / 1024:.0f} KiB "
         f"in {gen.seconds:.2f} s; compiling ...")
     t0 = time.perf_counter()
-    objects = compile_sources(sorted(src.glob("*.c")), tmp / "obj", flags)
-    library = _compile_extension(gen.description, src, objects, tmp, mod, flags)
+    sources = sorted(src.glob("*.c"))
+    with Progress(f"dyncodegen: compiling {recipe.name}", total=len(sources) + 1) as bar:
+        objects = compile_sources(sources, tmp / "obj", flags, progress=bar)
+        bar.update(what="the cffi extension")
+        library = _compile_extension(gen.description, src, objects, tmp, mod, flags)
     comp = time.perf_counter() - t0
     say(f"  compiled in {comp:.2f} s")
     files = _record(tmp, [library.name, f"src/{recipe.name}.json"])
@@ -430,8 +435,9 @@ def _build_into(recipe: Recipe, tmp: Path, mod: str, flags: tuple[str, ...], fac
 
 
 def compile_sources(sources: list[Path], out: Path, flags: tuple[str, ...],
-                    include: tuple[Path, ...] = ()) -> list[Path]:
-    """Compile each C file to an object, two at a time; compiler errors are shown verbatim."""
+                    include: tuple[Path, ...] = (), progress: Progress | None = None) -> list[Path]:
+    """Compile each C file to an object, two at a time; compiler errors are shown verbatim.
+    ``progress`` is told of each finished file."""
     cc, _ = compiler()
     out.mkdir(parents=True, exist_ok=True)
 
@@ -441,6 +447,8 @@ def compile_sources(sources: list[Path], out: Path, flags: tuple[str, ...],
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             raise BuildError(f"compiling {src.name} failed:\n$ {' '.join(cmd)}\n{proc.stderr.strip()}")
+        if progress is not None:
+            progress.update(what=src.name)
         return obj
 
     with ThreadPoolExecutor(max_workers=max(1, min(len(sources), os.cpu_count() or 1))) as pool:

@@ -125,41 +125,8 @@ class PinFivebar:
         model = pin.Model()
         model.name = "fivebar_elastic" if self.elastic else "fivebar_rigid"
         model.gravity = pin.Motion(np.array([0.0, -p["g"], 0.0]), np.zeros(3))
-
-        names: list[str] = []
         joint_ids: dict[str, int] = {}
-        tip_joints: list[int] = []
-        for i, ax in ((1, -p["a"]), (2, p["a"])):
-            # actuated base joint: identity rotation => q is the absolute angle
-            ja = model.addJoint(0, pin.JointModelRZ(), _translation(ax), f"qa_{i}")
-            model.appendBodyToJoint(
-                ja, _rod_inertia(p["m1"], p["l1"]), pin.SE3.Identity()
-            )
-            joint_ids[f"qa_{i}"] = ja
-            names.append(f"qa_{i}")
-            parent, elbow = ja, _translation(p["l1"])
-            if self.elastic:
-                je = model.addJoint(ja, pin.JointModelPY(), elbow, f"qe_{i}")
-                model.appendBodyToJoint(je, _point_inertia(p["mj"]), pin.SE3.Identity())
-                joint_ids[f"qe_{i}"] = je
-                names.append(f"qe_{i}")
-                parent, elbow = je, pin.SE3.Identity()
-            elif p["mj"] != 0.0:
-                model.appendBodyToJoint(
-                    ja, _point_inertia(p["mj"], p["l1"]), pin.SE3.Identity()
-                )
-            jp = model.addJoint(parent, pin.JointModelRZ(), elbow, f"qp_{i}")
-            model.appendBodyToJoint(
-                jp, _rod_inertia(p["m2"], p["l2"]), pin.SE3.Identity()
-            )
-            if i == 1:
-                model.appendBodyToJoint(
-                    jp, _point_inertia(p["me"], p["l2"]), pin.SE3.Identity()
-                )
-            joint_ids[f"qp_{i}"] = jp
-            names.append(f"qp_{i}")
-            tip_joints.append(jp)
-
+        tip_joints = [self._add_leg(model, i, ax, joint_ids) for i, ax in ((1, -p["a"]), (2, p["a"]))]
         tip_placement = _translation(p["l2"])
         self.tip_frames = [
             model.addFrame(
@@ -167,55 +134,61 @@ class PinFivebar:
             )
             for i, jid in enumerate(tip_joints)
         ]
-        self.names = names
-        self.nq = len(names)
-        self.idx = np.array(
-            [model.joints[joint_ids[n]].idx_v for n in names], dtype=int
-        )
-        self._idx_q = np.array(
-            [model.joints[joint_ids[n]].idx_q for n in names], dtype=int
-        )
-        self._ia = self.idx[[names.index("qa_1"), names.index("qa_2")]]
-        self._ie = (
-            self.idx[[names.index("qe_1"), names.index("qe_2")]]
-            if self.elastic
-            else np.zeros(0, dtype=int)
-        )
-        self._our_e = np.array(
-            [k for k, n in enumerate(names) if n.startswith("qe")], dtype=int
-        )
-        self._our_p = np.array(
-            [k for k, n in enumerate(names) if n.startswith("qp")], dtype=int
-        )
-        self._our_a = np.array(
-            [k for k, n in enumerate(names) if n.startswith("qa")], dtype=int
-        )
+        self._index_maps(model, list(joint_ids), joint_ids)
         model.armature[self._ia] = p["Jm"]
-
-        cm = pin.RigidConstraintModel(
-            pin.ContactType.CONTACT_3D,
-            model,
-            tip_joints[0],
-            tip_placement,
-            tip_joints[1],
-            tip_placement,
-            pin.ReferenceFrame.LOCAL,
-        )
-        bg = cm.m_baumgarte_parameters
-        if np.any(np.asarray(bg.Kp) != 0.0) or np.any(np.asarray(bg.Kd) != 0.0):
-            raise RuntimeError(
-                "unexpected non-zero Baumgarte gains on the loop constraint"
-            )
         self.model = model
         self.data = model.createData()
+        self._closure(tip_joints, tip_placement)
+        self.prox = pin.ProximalSettings(1e-12, 1e-10, 20)
+
+    def _add_leg(self, model: pin.Model, i: int, ax: float, joint_ids: dict[str, int]) -> int:
+        """Leg i: drive joint at x = ax, elbow (an elastic joint or a point mass), passive joint; returns
+        the passive joint, which carries the tip. Joint ids go to ``joint_ids`` in our coordinate order."""
+        p = self.params
+        # actuated base joint: identity rotation => q is the absolute angle
+        ja = model.addJoint(0, pin.JointModelRZ(), _translation(ax), f"qa_{i}")
+        model.appendBodyToJoint(ja, _rod_inertia(p["m1"], p["l1"]), pin.SE3.Identity())
+        joint_ids[f"qa_{i}"] = ja
+        parent, elbow = ja, _translation(p["l1"])
+        if self.elastic:
+            je = model.addJoint(ja, pin.JointModelPY(), elbow, f"qe_{i}")
+            model.appendBodyToJoint(je, _point_inertia(p["mj"]), pin.SE3.Identity())
+            joint_ids[f"qe_{i}"] = je
+            parent, elbow = je, pin.SE3.Identity()
+        elif p["mj"] != 0.0:
+            model.appendBodyToJoint(ja, _point_inertia(p["mj"], p["l1"]), pin.SE3.Identity())
+        jp = model.addJoint(parent, pin.JointModelRZ(), elbow, f"qp_{i}")
+        model.appendBodyToJoint(jp, _rod_inertia(p["m2"], p["l2"]), pin.SE3.Identity())
+        if i == 1:
+            model.appendBodyToJoint(jp, _point_inertia(p["me"], p["l2"]), pin.SE3.Identity())
+        joint_ids[f"qp_{i}"] = jp
+        return jp
+
+    def _index_maps(self, model: pin.Model, names: list[str], joint_ids: dict[str, int]) -> None:
+        """Our coordinate names and where each sits in Pinocchio's q and v."""
+        self.names = names
+        self.nq = len(names)
+        self.idx = np.array([model.joints[joint_ids[n]].idx_v for n in names], dtype=int)
+        self._idx_q = np.array([model.joints[joint_ids[n]].idx_q for n in names], dtype=int)
+        self._ia = self.idx[[names.index("qa_1"), names.index("qa_2")]]
+        self._ie = (self.idx[[names.index("qe_1"), names.index("qe_2")]] if self.elastic
+                    else np.zeros(0, dtype=int))
+        self._our_e = np.array([k for k, n in enumerate(names) if n.startswith("qe")], dtype=int)
+        self._our_p = np.array([k for k, n in enumerate(names) if n.startswith("qp")], dtype=int)
+        self._our_a = np.array([k for k, n in enumerate(names) if n.startswith("qa")], dtype=int)
+
+    def _closure(self, tip_joints: list[int], tip_placement: pin.SE3) -> None:
+        """The tip-to-tip loop closure as a rigid 3-D contact without Baumgarte terms."""
+        cm = pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, self.model, tip_joints[0], tip_placement,
+                                      tip_joints[1], tip_placement, pin.ReferenceFrame.LOCAL)
+        bg = cm.m_baumgarte_parameters
+        if np.any(np.asarray(bg.Kp) != 0.0) or np.any(np.asarray(bg.Kd) != 0.0):
+            raise RuntimeError("unexpected non-zero Baumgarte gains on the loop constraint")
         self.constraint_models = pin.StdVec_RigidConstraintModel()
         self.constraint_models.append(cm)
         self.constraint_datas = pin.StdVec_RigidConstraintData()
         self.constraint_datas.append(cm.createData())
-        pin.initConstraintDynamics(
-            model, self.data, self.constraint_models, self.constraint_datas
-        )
-        self.prox = pin.ProximalSettings(1e-12, 1e-10, 20)
+        pin.initConstraintDynamics(self.model, self.data, self.constraint_models, self.constraint_datas)
 
     # ------------------------------------------------------------------ maps
     def to_pin(
@@ -292,10 +265,6 @@ class PinFivebar:
             self.prox,
         )
         return np.array(ddq)[self.idx]
-
-    def constraint_force(self) -> np.ndarray:
-        """Loop-closure force of the last ``forward`` call (Pinocchio's convention)."""
-        return np.array(self.data.lambda_c)
 
     # ------------------------------------------------------------ kinematics
     def tips(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

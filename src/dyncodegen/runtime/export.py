@@ -102,6 +102,21 @@ def _inertia(name: str, mass: Any, com: Any, inertia: Any) -> pin.Inertia:
     return pin.Inertia(m, _vec(com, f"body {name} com"), I_c)
 
 
+def _closures(model: pin.Model, holds: list[tuple[int, np.ndarray, int, np.ndarray]]
+              ) -> pin.StdVec_RigidConstraintModel:
+    """One CONTACT_3D constraint per held pair of points, without Baumgarte terms."""
+    out = pin.StdVec_RigidConstraintModel()
+    for k, (j1, p1, j2, p2) in enumerate(holds):
+        cm = pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, model, j1, pin.SE3(np.eye(3), p1),
+                                      j2, pin.SE3(np.eye(3), p2), pin.ReferenceFrame.LOCAL)
+        cm.name = f"closure_{k + 1}"
+        bg = cm.m_baumgarte_parameters
+        if np.any(np.asarray(bg.Kp) != 0.0) or np.any(np.asarray(bg.Kd) != 0.0):
+            raise RuntimeError("unexpected non-zero Baumgarte gains on a loop constraint")
+        out.append(cm)
+    return out
+
+
 class PinocchioExport:
     """A mechanism as a Pinocchio tree plus CONTACT_3D loop closures; numpy in, numpy out.
 
@@ -133,37 +148,8 @@ class PinocchioExport:
             tip_points.append(tip)
             self.tip_frames.append(model.addFrame(
                 pin.Frame(f"{chain.name}.tip", jid, pin.SE3(np.eye(3), tip), pin.FrameType.OP_FRAME)))
-        pf = mech.platform
-        holds: list[tuple[int, np.ndarray, int, np.ndarray]] = []  # (joint1, point1, joint2, point2)
-        if pf.kind == "point":
-            model.appendBodyToJoint(tip_joints[0], _inertia(pf.name, pf.mass, tip_points[0], np.zeros((3, 3))),
-                                    pin.SE3.Identity())
-            self.target_frames = [self.tip_frames[0]] * len(mech.chains)
-            self.load_frame = self.tip_frames[0]
-            self.platform_frame: int | None = None
-            holds = [(tip_joints[i], tip_points[i], tip_joints[0], tip_points[0]) for i in range(1, len(mech.chains))]
-        else:
-            if len(pf.attachments) != len(mech.chains):
-                raise ValueError(f"{mech.name}: {len(pf.attachments)} platform attachments for "
-                                 f"{len(mech.chains)} chains")
-            pj = self._add_chain(model, pf.as_chain())
-            self.platform_frame = model.addFrame(pin.Frame(pf.name, pj, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
-            self.load_frame = self.platform_frame
-            self.target_frames = []
-            for i, att in enumerate(pf.attachments):
-                a = _vec(att, f"platform attachment {i + 1}")
-                self.target_frames.append(model.addFrame(pin.Frame(
-                    f"{pf.name}.attachment_{i + 1}", pj, pin.SE3(np.eye(3), a), pin.FrameType.OP_FRAME)))
-                holds.append((tip_joints[i], tip_points[i], pj, a))
-        self.constraint_models = pin.StdVec_RigidConstraintModel()
-        for k, (j1, p1, j2, p2) in enumerate(holds):
-            cm = pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, model, j1, pin.SE3(np.eye(3), p1),
-                                          j2, pin.SE3(np.eye(3), p2), pin.ReferenceFrame.LOCAL)
-            cm.name = f"closure_{k + 1}"
-            bg = cm.m_baumgarte_parameters
-            if np.any(np.asarray(bg.Kp) != 0.0) or np.any(np.asarray(bg.Kd) != 0.0):
-                raise RuntimeError("unexpected non-zero Baumgarte gains on a loop constraint")
-            self.constraint_models.append(cm)
+        holds = self._add_platform(model, tip_joints, tip_points)
+        self.constraint_models = _closures(model, holds)
         self.model = model
         self.data = model.createData()
         self.constraint_datas = pin.StdVec_RigidConstraintData()
@@ -180,6 +166,34 @@ class PinocchioExport:
         self._actuated_v = self.v_index[[self.coordinates.index(n) for n in mech.actuated]]
 
     # ------------------------------------------------------------------ building
+    def _add_platform(self, model: pin.Model, tip_joints: list[int], tip_points: list[np.ndarray]
+                      ) -> list[tuple[int, np.ndarray, int, np.ndarray]]:
+        """The end effector: a point mass on chain 1's tip, or a platform body of its own; sets the
+        target, load and platform frames and returns the points each closure holds together, as
+        (joint 1, point 1, joint 2, point 2)."""
+        mech, pf = self.mech, self.mech.platform
+        if pf.kind == "point":
+            model.appendBodyToJoint(tip_joints[0], _inertia(pf.name, pf.mass, tip_points[0], np.zeros((3, 3))),
+                                    pin.SE3.Identity())
+            self.target_frames = [self.tip_frames[0]] * len(mech.chains)
+            self.load_frame = self.tip_frames[0]
+            self.platform_frame: int | None = None
+            return [(tip_joints[i], tip_points[i], tip_joints[0], tip_points[0]) for i in range(1, len(mech.chains))]
+        if len(pf.attachments) != len(mech.chains):
+            raise ValueError(f"{mech.name}: {len(pf.attachments)} platform attachments for "
+                             f"{len(mech.chains)} chains")
+        pj = self._add_chain(model, pf.as_chain())
+        self.platform_frame = model.addFrame(pin.Frame(pf.name, pj, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
+        self.load_frame = self.platform_frame
+        self.target_frames = []
+        holds = []
+        for i, att in enumerate(pf.attachments):
+            a = _vec(att, f"platform attachment {i + 1}")
+            self.target_frames.append(model.addFrame(pin.Frame(
+                f"{pf.name}.attachment_{i + 1}", pj, pin.SE3(np.eye(3), a), pin.FrameType.OP_FRAME)))
+            holds.append((tip_joints[i], tip_points[i], pj, a))
+        return holds
+
     @staticmethod
     def _add_chain(model: pin.Model, chain: Chain) -> int:
         """Add a chain's joints from the universe; the id of its last joint (0 if none)."""

@@ -417,9 +417,5 @@ class Runner:
                                   f"in step {when} (from t = {when * dt:.6g} s){where}", when, when * dt, partial)
 
 
-def _head(a: np.ndarray | None, rows: int) -> np.ndarray | None:
-    return None if a is None else a[:rows]
-
-
 def _tail(a: np.ndarray | None, rows: int) -> np.ndarray | None:
     return None if a is None else a[rows:]

@@ -304,15 +304,15 @@ def _print_ratios(m: Any, methods: list[str], ours: _Ours, pin_bare: float | Non
         _ratio(meth, "ours single call / ours batch per state", ours.single[meth] / ours.batch[meth])
 
 
-def run(variant: str, n_batch: int = 10000, repeats: int = 7) -> int:
-    """Benchmark ``variant`` and print the figures; 1 if ours and Pinocchio disagree, else 0."""
+def run(recipe: str, n_batch: int = 10000, repeats: int = 7) -> int:
+    """Benchmark ``recipe`` and print the figures; 1 if ours and Pinocchio disagree, else 0."""
     from ..runtime.mechanism import load
 
     if n_batch < 1 or repeats < 1:
         raise ValueError(f"bench: n_batch and repeats must be >= 1, got {n_batch} and {repeats}")
     _header(n_batch, repeats)
     t_start = time.perf_counter()
-    m = load(variant)
+    m = load(recipe)
     print(f"  model      {m!r}, built in {m.build_info.directory} "
           f"({'cache hit' if m.build_info.cache_hit else 'fresh build'})")
     pf, fb, why = _peer(m)
@@ -334,13 +334,16 @@ def summary(names: list[str], n_batch: int = 2000, repeats: int = 5) -> int:
     the same states, and their ratios; 1 if any recipe disagrees with Pinocchio."""
     import pinocchio as pin
 
+    from ..progress import Progress
     from ..runtime.mechanism import load
 
     _header(n_batch, repeats)
     print(f"\n  {'recipe':18s} {'lda ns':>9s} {'scdd ns':>9s} {'pin ns':>9s} {'pin/lda':>8s} {'pin/scdd':>9s} "
           f"{'scdd/lda':>9s} {'max err':>9s}")
     bad = 0
-    for name in names:
+    bar = Progress("bench all", total=len(names))
+    for k, name in enumerate(names):
+        bar.update(k, f"{name}: build, time, compare")
         m = load(name)
         _, peer, _ = _peer(m)
         Q, dQ, TAU, FE = _random_states(m, n_batch, SEED)
@@ -354,6 +357,7 @@ def summary(names: list[str], n_batch: int = 2000, repeats: int = 5) -> int:
                            np.array([peer.forward(*a) for a in zip(Q[:200], dQ[:200], TAU[:200], FE[:200],
                                                                    strict=True)])) for meth in ("lda", "scdd"))
         bad |= err > AGREE_TOL
+        bar.clear()
         print(f"  {name:18s} {t['lda']:9.1f} {t['scdd']:9.1f} {t_pin:9.1f} {t_pin / t['lda']:8.1f} "
               f"{t_pin / t['scdd']:9.1f} {t['scdd'] / t['lda']:9.2f} {err:9.1e}")
     print(f"\n  target (HEXA/TRIGLIDE issue): both methods >= {TARGET_BATCH_ANY:.0f}x faster per state than a "

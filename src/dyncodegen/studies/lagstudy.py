@@ -27,12 +27,13 @@ from typing import Any
 
 import numpy as np
 
+from ..codegen.simulator import LAG_MODES
 from ..errors import SimulationError
 from ..runtime import statics
 from . import trajectory
 from .scenario import P_A, P_E, RECIPE, RIGID_RECIPE, T_MOVE, T_REST, locked_rigid_params
 
-LAGS = ("previous", "fixed_point", "relaxed", "newton")
+LAGS = LAG_MODES  # every way the simulator closes the lagged loop
 CASES = {"rigid": (RIGID_RECIPE, (1e-4, 5e-5)), "elastic": (RECIPE, (1e-5, 5e-6))}  # recipe, steps (s)
 RECORD_DT = 1e-3  # s between recorded states
 MAX_PASSES = 500  # per evaluation: a contraction of 0.95 reaches 1e-12 in about 540 passes

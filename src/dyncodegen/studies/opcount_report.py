@@ -369,6 +369,7 @@ def timings(names: list[str] | None = None, plot: str | None = None) -> str:
     scaling study's ns per state (and its plot, when ``plot`` names a PNG file)."""
     from ..codegen.build import FLAGS, build
     from ..codegen.render import generate
+    from ..progress import Progress
 
     names = names or recipe_names()
     lines = ["# Operation counts next to time", "", "Measured by `dyncodegen opcount --timings` (`make report`) on "
@@ -377,7 +378,9 @@ def timings(names: list[str] | None = None, plot: str | None = None) -> str:
              f"recipe's C files, two at a time, {' '.join(f for f in FLAGS if f != '-fPIC')}.", "",
              "| recipe | method | ops (CSE, as emitted) | C file KiB | generate s | compile s (all files) | "
              "ns per state |", "|---|---|---|---|---|---|---|"]
-    for name in names:
+    bar = Progress("opcount --timings", total=len(names) + len(SWEEP))
+    for k, name in enumerate(names):
+        bar.update(k, f"{name}: generate, compile, time")
         recipe = load_recipe(name)
         gen = generate(recipe)
         res = build(recipe)
@@ -391,7 +394,12 @@ def timings(names: list[str] | None = None, plot: str | None = None) -> str:
             size = len(gen.files[f"{name}_forward_{meth}.c"]) / 1024
             lines.append(f"| {name} | {meth} | {ops} | {size:.0f} | {gen.seconds:.2f} | "
                          f"{res.compile_seconds:.1f} | {ns[meth]:.0f} |")
-    studies = {r: sweep(r, measure=True) for r, (rec, _, _) in SWEEP.items() if rec in names}
+    studies = {}
+    for k, (r, (rec, _, _)) in enumerate(SWEEP.items()):
+        bar.update(len(names) + k, f"the {r} scaling study")
+        if rec in names:
+            studies[r] = sweep(r, measure=True)
+    bar.close()
     for robot, rows in studies.items():
         lines += ["", f"## {robot.upper()}: ns per state against n_ek", "",
                   "| n_ek | lda ns | scdd ns | scdd/lda |", "|---|---|---|---|"]

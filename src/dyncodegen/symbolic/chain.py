@@ -83,8 +83,28 @@ def chain_model(chain: Chain, gravity: tuple, q: ca.SX, dq: ca.SX, dim: int) -> 
     give h. M comes from the geometric Jacobian columns, J and J' dq from the cut point's
     velocity and velocity-product acceleration.
     """
-    n = chain.n
     g = ca.vertcat(*gravity)
+    frames, R = _forward_pass(chain, q, dq)
+    tip_r = ca.mtimes(R, ca.vertcat(*chain.tip))
+    p_tip = frames[-1][0] + tip_r
+    M, potential = _mass_matrix(chain, frames, g)
+    h = _backward_pass(chain, frames, g)
+    # Cut point: Jacobian and velocity-product acceleration.
+    J3 = ca.SX.zeros(3, chain.n)
+    for j in chain.ancestors(chain.n - 1):
+        J3[:, j] = _column(chain, frames, j, p_tip)[0]
+    _pl, _zl, wl, all_, al_, _b = frames[-1]
+    acc_tip = al_ + ca.cross(all_, tip_r) + ca.cross(wl, ca.cross(wl, tip_r))
+    kinetic = 0.5 * ca.dot(dq, ca.mtimes(M, dq))
+    spring, elastic_energy = _spring(chain, q, dq)
+    return ChainModel(chain, q, dq, M, h, spring, p_tip[:dim], J3[:dim, :], acc_tip[:dim], kinetic,
+                      potential + elastic_energy, frames, R)
+
+
+def _forward_pass(chain: Chain, q: ca.SX, dq: ca.SX) -> tuple[list, ca.SX]:
+    """Per joint (world frame): origin, axis, angular velocity and acceleration, the origin's
+    velocity-product acceleration, and its bodies as (m, r from origin, I world); and the last
+    joint's rotation."""
     zero = ca.SX.zeros(3, 1)
     base = (ca.SX.eye(3), zero, zero, zero, zero)  # R, origin, w, alpha, a of the chain's base
     states = []  # per joint, the frame after it: R, p, w, alpha, a
@@ -112,21 +132,20 @@ def chain_model(chain: Chain, gravity: tuple, q: ca.SX, dq: ca.SX, dim: int) -> 
             bodies.append((body.mass, r, Iw))
         states.append((R, p, w, al, a))
         frames.append((p, z, w, al, a, bodies))
-    R = states[-1][0]
-    tip_r = ca.mtimes(R, ca.vertcat(*chain.tip))
-    p_tip = frames[-1][0] + tip_r
+    return frames, states[-1][0]
 
-    def column(j: int, x: ca.SX) -> tuple[ca.SX, ca.SX]:
-        return _column(chain, frames, j, x)
 
-    # Mass matrix from the geometric Jacobians of every body (columns of its ancestors only).
+def _mass_matrix(chain: Chain, frames: list, g: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """M from the geometric Jacobians of every body (columns of its ancestors only), and the
+    bodies' gravity potential."""
+    n = chain.n
     M = ca.SX.zeros(n, n)
     potential = ca.SX(0)
     for k, (pk, _z, _w, _al, _a, bodies) in enumerate(frames):
         anc = chain.ancestors(k)
         for m, r, Iw in bodies:
             c = pk + r
-            cols = [column(j, c) for j in anc]
+            cols = [_column(chain, frames, j, c) for j in anc]
             for ii, i in enumerate(anc):
                 for jj, j in enumerate(anc[: ii + 1]):
                     e = m * ca.dot(cols[ii][0], cols[jj][0]) + ca.dot(cols[ii][1], ca.mtimes(Iw, cols[jj][1]))
@@ -134,8 +153,13 @@ def chain_model(chain: Chain, gravity: tuple, q: ca.SX, dq: ca.SX, dim: int) -> 
                     if i != j:
                         M[j, i] += e
             potential -= m * ca.dot(g, c)
-    # Backward pass: wrench (force f, moment nm about the joint's origin) of each subtree,
-    # handed to the parent with its moment moved to the parent's origin.
+    return M, potential
+
+
+def _backward_pass(chain: Chain, frames: list, g: ca.SX) -> ca.SX:
+    """h: the wrench (force f, moment nm about the joint's origin) of each subtree, handed to the
+    parent with its moment moved to the parent's origin, projected on the joint's axis."""
+    n = chain.n
     h = ca.SX.zeros(n, 1)
     f = [ca.SX.zeros(3, 1) for _ in range(n)]
     nm = [ca.SX.zeros(3, 1) for _ in range(n)]
@@ -152,16 +176,7 @@ def chain_model(chain: Chain, gravity: tuple, q: ca.SX, dq: ca.SX, dim: int) -> 
         if par >= 0:
             f[par] = f[par] + f[k]
             nm[par] = nm[par] + nm[k] + ca.cross(pk - frames[par][0], f[k])
-    # Cut point: Jacobian and velocity-product acceleration.
-    J3 = ca.SX.zeros(3, n)
-    for j in chain.ancestors(n - 1):
-        J3[:, j] = column(j, p_tip)[0]
-    _pl, _zl, wl, all_, al_, _b = frames[-1]
-    acc_tip = al_ + ca.cross(all_, tip_r) + ca.cross(wl, ca.cross(wl, tip_r))
-    kinetic = 0.5 * ca.dot(dq, ca.mtimes(M, dq))
-    spring, elastic_energy = _spring(chain, q, dq)
-    return ChainModel(chain, q, dq, M, h, spring, p_tip[:dim], J3[:dim, :], acc_tip[:dim], kinetic,
-                      potential + elastic_energy, frames, R)
+    return h
 
 
 def _column(chain: Chain, frames: list, j: int, x: ca.SX) -> tuple[ca.SX, ca.SX]:

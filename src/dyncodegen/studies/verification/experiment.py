@@ -18,16 +18,17 @@ from typing import Any
 
 import numpy as np
 
+from ...codegen.simulator import BAUMGARTE_RATE, FAITHFUL_LAG
+from ...codegen.simulator import METHODS as SIM_METHODS
 from ...errors import StatusError
 from ...mechanism import elastic as el
 from ...runtime import statics
-from ...runtime.simulation import BAUMGARTE_RATE
 from .. import trajectory
 from ..scenario import DTS, P_A, P_E, RECIPE, RIGID_RECIPE, T_MOVE, T_REST, locked_rigid_params
 
-METHODS = ("lda", "scdd", "scdd_lagged")
+METHODS = SIM_METHODS  # every method the simulator integrates
 BAUMGARTE_GAIN = BAUMGARTE_RATE  # alpha = beta = BAUMGARTE_GAIN / dt: the simulator's default gains
-LAGGED_LOOP = "previous"  # scdd_lagged fed the previous evaluation's accelerations: the chapter's loop
+LAGGED_LOOP = FAITHFUL_LAG  # scdd_lagged fed the previous evaluation's accelerations: the chapter's loop
 RECORD_DT = 1e-5  # s, interval of the recorded states the numbers are computed from
 CSV_DT = 1e-4  # s, interval of traces.csv (keeps it to a few MB); here because every step must divide it
 EQUILIBRIUM_TOL = 1e-12  # relative residual of the start equilibrium (rounding is ~1e-15)
