@@ -26,7 +26,9 @@
 
 #include "expected.h"
 
-#define RTOL 1e-12      /* against the Python values (same C, other compiler flags) */
+#ifndef RTOL /* against the Python values: -DRTOL=0 when built with the cffi build's flags (the same code) */
+#define RTOL 1e-12 /* the same C under other flags (-O0 with sanitizers: other contraction, no FMA) */
+#endif
 #define SELF_RTOL 1e-9  /* self-consistency: lda vs scdd, inverse(forward(tau)) vs tau */
 #define SENTINEL 1234.5678
 #define MAXN 64   /* longer than any single-state array of either model */

@@ -287,6 +287,15 @@ def test_c_consumer(tmp_path: Path, expected: dict[str, Expected]) -> None:
     _assert_passed(build_and_run(tmp_path, expected))
 
 
+def test_c_consumer_with_the_cffi_builds_flags(tmp_path: Path, expected: dict[str, Expected]) -> None:
+    """Built with the flags of the cffi build the expected values came from (-O3 -march=native
+    -ffp-contract=fast ...), the same C gives the same numbers: every comparison with Python is exact
+    (RTOL = 0), so no tolerance can hide a difference."""
+    from dyncodegen.codegen.build import FLAGS
+
+    _assert_passed(build_and_run(tmp_path, expected, (*FLAGS, "-DRTOL=0.0")))
+
+
 def _sanitizer_missing(tmp: Path) -> str | None:
     """Why the sanitizer runtime cannot be used here, or None when it can."""
     src = tmp / "trivial.c"

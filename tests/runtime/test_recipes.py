@@ -46,7 +46,10 @@ def test_accelerations_satisfy_closure(name: str) -> None:
         errs = [m.closure_error(Q[k] + t * dQ[k] + 0.5 * t * t * ddq) for t in (t1, t2)]
         bump = 0.01 * max(1.0, np.abs(ddq).max())
         wrong = m.closure_error(Q[k] + t2 * dQ[k] + 0.5 * t2 * t2 * (ddq + bump))
-        assert errs[1] / max(errs[0], 1e-300) > 5.0 or errs[1] < 1e-13  # cubic: ~8; quadratic would be 4
+        # cubic: ~8 (measured 5.6-8.8 on every recipe); quadratic would be 4. The errors, 1e-13 and up, sit
+        # far above the rounding of closure_error (~1e-16 m), so the ratio is measured, never excused.
+        assert errs[0] > 1e-14, f"{name}: closure error {errs[0]:.1e} too close to rounding to measure an order"
+        assert errs[1] / errs[0] > 5.0
         assert wrong > 10 * errs[1]  # a wrong acceleration shows up at second order
 
 
@@ -76,7 +79,9 @@ def test_c_equals_casadi(name: str) -> None:
 @pytest.mark.parametrize("name", ELASTIC)
 def test_energy_conserved(name: str) -> None:
     """d = 0, no drive torque, no load: RK4 (dt = 2e-6) over 4 ms on the independent
-    coordinates (lda, assembled each stage) keeps the total energy to 1e-6 relative."""
+    coordinates (lda, assembled each stage) keeps the total energy constant to 1e-9 of the largest
+    kinetic energy on the way (the energy that moves; the total includes gravity's arbitrary datum).
+    Measured drift: 2e-13 to 4e-12 of it; a force off by 1e-6 of its size would show far above 1e-9."""
     m = dc.load(name, params={"d": 0.0})
     ia = [m.coordinates.index(n) for n in m.independent]
     tau = np.zeros(m.nu)
@@ -88,19 +93,21 @@ def test_energy_conserved(name: str) -> None:
         q, dq = m.assemble(y[: m.ni], y[m.ni:])
         return np.concatenate([y[m.ni:], m.forward("lda", q, dq, tau)[ia]])
 
-    def energy(y: np.ndarray) -> float:
-        return sum(m.energy(*m.assemble(y[: m.ni], y[m.ni:])))
+    def energy(y: np.ndarray) -> tuple[float, float]:
+        return m.energy(*m.assemble(y[: m.ni], y[m.ni:]))
 
-    e0, dt = energy(y), 2e-6
+    e0, dt = sum(energy(y)), 2e-6
+    kinetic, drift = energy(y)[0], 0.0
     for _ in range(2000):
         k1 = rhs(y)
         k2 = rhs(y + 0.5 * dt * k1)
         k3 = rhs(y + 0.5 * dt * k2)
         k4 = rhs(y + dt * k3)
         y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    e1 = energy(y)
-    scale = max(abs(e0), 1e-3)
-    assert abs(e1 - e0) < 1e-6 * scale, f"{name}: energy drift {abs(e1 - e0) / scale:.2e}"
+        kin, pot = energy(y)
+        kinetic, drift = max(kinetic, kin), max(drift, abs(kin + pot - e0))
+    assert kinetic > 1e-4  # it moves
+    assert drift < 1e-9 * kinetic, f"{name}: energy drift {drift / kinetic:.2e} of the kinetic energy"
 
 
 @pytest.mark.parametrize("name", RECIPES)

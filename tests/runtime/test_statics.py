@@ -85,15 +85,39 @@ def test_elastic_deflections_carry_the_rigid_models_elbow_loads(
     assert 1e-7 < np.abs(q[[1, 4]]).max() < 1e-5
 
 
-def test_tangent_stiffness_is_symmetric_with_the_spring_on_the_diagonal(
+def test_tangent_stiffness_is_the_hessian_of_the_potential(
         fivebar_elastic: dc.runtime.Mechanism, elastic_start: dict) -> None:
-    """The linearization about a rest pose is a Hessian of the potential plus constant torques: symmetric; the
-    deflection diagonal is the stiffness c to 1e-3."""
-    K = statics.tangent_stiffness(fivebar_elastic, elastic_start["q_ind"], elastic_start["tau"])
+    """About a rest pose under constant torques the linearized motion's stiffness is the Hessian of
+    Pi(q_ind) = V(assemble(q_ind)) - tau . q_a (gravity and springs; the closure is holonomic), here by
+    central differences of the generated energy: another route than statics' differences of forward
+    dynamics. The deflection diagonal is c plus a load-dependent geometric part of about -20 N/m (4e-6 of c):
+    that part is compared on its own, so dropping it (K_ee = c) fails."""
+    m = fivebar_elastic
+    q_ind, tau = elastic_start["q_ind"], elastic_start["tau"]
+    K = statics.tangent_stiffness(m, q_ind, tau)
     assert np.abs(K - K.T).max() < 1e-6 * np.abs(K).max()
-    c = fivebar_elastic.params["c"]
-    for k in (1, 3):
-        assert K[k, k] == pytest.approx(c, rel=1e-3)
+    ia = [m.independent.index(n) for n in m.actuated]
+
+    def pi(x: np.ndarray) -> float:
+        q, _ = m.assemble(x, np.zeros(m.ni))
+        return m.energy(q, np.zeros(m.nq))[1] - float(tau @ x[ia])
+
+    h = np.array([1e-5 if n in m.elastic else 1e-4 for n in m.independent])  # rounding ~ 1e-15 V / h^2
+    H = np.empty_like(K)
+    for i in range(m.ni):
+        for j in range(m.ni):
+            ei, ej = np.eye(m.ni)[i] * h[i], np.eye(m.ni)[j] * h[j]
+            H[i, j] = (pi(q_ind + ei + ej) - pi(q_ind + ei - ej) - pi(q_ind - ei + ej)
+                       + pi(q_ind - ei - ej)) / (4 * h[i] * h[j])
+    c = m.params["c"]
+    for i in range(m.ni):
+        for j in range(m.ni):
+            if i == j and m.independent[i] in m.elastic:
+                geometric = H[i, i] - c
+                assert abs(geometric) > 5.0  # a real load-dependent part
+                assert K[i, i] - c == pytest.approx(geometric, rel=5e-3), (i, K[i, i] - c, geometric)
+            else:
+                assert K[i, j] == pytest.approx(H[i, j], rel=1e-4, abs=1e-6), (i, j, K[i, j], H[i, j])
 
 
 def test_bad_inputs_raise(fivebar: dc.runtime.Mechanism, fivebar_elastic: dc.runtime.Mechanism) -> None:

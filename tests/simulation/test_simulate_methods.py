@@ -130,15 +130,22 @@ def test_imex_first_order_on_the_rigid_model(fivebar: dc.runtime.Mechanism) -> N
 
 def test_imex_stays_stable_where_rk4_fails() -> None:
     """A 1000x stiffer elastic five-bar (c = 5.464e9 N/m): at dt = 1e-4 RK4 blows up, IMEX Euler
-    stays bounded and near the stiff model's RK4 run at a step small enough for RK4."""
+    stays bounded and converges at first order to the stiff model's RK4 run at a step small enough
+    for RK4: drive-angle errors 6.9e-6 and 3.4e-6 rad at 2e-4 and 1e-4 s, on a motion of 1.7e-3 rad
+    (a scheme that stood still, or one of another order, fails)."""
     m = dc.load("fivebar_elastic", {"c": 5.464e9})
     tau = _hold(m, Q0_E)
     with pytest.raises(SimulationError):
         m.simulate("lda", Q0_E, np.zeros(4), tau, 0.05, 1e-4)
-    imex = m.simulate("lda", Q0_E, np.zeros(4), tau, 0.05, 1e-4, integrator="imex_euler", record_every=50)
     ref = m.simulate("lda", Q0_E, np.zeros(4), tau, 0.05, 2e-6, record_every=2500)
     kin = [m.coordinates.index(c) for c in ("qa_1", "qa_2")]
-    assert np.abs(imex.q[:, kin] - ref.q[:, kin]).max() < 1e-3
+    assert np.abs(ref.q[:, kin] - ref.q[0, kin]).max() > 1e-3  # it moves
+    errs = []
+    for dt in (2e-4, 1e-4):
+        imex = m.simulate("lda", Q0_E, np.zeros(4), tau, 0.05, dt, integrator="imex_euler",
+                          record_every=int(round(5e-3 / dt)))
+        errs.append(np.abs(imex.q[:, kin] - ref.q[:, kin]).max())
+    assert errs[1] < 1e-5 and 1.7 < errs[0] / errs[1] < 2.3, errs
     defl = [m.coordinates.index(c) for c in m.elastic]
     assert np.abs(imex.q[:, defl]).max() < 1e-7
 

@@ -355,10 +355,18 @@ def test_fall_lda_stops_where_the_elbows_meet(fivebar: dc.runtime.Mechanism, fal
 
 
 def test_fall_lda_rows_before_the_stop_are_physical(fivebar: dc.runtime.Mechanism, fall_case: Case) -> None:
-    """With no torque and no damping, every row a run records must conserve energy. A step that
-    cannot be taken accurately should stop the run instead of being recorded."""
+    """With no torque and no damping, every row a run records must conserve energy (Pinocchio's, an
+    independent model), measured against the largest kinetic energy of the fall (22 J; the total holds
+    gravity's arbitrary datum). Rows up to 5 ms before the stop: to 1e-8 (measured 2.6e-9). The last rows
+    approach the meeting elbows, where the step no longer resolves the motion: to 1e-2 (measured 1.4e-3
+    in the last one), and a step that cannot be taken accurately stops the run instead of being recorded
+    (before that check garbage rows were off by up to 1e25)."""
     out = simulate(fivebar, fall_case, "lda")
     ref_e = pin_fb.PinFivebar(fivebar.params)
     e0 = ref_e.energy(fall_case.q0, fall_case.dq0)
-    worst = max(abs(ref_e.energy(q, dq) - e0) / abs(e0) for q, dq in zip(out.res.q, out.res.dq, strict=True))
-    assert worst < 1e-2, f"a recorded row is off in energy by {worst:.1e} relative"
+    kin = max(fivebar.energy(q, dq)[0] for q, dq in zip(fall_case.ref.q, fall_case.ref.dq, strict=True))
+    off = np.array([abs(ref_e.energy(q, dq) - e0) / kin for q, dq in zip(out.res.q, out.res.dq, strict=True)])
+    calm = len(off) - int(round(5e-3 / DT))
+    assert kin > 10.0 and calm > len(off) // 2
+    assert off[:calm].max() < 1e-8, f"a recorded row is off in energy by {off[:calm].max():.1e} of the kinetic"
+    assert off.max() < 1e-2, f"a recorded row near the stop is off in energy by {off.max():.1e} of the kinetic"
