@@ -16,6 +16,7 @@ from the compiled model (``studies.sampling.states``), with drive torques and lo
 from __future__ import annotations
 
 import ast
+import itertools
 import math
 import re
 from pathlib import Path
@@ -56,13 +57,19 @@ def case(request: pytest.FixtureRequest) -> dict:
 
 def test_assembly_matches_the_reference(case: dict) -> None:
     """The compiled model's assembled states close the reference's loops, and the reference's own
-    closed-form assembly (the doc's mode) finds the same tree coordinates and rates. A 1 mm error in
+    closed-form assembly (the doc's mode) finds the same tree coordinates and rates, at the states and
+    at the 64 corners of the workspace box. A 1 mm error in
     a length or a point, a swapped chain pair, an axis or sign wrong, gives 1e-4 .. 1e-1 here."""
     ref, Q, dQ, ind = case["ref"], case["Q"], case["dQ"], case["ind"]
     for q, dq in zip(Q, dQ, strict=True):
         assert ref.closure_error(q) < 1e-12
         q2, dq2 = ref.assemble(q[ind], dq[ind])
         assert np.max(np.abs(q2 - q)) < 1e-12 and rel_err(dq2, dq) < 1e-12
+    m, lo, hi = case["m"], case["m"].workspace[:, 0], case["m"].workspace[:, 1]
+    for corner in itertools.product((0, 1), repeat=6):  # the mode holds over the whole box
+        x = np.where(np.array(corner + (0,) * (m.ni - 6)) == 1, hi, lo)
+        x[6:] = 0.0
+        assert np.max(np.abs(m.assemble(x, np.zeros(m.ni))[0] - ref.assemble(x, np.zeros(m.ni))[0])) < 1e-12
 
 
 @pytest.mark.parametrize("method", ["lda", "scdd", "scdd_lagged"])
