@@ -25,6 +25,10 @@ pytestmark = [pytest.mark.study]
 COMMITTED = Path(__file__).resolve().parents[2] / "docs" / "verification"
 REGENERATE = "python -m dyncodegen.studies.verification --out docs/verification"
 ROUNDING = 1e-13  # m; closure errors (and differences) below this are rounding and compared only as such
+# m or N; closure errors and differences above this come from the physics and the step (a force difference
+# of 1.2 mN between steps, a closure drift of 1e-5 m), not from rounding: compared to the run's relative
+# tolerance. Between ROUNDING and PHYSICAL, rounding amplified by the run: within a factor of 10.
+PHYSICAL = 1e-6
 REL_LDA = 1e-6  # lda numbers: deterministic up to compiler flags; the open-loop drift amplifies ~50x in 0.7 s
 REL_OTHER = 1e-3  # runs whose closure drifts (scdd without Baumgarte, lagged) are more sensitive
 
@@ -56,7 +60,9 @@ def _close(key: str, new: Any, old: Any, rel: float, where: str) -> None:
     if "closure" in key or "diff" in key:  # small differences of large numbers
         if abs(old) < ROUNDING:
             assert abs(new) < ROUNDING, f"{where}.{key}: {new} (committed {old}, rounding level)"
-        else:
+        elif abs(old) > PHYSICAL:  # a difference the physics makes (truncation, a method's drift): reproducible
+            assert new == pytest.approx(old, rel=rel), f"{where}.{key}: {new} vs committed {old}"
+        else:  # rounding amplified by the run: reproducible in its order of magnitude only
             lo = math.log10(max(abs(new), verify.CLOSURE_FLOOR))
             assert abs(lo - math.log10(max(abs(old), verify.CLOSURE_FLOOR))) < 1.0, f"{where}.{key}: {new} vs {old}"
         return
