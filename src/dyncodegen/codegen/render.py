@@ -72,9 +72,11 @@ def c_comment(text: object) -> str:
 
 
 def _environment(**options: Any) -> jinja2.Environment:
-    """The templates' jinja2 environment, with the ``c_comment`` filter for user text."""
+    """The templates' jinja2 environment, with the ``c_comment`` filter for user text. Block tags
+    ({% for %}, {% if %}, ...) stand on lines of their own, indented with the C they control: the
+    newline after a tag and the indentation before it are not output (trim_blocks, lstrip_blocks)."""
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(template_dir())), undefined=jinja2.StrictUndefined,
-                             **options)
+                             trim_blocks=True, lstrip_blocks=True, **options)
     env.filters["c_comment"] = c_comment
     return env
 
@@ -102,8 +104,8 @@ class Generated:
 def _function_entry(prefix: str, spec: FunctionSpec) -> dict[str, Any]:
     """Template data for one function: C signature, ports, checks, kernels, work layout.
 
-    Work layout: the kernels' intermediates (when kept in work), then each output's scratch,
-    then (for the pair kernel) the second state's scratch.
+    Work layout: the kernels' intermediates (when kept in work; two states' for the pair kernel),
+    then each output's scratch, then (for the pair kernel) the second state's scratch.
     """
     f = spec.function
     P = prefix.upper()
@@ -112,53 +114,72 @@ def _function_entry(prefix: str, spec: FunctionSpec) -> dict[str, Any]:
     # statement by statement, so the processor overlaps their dependency chains (measured ~15 % per state).
     pair_src = (spec.lean if spec.lean is not None else f) if spec.pair else None
     base = max(f.sz_w(), spec.lean.sz_w() if spec.lean is not None else 0)
-    offset = 2 * base if pair_src is not None else base
+    inputs = [{"name": p.name, "size": p.size, "doc": p.doc, "optional": p.name in OPTIONAL_INPUTS,
+               "default": f"{prefix}_zero_{p.name}"} for p in spec.inputs]
+    outputs = _outputs(spec, 2 * base if pair_src is not None else base)
+    scratch = sum(y["size"] for y in outputs)  # one state's outputs
+    args = [_arg(P, x, True) for x in inputs] + [_arg(P, y, False) for y in outputs if not y["check"] and y["size"]]
+    body = statements(f)
+    kernels, sc = _kernels(prefix, spec, body, lean_for)
+    pair = None
+    if pair_src is not None:
+        pair = {"scratch": scratch}
+        kernels.append(_kernel(spec.name + "_pair", "two states at once, interleaved",
+                               _interleave(statements(pair_src)), pair_src.sz_w(), pair=base))
+    return {"name": spec.name, "role": spec.role, "method": spec.method, "doc": spec.doc, "inputs": inputs,
+            "outputs": outputs, "args": args,
+            "c_args": ", ".join(f"{'const ' if a['input'] else ''}double *{a['name']}" for a in args)
+            + ", double *work",
+            "required": [a["name"] for a in args if not a["optional"]] + ["work"], "errors": _errors(P, spec),
+            "kernels": kernels, "lean": spec.lean is not None, "lean_for": lean_for, "pair": pair,
+            "pair_lean": spec.lean is not None, "sc": sc, "statements": body, "n_statements": len(body),
+            "sz_w": f.sz_w(), "work": 2 * (base + scratch) if pair is not None else base + scratch}
+
+
+def _outputs(spec: FunctionSpec, offset: int) -> list[dict[str, Any]]:
+    """The outputs' template data, each with its scratch in work, one after another from ``offset``."""
     outputs = []
     for port in spec.outputs:
         outputs.append({"name": port.name, "size": port.size, "offset": offset, "doc": port.doc,
                         "check": spec.check.get(port.name, ""), "optional": port.name in OPTIONAL_OUTPUTS})
         offset += port.size
-    inputs = [{"name": p.name, "size": p.size, "doc": p.doc, "optional": p.name in OPTIONAL_INPUTS,
-               "default": f"{prefix}_zero_{p.name}"} for p in spec.inputs]
-    args = [_arg(P, x, True) for x in inputs] + [_arg(P, y, False) for y in outputs if not y["check"] and y["size"]]
+    return outputs
+
+
+def _errors(P: str, spec: FunctionSpec) -> list[str]:
+    """The status codes other than OK a function can return, in the order its checks run."""
     checks = set(spec.check.values())
     errors = [f"{P}_ERR_NULL", f"{P}_ERR_NONFINITE_INPUT"]
     errors += [f"{P}_ERR_{k}" for k, kind in (("SINGULAR", "cond"), ("NO_ASSEMBLY", "margin"),
                                               ("CLOSURE", "closure")) if kind in checks]
     errors.append(f"{P}_ERR_NONFINITE_OUTPUT")
-    body = statements(f)
+    return errors
+
+
+def _kernels(prefix: str, spec: FunctionSpec, body: list[str],
+             lean_for: list[str]) -> tuple[list[dict[str, Any]], dict[str, Any] | None]:
+    """A function's one-state kernels (the full one, the lean one without the optional outputs, the
+    one that reads sin and cos of q) and, when it has the last, what the simulator needs to know of it."""
+    f = spec.function
     kernels = [_kernel(spec.name, spec.doc, body, f.sz_w())]
     if spec.lean is not None:
         kernels.append(_kernel(spec.name + "_lean", f"the same without {', '.join(lean_for)} (written as zeros)",
                                statements(spec.lean), spec.lean.sz_w()))
-    sc = None
-    if spec.trig:
-        # The tree-state simulator knows sin and cos of q at every RK4 stage (from the step's
-        # start by the angle-addition formula), so forward functions get a kernel that reads them.
-        sc_src = spec.lean if spec.lean is not None else f
-        sc_body = statements(sc_src, trig_input=0)
-        sc = {"lean": spec.lean is not None,
-              "q": sorted({int(k) for k in re.findall(r"\b(?:sn|cs)\[(\d+)\]", " ".join(sc_body))})}
-        kernels.append(_kernel(spec.name + "_sc", "the same" + (f" without {', '.join(lean_for)}" if sc["lean"] else "")
-                               + ", sin and cos of q given (sn, cs)", sc_body, sc_src.sz_w(), trig=True))
-        # The plain kernel of the same body takes sin and cos itself and calls it: one copy of the body.
-        plain = next(k for k in kernels if k["name"] == spec.name + ("_lean" if sc["lean"] else ""))
-        plain.update(statements=[], decls=[], wraps={"kernel": spec.name + "_sc", "q": sc["q"]},
-                     doc=plain["doc"] + f"; takes sin and cos of q and runs {prefix}_kernel_{spec.name}_sc")
-    pair = None
-    if pair_src is not None:
-        pair = {"scratch": offset - 2 * base}
-        kernels.append(_kernel(spec.name + "_pair", "two states at once, interleaved",
-                               _interleave(statements(pair_src)), pair_src.sz_w(), pair=base))
-        offset += pair["scratch"]
-    return {"name": spec.name, "role": spec.role, "method": spec.method, "doc": spec.doc, "inputs": inputs,
-            "outputs": outputs, "args": args,
-            "c_args": ", ".join(f"{'const ' if a['input'] else ''}double *{a['name']}" for a in args)
-            + ", double *work",
-            "required": [a["name"] for a in args if not a["optional"]] + ["work"], "errors": errors,
-            "kernels": kernels, "lean": spec.lean is not None, "lean_for": lean_for, "pair": pair,
-            "pair_lean": spec.lean is not None, "sc": sc, "statements": body, "n_statements": len(body),
-            "sz_w": f.sz_w(), "work": offset}
+    if not spec.trig:
+        return kernels, None
+    # The tree-state simulator knows sin and cos of q at every RK4 stage (from the step's
+    # start by the angle-addition formula), so forward functions get a kernel that reads them.
+    sc_src = spec.lean if spec.lean is not None else f
+    sc_body = statements(sc_src, trig_input=0)
+    sc = {"lean": spec.lean is not None,
+          "q": sorted({int(k) for k in re.findall(r"\b(?:sn|cs)\[(\d+)\]", " ".join(sc_body))})}
+    kernels.append(_kernel(spec.name + "_sc", "the same" + (f" without {', '.join(lean_for)}" if sc["lean"] else "")
+                           + ", sin and cos of q given (sn, cs)", sc_body, sc_src.sz_w(), trig=True))
+    # The plain kernel of the same body takes sin and cos itself and calls it: one copy of the body.
+    plain = next(k for k in kernels if k["name"] == spec.name + ("_lean" if sc["lean"] else ""))
+    plain.update(statements=[], decls=[], wraps={"kernel": spec.name + "_sc", "q": sc["q"]},
+                 doc=plain["doc"] + f"; takes sin and cos of q and runs {prefix}_kernel_{spec.name}_sc")
+    return kernels, sc
 
 
 def _arg(P: str, port: dict[str, Any], is_input: bool) -> dict[str, Any]:
