@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import re
+import textwrap
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -78,7 +79,14 @@ def _environment(**options: Any) -> jinja2.Environment:
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(template_dir())), undefined=jinja2.StrictUndefined,
                              trim_blocks=True, lstrip_blocks=True, **options)
     env.filters["c_comment"] = c_comment
+    env.filters["comment_wrap"] = comment_wrap
     return env
+
+
+def comment_wrap(text: str, width: int = 96) -> str:
+    """Text as lines of a C block comment: broken at spaces into lines of at most ``width``
+    characters, each after the first opening with " * " (the template writes the first one's)."""
+    return "\n * ".join(textwrap.wrap(text, width, break_long_words=False, break_on_hyphens=False))
 
 
 def template_dir() -> Path:
@@ -125,7 +133,10 @@ def _function_entry(prefix: str, spec: FunctionSpec) -> dict[str, Any]:
     if pair_src is not None:
         pair = {"scratch": scratch}
         kernels.append(_kernel(spec.name + "_pair", "two states at once, interleaved",
-                               _interleave(statements(pair_src)), pair_src.sz_w(), pair=base))
+                               _interleave(statements(pair_src)), pair_src.sz_w(), pair=base,
+                               zeros=lean_for if spec.lean is not None else []))
+    for k in kernels:
+        k["legend"] = _legend(P, inputs, outputs, k, sc["q"] if sc else [])
     return {"name": spec.name, "role": spec.role, "method": spec.method, "doc": spec.doc, "inputs": inputs,
             "outputs": outputs, "args": args,
             "c_args": ", ".join(f"{'const ' if a['input'] else ''}double *{a['name']}" for a in args)
@@ -164,7 +175,7 @@ def _kernels(prefix: str, spec: FunctionSpec, body: list[str],
     kernels = [_kernel(spec.name, spec.doc, body, f.sz_w())]
     if spec.lean is not None:
         kernels.append(_kernel(spec.name + "_lean", f"the same without {', '.join(lean_for)} (written as zeros)",
-                               statements(spec.lean), spec.lean.sz_w()))
+                               statements(spec.lean), spec.lean.sz_w(), zeros=lean_for))
     if not spec.trig:
         return kernels, None
     # The tree-state simulator knows sin and cos of q at every RK4 stage (from the step's
@@ -174,7 +185,8 @@ def _kernels(prefix: str, spec: FunctionSpec, body: list[str],
     sc = {"lean": spec.lean is not None,
           "q": sorted({int(k) for k in re.findall(r"\b(?:sn|cs)\[(\d+)\]", " ".join(sc_body))})}
     kernels.append(_kernel(spec.name + "_sc", "the same" + (f" without {', '.join(lean_for)}" if sc["lean"] else "")
-                           + ", sin and cos of q given (sn, cs)", sc_body, sc_src.sz_w(), trig=True))
+                           + ", sin and cos of q given (sn, cs)", sc_body, sc_src.sz_w(), trig=True,
+                           zeros=lean_for if sc["lean"] else []))
     # The plain kernel of the same body takes sin and cos itself and calls it: one copy of the body.
     plain = next(k for k in kernels if k["name"] == spec.name + ("_lean" if sc["lean"] else ""))
     plain.update(statements=[], decls=[], wraps={"kernel": spec.name + "_sc", "q": sc["q"]},
@@ -189,12 +201,48 @@ def _arg(P: str, port: dict[str, Any], is_input: bool) -> dict[str, Any]:
             "optional": port["optional"], "null": null, "size_macro": _size_macro(P, port["name"], port["size"])}
 
 
-def _kernel(name: str, doc: str, body: list[str], sz_w: int, pair: int = 0, trig: bool = False) -> dict[str, Any]:
+def _kernel(name: str, doc: str, body: list[str], sz_w: int, pair: int = 0, trig: bool = False,
+            zeros: list[str] | None = None) -> dict[str, Any]:
     """One kernel of a kernel file; ``pair`` is the slot offset of the second state's intermediates,
-    ``trig`` that it reads sin and cos of q from ``sn`` and ``cs``."""
+    ``trig`` that it reads sin and cos of q from ``sn`` and ``cs``, ``zeros`` the outputs it writes as
+    zeros (a lean kernel's)."""
     decls = _decls(sz_w) + (_decls(sz_w, "v") if pair else [])
     return {"name": name, "doc": doc, "statements": body, "decls": decls, "pair": bool(pair), "sz": pair,
-            "trig": trig, "wraps": None}
+            "trig": trig, "wraps": None, "n_w": sz_w, "zeros": zeros or []}
+
+
+def _legend(P: str, inputs: list[dict[str, Any]], outputs: list[dict[str, Any]], kernel: dict[str, Any],
+            trig_q: list[int], width: int = 96) -> list[str]:
+    """The comment lines that open a kernel: what its ports hold (arg[i], res[j], sn/cs, arg2/res2,
+    with sizes, named by the header's macro where there is one) and what its body is."""
+    def size(port: dict[str, Any]) -> str:  # "NQ = 4", or "3" when no macro names the size
+        macro = _size_macro(P, port["name"], port["size"])
+        return f"{macro.removeprefix(P + '_')} = {port['size']}" if macro.startswith(P + "_") else str(port["size"])
+
+    def wrap(text: str) -> list[str]:  # breaking only after commas: "\xa0" holds the rest together
+        return [line.replace("\xa0", " ") for line in
+                textwrap.wrap(text.replace(" ", "\xa0").replace(",\xa0", ", "), width, subsequent_indent=" " * 5,
+                              break_on_hyphens=False)]
+
+    lines = wrap("in:  " + ", ".join(f"arg[{i}] = {x['name']} [{size(x)}]" for i, x in enumerate(inputs)))
+    lines += wrap("out: " + ", ".join(f"res[{j}] = {y['name']} [{size(y)}]"
+                                      + (" (zeros)" if y["name"] in kernel["zeros"] else "")
+                                      for j, y in enumerate(outputs)))
+    if kernel["trig"]:
+        lines += wrap(f"sn[k], cs[k] = sin and cos of q[k] (arg[0][k]), read for k = {', '.join(map(str, trig_q))}")
+    if kernel["pair"]:
+        lines.append("arg2, res2: the second state's ports, laid out as arg, res")
+    if kernel["wraps"]:
+        lines += wrap(f"sn[k], cs[k] computed here for k = {', '.join(map(str, kernel['wraps']['q']))}")
+        return lines
+    n = len(kernel["statements"])
+    var = (f"W(k) = w_k and V(k) = v_k, the second state's (with -D{P}_INTERMEDIATES_IN_WORK: w[k] and "
+           f"w[{kernel['sz']} + k])" if kernel["pair"] else
+           f"W(k) = w_k (with -D{P}_INTERMEDIATES_IN_WORK: w[k])")
+    count = f"{n} statements ({n // 2} per state), {kernel['n_w']} intermediates per state" if kernel["pair"] else \
+        f"{n} statements, {kernel['n_w']} intermediates"
+    lines += wrap(f"{count}: {var}")
+    return lines
 
 
 def _interleave(stmts: list[str]) -> list[str]:
@@ -223,6 +271,7 @@ def describe(recipe: Recipe, sm: SymbolicModel) -> dict[str, Any]:
     mech = sm.mech
     p = recipe.name
     functions = [_function_entry(p, spec) for spec in sm.functions.values()]
+    work_size = max(f["work"] for f in functions)  # the largest function's
     return {
         "name": p, "P": p.upper(), "p": p, "version": __version__, "casadi_version": ca.__version__,
         "api_version": API_VERSION, "recipe_file": recipe.display_path, "description": recipe.description,
@@ -237,9 +286,10 @@ def describe(recipe: Recipe, sm: SymbolicModel) -> dict[str, Any]:
         "parameters": [{"name": s.name, "value": recipe.parameters[s.name], "unit": s.unit, "doc": s.doc}
                        for s in recipe.specs],
         "statuses": [{"name": n, "code": c, "doc": d} for n, c, d in STATUSES],
-        "functions": functions, "work_size": max(f["work"] for f in functions),
+        "functions": functions, "work_size": work_size,
         "independent_index": [mech.coordinates.index(n) for n in mech.independent],
         "simulate": [m for m in simulator.METHODS if m in sm.methods], "sim": simulator.description(sm.methods),
+        "sim_work": simulator.work_layout(sm.tree.nq, len(mech.independent), work_size),
         "stabilised": any(s.role == "stabilised" for s in sm.functions.values()),
         "trig_q": sorted({k for f in functions if f["sc"] for k in f["sc"]["q"]}),
     }
@@ -250,6 +300,8 @@ def _load_doc(mech: Any) -> str:
     names = ", ".join(mech.loads)
     if mech.platform.kind == "point":
         return f"({names}): force in N on the end effector point, world axes"
+    if not any(n.startswith("m") for n in mech.loads):
+        return f"({names}): force in N on the platform, world axes (the platform does not rotate)"
     return (f"({names}): forces in N along world axes and moments in N m about world axes, acting at "
             "the platform frame's origin")
 

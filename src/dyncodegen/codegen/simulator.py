@@ -30,6 +30,12 @@ FAITHFUL_LAG = "previous"  # the chapter's lagged loop: the previous evaluation'
 BAUMGARTE_RATE = 0.02
 
 
+# The options a resumable state is saved with, as <name>_simulate.c stores them (one double each); a
+# resumed call must give the same.
+SAVED_OPTIONS = ("method", "state", "integrator", "baumgarte[0]", "baumgarte[1]", "project", "lag",
+                 "lag_max_iter", "lag_tol", "lag_relax")
+
+
 @dataclass(frozen=True)
 class Defaults:
     """The options a run gets when the caller names none (C and Python alike)."""
@@ -50,10 +56,48 @@ def default_state(method: str, integrator: str) -> str:
     return "independent" if method == "lda" or integrator == "imex_euler" else "tree"
 
 
+def work_layout(nq: int, ni: int, start: int) -> dict[str, Any]:
+    """The simulator's pieces of its work array, after the functions' own ``start`` doubles: each
+    piece's name (that of its pointer in <name>_simulate.c), size, offset into work and what it holds,
+    and the total (``size``, <NAME>_SIMULATE_WORK_SIZE). The template emits the offsets as macros, so
+    the C carves nothing by arithmetic of its own. State-sized pieces take the larger state, the tree's."""
+    ny = 2 * nq
+    pieces = [
+        ("y", ny, "the state: [q_ind, dq_ind] or the tree's [q, dq]"),
+        ("k1", ny, "RK4's stage rates (k1: the IMEX step's too)"),
+        ("k2", ny, ""), ("k3", ny, ""), ("k4", ny, ""),
+        ("yt", ny, "a stage's state; the projection's q_ind, dq_ind"),
+        ("q", nq, "tree state and accelerations, last evaluation"),
+        ("dq", nq, ""), ("ddq", nq, ""),
+        ("lag", ni, "scdd_lagged: the lagged independent accelerations"),
+        ("lag_x", ni, "scdd_lagged: a pass's input"),
+        ("lag_base", ni, "scdd_lagged: the last pass's output g(x)"),
+        ("lag_a", ni * ni, "scdd_lagged, Newton: the matrix I - A"),
+        ("lag_rhs", ni, "scdd_lagged, Newton: g(lag + e_j); rhs, then x"),
+        ("K", ni * ni, "IMEX: stiffness on the independent coordinates"),
+        ("D", ni * ni, "IMEX: damping on them"),
+        ("Mc", ni * ni, "IMEX: mass matrix, then the step's matrix"),
+        ("rhs", ni, "IMEX: right-hand side, then the change of dq_ind"),
+        ("lag_keep", ni, "the lagged input, kept over the last record"),
+        ("mark", 1, "<NAME>_SIM_MARK: there is a state to resume from"),
+        ("options", len(SAVED_OPTIONS), "the options that state belongs to"),
+        ("sn0", nq, "sin of q at the step's start (the stages' base)"),
+        ("cs0", nq, "cos of q there"),
+        ("y0", nq, "the q they belong to"),
+        ("trig_n", 1, "steps the run has taken (libm every TRIG_SYNC-th)"),
+    ]
+    out, offset = [], start
+    for name, size, doc in pieces:
+        out.append({"name": name, "size": size, "offset": offset, "doc": doc})
+        offset += size
+    return {"pieces": out, "size": offset}
+
+
 def description(methods: list[str]) -> dict[str, Any]:
     """What the templates and the runtime read about the simulator of a model generated with
     ``methods`` (``description["sim"]``); its default method is the first of them it can integrate."""
     first = next((m for m in METHODS if m in methods), None)
     return {"default_method": first, "default_state": first and default_state(first, DEFAULTS.integrator),
             "methods": list(METHODS), "states": list(STATES), "integrators": list(INTEGRATORS),
-            "lag_modes": list(LAG_MODES), "defaults": asdict(DEFAULTS), "baumgarte_rate": BAUMGARTE_RATE}
+            "lag_modes": list(LAG_MODES), "defaults": asdict(DEFAULTS), "baumgarte_rate": BAUMGARTE_RATE,
+            "saved_options": list(SAVED_OPTIONS)}
