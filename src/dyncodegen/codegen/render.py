@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import re
+import textwrap
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -72,11 +73,20 @@ def c_comment(text: object) -> str:
 
 
 def _environment(**options: Any) -> jinja2.Environment:
-    """The templates' jinja2 environment, with the ``c_comment`` filter for user text."""
+    """The templates' jinja2 environment, with the ``c_comment`` filter for user text. Block tags
+    ({% for %}, {% if %}, ...) stand on lines of their own, indented with the C they control: the
+    newline after a tag and the indentation before it are not output (trim_blocks, lstrip_blocks)."""
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(template_dir())), undefined=jinja2.StrictUndefined,
-                             **options)
+                             trim_blocks=True, lstrip_blocks=True, **options)
     env.filters["c_comment"] = c_comment
+    env.filters["comment_wrap"] = comment_wrap
     return env
+
+
+def comment_wrap(text: str, width: int = 96) -> str:
+    """Text as lines of a C block comment: broken at spaces into lines of at most ``width``
+    characters, each after the first opening with " * " (the template writes the first one's)."""
+    return "\n * ".join(textwrap.wrap(text, width, break_long_words=False, break_on_hyphens=False))
 
 
 def template_dir() -> Path:
@@ -102,8 +112,8 @@ class Generated:
 def _function_entry(prefix: str, spec: FunctionSpec) -> dict[str, Any]:
     """Template data for one function: C signature, ports, checks, kernels, work layout.
 
-    Work layout: the kernels' intermediates (when kept in work), then each output's scratch,
-    then (for the pair kernel) the second state's scratch.
+    Work layout: the kernels' intermediates (when kept in work; two states' for the pair kernel),
+    then each output's scratch, then (for the pair kernel) the second state's scratch.
     """
     f = spec.function
     P = prefix.upper()
@@ -112,53 +122,76 @@ def _function_entry(prefix: str, spec: FunctionSpec) -> dict[str, Any]:
     # statement by statement, so the processor overlaps their dependency chains (measured ~15 % per state).
     pair_src = (spec.lean if spec.lean is not None else f) if spec.pair else None
     base = max(f.sz_w(), spec.lean.sz_w() if spec.lean is not None else 0)
-    offset = 2 * base if pair_src is not None else base
+    inputs = [{"name": p.name, "size": p.size, "doc": p.doc, "optional": p.name in OPTIONAL_INPUTS,
+               "default": f"{prefix}_zero_{p.name}"} for p in spec.inputs]
+    outputs = _outputs(spec, 2 * base if pair_src is not None else base)
+    scratch = sum(y["size"] for y in outputs)  # one state's outputs
+    args = [_arg(P, x, True) for x in inputs] + [_arg(P, y, False) for y in outputs if not y["check"] and y["size"]]
+    body = statements(f)
+    kernels, sc = _kernels(prefix, spec, body, lean_for)
+    pair = None
+    if pair_src is not None:
+        pair = {"scratch": scratch}
+        kernels.append(_kernel(spec.name + "_pair", "two states at once, interleaved",
+                               _interleave(statements(pair_src)), pair_src.sz_w(), pair=base,
+                               zeros=lean_for if spec.lean is not None else []))
+    for k in kernels:
+        k["legend"] = _legend(P, inputs, outputs, k, sc["q"] if sc else [])
+    return {"name": spec.name, "role": spec.role, "method": spec.method, "doc": spec.doc, "inputs": inputs,
+            "outputs": outputs, "args": args,
+            "c_args": ", ".join(f"{'const ' if a['input'] else ''}double *{a['name']}" for a in args)
+            + ", double *work",
+            "required": [a["name"] for a in args if not a["optional"]] + ["work"], "errors": _errors(P, spec),
+            "kernels": kernels, "lean": spec.lean is not None, "lean_for": lean_for, "pair": pair,
+            "pair_lean": spec.lean is not None, "sc": sc, "statements": body, "n_statements": len(body),
+            "sz_w": f.sz_w(), "work": 2 * (base + scratch) if pair is not None else base + scratch}
+
+
+def _outputs(spec: FunctionSpec, offset: int) -> list[dict[str, Any]]:
+    """The outputs' template data, each with its scratch in work, one after another from ``offset``."""
     outputs = []
     for port in spec.outputs:
         outputs.append({"name": port.name, "size": port.size, "offset": offset, "doc": port.doc,
                         "check": spec.check.get(port.name, ""), "optional": port.name in OPTIONAL_OUTPUTS})
         offset += port.size
-    inputs = [{"name": p.name, "size": p.size, "doc": p.doc, "optional": p.name in OPTIONAL_INPUTS,
-               "default": f"{prefix}_zero_{p.name}"} for p in spec.inputs]
-    args = [_arg(P, x, True) for x in inputs] + [_arg(P, y, False) for y in outputs if not y["check"] and y["size"]]
+    return outputs
+
+
+def _errors(P: str, spec: FunctionSpec) -> list[str]:
+    """The status codes other than OK a function can return, in the order its checks run."""
     checks = set(spec.check.values())
     errors = [f"{P}_ERR_NULL", f"{P}_ERR_NONFINITE_INPUT"]
     errors += [f"{P}_ERR_{k}" for k, kind in (("SINGULAR", "cond"), ("NO_ASSEMBLY", "margin"),
                                               ("CLOSURE", "closure")) if kind in checks]
     errors.append(f"{P}_ERR_NONFINITE_OUTPUT")
-    body = statements(f)
+    return errors
+
+
+def _kernels(prefix: str, spec: FunctionSpec, body: list[str],
+             lean_for: list[str]) -> tuple[list[dict[str, Any]], dict[str, Any] | None]:
+    """A function's one-state kernels (the full one, the lean one without the optional outputs, the
+    one that reads sin and cos of q) and, when it has the last, what the simulator needs to know of it."""
+    f = spec.function
     kernels = [_kernel(spec.name, spec.doc, body, f.sz_w())]
     if spec.lean is not None:
         kernels.append(_kernel(spec.name + "_lean", f"the same without {', '.join(lean_for)} (written as zeros)",
-                               statements(spec.lean), spec.lean.sz_w()))
-    sc = None
-    if spec.trig:
-        # The tree-state simulator knows sin and cos of q at every RK4 stage (from the step's
-        # start by the angle-addition formula), so forward functions get a kernel that reads them.
-        sc_src = spec.lean if spec.lean is not None else f
-        sc_body = statements(sc_src, trig_input=0)
-        sc = {"lean": spec.lean is not None,
-              "q": sorted({int(k) for k in re.findall(r"\b(?:sn|cs)\[(\d+)\]", " ".join(sc_body))})}
-        kernels.append(_kernel(spec.name + "_sc", "the same" + (f" without {', '.join(lean_for)}" if sc["lean"] else "")
-                               + ", sin and cos of q given (sn, cs)", sc_body, sc_src.sz_w(), trig=True))
-        # The plain kernel of the same body takes sin and cos itself and calls it: one copy of the body.
-        plain = next(k for k in kernels if k["name"] == spec.name + ("_lean" if sc["lean"] else ""))
-        plain.update(statements=[], decls=[], wraps={"kernel": spec.name + "_sc", "q": sc["q"]},
-                     doc=plain["doc"] + f"; takes sin and cos of q and runs {prefix}_kernel_{spec.name}_sc")
-    pair = None
-    if pair_src is not None:
-        pair = {"scratch": offset - 2 * base}
-        kernels.append(_kernel(spec.name + "_pair", "two states at once, interleaved",
-                               _interleave(statements(pair_src)), pair_src.sz_w(), pair=base))
-        offset += pair["scratch"]
-    return {"name": spec.name, "role": spec.role, "method": spec.method, "doc": spec.doc, "inputs": inputs,
-            "outputs": outputs, "args": args,
-            "c_args": ", ".join(f"{'const ' if a['input'] else ''}double *{a['name']}" for a in args)
-            + ", double *work",
-            "required": [a["name"] for a in args if not a["optional"]] + ["work"], "errors": errors,
-            "kernels": kernels, "lean": spec.lean is not None, "lean_for": lean_for, "pair": pair,
-            "pair_lean": spec.lean is not None, "sc": sc, "statements": body, "n_statements": len(body),
-            "sz_w": f.sz_w(), "work": offset}
+                               statements(spec.lean), spec.lean.sz_w(), zeros=lean_for))
+    if not spec.trig:
+        return kernels, None
+    # The tree-state simulator knows sin and cos of q at every RK4 stage (from the step's
+    # start by the angle-addition formula), so forward functions get a kernel that reads them.
+    sc_src = spec.lean if spec.lean is not None else f
+    sc_body = statements(sc_src, trig_input=0)
+    sc = {"lean": spec.lean is not None,
+          "q": sorted({int(k) for k in re.findall(r"\b(?:sn|cs)\[(\d+)\]", " ".join(sc_body))})}
+    kernels.append(_kernel(spec.name + "_sc", "the same" + (f" without {', '.join(lean_for)}" if sc["lean"] else "")
+                           + ", sin and cos of q given (sn, cs)", sc_body, sc_src.sz_w(), trig=True,
+                           zeros=lean_for if sc["lean"] else []))
+    # The plain kernel of the same body takes sin and cos itself and calls it: one copy of the body.
+    plain = next(k for k in kernels if k["name"] == spec.name + ("_lean" if sc["lean"] else ""))
+    plain.update(statements=[], decls=[], wraps={"kernel": spec.name + "_sc", "q": sc["q"]},
+                 doc=plain["doc"] + f"; takes sin and cos of q and runs {prefix}_kernel_{spec.name}_sc")
+    return kernels, sc
 
 
 def _arg(P: str, port: dict[str, Any], is_input: bool) -> dict[str, Any]:
@@ -168,12 +201,48 @@ def _arg(P: str, port: dict[str, Any], is_input: bool) -> dict[str, Any]:
             "optional": port["optional"], "null": null, "size_macro": _size_macro(P, port["name"], port["size"])}
 
 
-def _kernel(name: str, doc: str, body: list[str], sz_w: int, pair: int = 0, trig: bool = False) -> dict[str, Any]:
+def _kernel(name: str, doc: str, body: list[str], sz_w: int, pair: int = 0, trig: bool = False,
+            zeros: list[str] | None = None) -> dict[str, Any]:
     """One kernel of a kernel file; ``pair`` is the slot offset of the second state's intermediates,
-    ``trig`` that it reads sin and cos of q from ``sn`` and ``cs``."""
+    ``trig`` that it reads sin and cos of q from ``sn`` and ``cs``, ``zeros`` the outputs it writes as
+    zeros (a lean kernel's)."""
     decls = _decls(sz_w) + (_decls(sz_w, "v") if pair else [])
     return {"name": name, "doc": doc, "statements": body, "decls": decls, "pair": bool(pair), "sz": pair,
-            "trig": trig, "wraps": None}
+            "trig": trig, "wraps": None, "n_w": sz_w, "zeros": zeros or []}
+
+
+def _legend(P: str, inputs: list[dict[str, Any]], outputs: list[dict[str, Any]], kernel: dict[str, Any],
+            trig_q: list[int], width: int = 96) -> list[str]:
+    """The comment lines that open a kernel: what its ports hold (arg[i], res[j], sn/cs, arg2/res2,
+    with sizes, named by the header's macro where there is one) and what its body is."""
+    def size(port: dict[str, Any]) -> str:  # "NQ = 4", or "3" when no macro names the size
+        macro = _size_macro(P, port["name"], port["size"])
+        return f"{macro.removeprefix(P + '_')} = {port['size']}" if macro.startswith(P + "_") else str(port["size"])
+
+    def wrap(text: str) -> list[str]:  # breaking only after commas: "\xa0" holds the rest together
+        return [line.replace("\xa0", " ") for line in
+                textwrap.wrap(text.replace(" ", "\xa0").replace(",\xa0", ", "), width, subsequent_indent=" " * 5,
+                              break_on_hyphens=False)]
+
+    lines = wrap("in:  " + ", ".join(f"arg[{i}] = {x['name']} [{size(x)}]" for i, x in enumerate(inputs)))
+    lines += wrap("out: " + ", ".join(f"res[{j}] = {y['name']} [{size(y)}]"
+                                      + (" (zeros)" if y["name"] in kernel["zeros"] else "")
+                                      for j, y in enumerate(outputs)))
+    if kernel["trig"]:
+        lines += wrap(f"sn[k], cs[k] = sin and cos of q[k] (arg[0][k]), read for k = {', '.join(map(str, trig_q))}")
+    if kernel["pair"]:
+        lines.append("arg2, res2: the second state's ports, laid out as arg, res")
+    if kernel["wraps"]:
+        lines += wrap(f"sn[k], cs[k] computed here for k = {', '.join(map(str, kernel['wraps']['q']))}")
+        return lines
+    n = len(kernel["statements"])
+    var = (f"W(k) = w_k and V(k) = v_k, the second state's (with -D{P}_INTERMEDIATES_IN_WORK: w[k] and "
+           f"w[{kernel['sz']} + k])" if kernel["pair"] else
+           f"W(k) = w_k (with -D{P}_INTERMEDIATES_IN_WORK: w[k])")
+    count = f"{n} statements ({n // 2} per state), {kernel['n_w']} intermediates per state" if kernel["pair"] else \
+        f"{n} statements, {kernel['n_w']} intermediates"
+    lines += wrap(f"{count}: {var}")
+    return lines
 
 
 def _interleave(stmts: list[str]) -> list[str]:
@@ -202,6 +271,7 @@ def describe(recipe: Recipe, sm: SymbolicModel) -> dict[str, Any]:
     mech = sm.mech
     p = recipe.name
     functions = [_function_entry(p, spec) for spec in sm.functions.values()]
+    work_size = max(f["work"] for f in functions)  # the largest function's
     return {
         "name": p, "P": p.upper(), "p": p, "version": __version__, "casadi_version": ca.__version__,
         "api_version": API_VERSION, "recipe_file": recipe.display_path, "description": recipe.description,
@@ -216,9 +286,10 @@ def describe(recipe: Recipe, sm: SymbolicModel) -> dict[str, Any]:
         "parameters": [{"name": s.name, "value": recipe.parameters[s.name], "unit": s.unit, "doc": s.doc}
                        for s in recipe.specs],
         "statuses": [{"name": n, "code": c, "doc": d} for n, c, d in STATUSES],
-        "functions": functions, "work_size": max(f["work"] for f in functions),
+        "functions": functions, "work_size": work_size,
         "independent_index": [mech.coordinates.index(n) for n in mech.independent],
         "simulate": [m for m in simulator.METHODS if m in sm.methods], "sim": simulator.description(sm.methods),
+        "sim_work": simulator.work_layout(sm.tree.nq, len(mech.independent), work_size),
         "stabilised": any(s.role == "stabilised" for s in sm.functions.values()),
         "trig_q": sorted({k for f in functions if f["sc"] for k in f["sc"]["q"]}),
     }
@@ -229,6 +300,8 @@ def _load_doc(mech: Any) -> str:
     names = ", ".join(mech.loads)
     if mech.platform.kind == "point":
         return f"({names}): force in N on the end effector point, world axes"
+    if not any(n.startswith("m") for n in mech.loads):
+        return f"({names}): force in N on the platform, world axes (the platform does not rotate)"
     return (f"({names}): forces in N along world axes and moments in N m about world axes, acting at "
             "the platform frame's origin")
 
