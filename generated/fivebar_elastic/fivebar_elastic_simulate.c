@@ -351,17 +351,19 @@ static int fivebar_elastic_imex_step(fivebar_elastic_ctx *c, double *y, const do
 int fivebar_elastic_simulate(const fivebar_elastic_sim_options *opt, size_t n_steps, double dt, const double *q_ind0,
     const double *dq_ind0, const double *tau, size_t n_tau, const double *f_ext, size_t record_every,
     double *q_out, double *dq_out, double *f_out, double *lag_out, double *work, size_t *failed_step) {
-  double *y = work + FIVEBAR_ELASTIC_SIM_OFF_Y, *yt = work + FIVEBAR_ELASTIC_SIM_OFF_YT;
-  double *k1 = work + FIVEBAR_ELASTIC_SIM_OFF_K1, *k2 = work + FIVEBAR_ELASTIC_SIM_OFF_K2, *k3 = work + FIVEBAR_ELASTIC_SIM_OFF_K3;
-  double *k4 = work + FIVEBAR_ELASTIC_SIM_OFF_K4;
-  double *K = work + FIVEBAR_ELASTIC_SIM_OFF_K, *D = work + FIVEBAR_ELASTIC_SIM_OFF_D, *Mc = work + FIVEBAR_ELASTIC_SIM_OFF_MC;
-  double *rhs = work + FIVEBAR_ELASTIC_SIM_OFF_RHS, *lag_keep = work + FIVEBAR_ELASTIC_SIM_OFF_LAG_KEEP;
-  double *mark = work + FIVEBAR_ELASTIC_SIM_OFF_MARK, *saved = work + FIVEBAR_ELASTIC_SIM_OFF_OPTIONS;
+  double *y, *yt, *k1, *k2, *k3, *k4, *K, *D, *Mc, *rhs, *lag_keep, *mark, *saved;
   fivebar_elastic_ctx c;
   size_t step, rec = 0, ny;
   int k, status, tree;
   if (failed_step) *failed_step = 0;
   if (!opt || (!opt->resume && (!q_ind0 || !dq_ind0)) || !tau || !q_out || !dq_out || !work) return FIVEBAR_ELASTIC_ERR_NULL;
+  /* the pieces of work (offsets: the SIM_OFF_ macros above), taken once work is known not to be NULL */
+  y = work + FIVEBAR_ELASTIC_SIM_OFF_Y, yt = work + FIVEBAR_ELASTIC_SIM_OFF_YT;
+  k1 = work + FIVEBAR_ELASTIC_SIM_OFF_K1, k2 = work + FIVEBAR_ELASTIC_SIM_OFF_K2, k3 = work + FIVEBAR_ELASTIC_SIM_OFF_K3;
+  k4 = work + FIVEBAR_ELASTIC_SIM_OFF_K4;
+  K = work + FIVEBAR_ELASTIC_SIM_OFF_K, D = work + FIVEBAR_ELASTIC_SIM_OFF_D, Mc = work + FIVEBAR_ELASTIC_SIM_OFF_MC;
+  rhs = work + FIVEBAR_ELASTIC_SIM_OFF_RHS, lag_keep = work + FIVEBAR_ELASTIC_SIM_OFF_LAG_KEEP;
+  mark = work + FIVEBAR_ELASTIC_SIM_OFF_MARK, saved = work + FIVEBAR_ELASTIC_SIM_OFF_OPTIONS;
   tree = opt->state == FIVEBAR_ELASTIC_STATE_TREE;
   if (opt->method != FIVEBAR_ELASTIC_METHOD_LDA && opt->method != FIVEBAR_ELASTIC_METHOD_SCDD && opt->method != FIVEBAR_ELASTIC_METHOD_SCDD_LAGGED) return FIVEBAR_ELASTIC_ERR_ARGUMENT;
   if (!(dt > 0.0) || !isfinite(dt) || record_every == 0 || n_tau == 0 || !(n_tau == 1 || n_tau == n_steps)) {
