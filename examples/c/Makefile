@@ -20,7 +20,9 @@ OBJ       := $(BUILD)/controller.o $(patsubst $(GENERATED)/%.c,$(BUILD)/%.o,$(MO
 PROGRAM   := $(BUILD)/controller
 
 ifeq ($(MODEL_SRC),)
+ifneq ($(MAKECMDGOALS),clean)
 $(error no generated C in $(GENERATED): run `dyncodegen generate <recipe> --out $(GENERATED)`)
+endif
 endif
 
 .PHONY: all run clean

@@ -14,7 +14,8 @@ __version__ = "0.1.0"
 
 
 def load(name: str, params: dict | None = None, **kwargs: object) -> "Mechanism":  # noqa: F821
-    """Load a recipe by name (in gen/) or path, build or reuse its compiled library."""
+    """Load a recipe by name (on the search path: $DYNCODEGEN_RECIPES, then the shipped gen/) or by path,
+    build or reuse its compiled library."""
     from .runtime.mechanism import load as _load
 
     return _load(name, params, **kwargs)

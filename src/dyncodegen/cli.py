@@ -56,7 +56,7 @@ def _list(_args: argparse.Namespace) -> int:
 
 
 def _out_dir(args: argparse.Namespace, name: str) -> Path:
-    """The folder --out names (checked, created), by default generated/<name> in the current folder
+    """The folder --out names (checked, created), by default generated/<recipe> in the current folder
     (never inside the installed package; in the checkout, ``make generate`` refreshes generated/)."""
     from .outputs import ensure_dir
 
@@ -177,7 +177,7 @@ def _simulate(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     res = m.simulate(args.method, q0, dq0, tau, args.t_end, args.dt, integrator=args.integrator,
                      record_every=args.record_every, baumgarte=baumgarte,
-                     project={"auto": "auto", "on": True, "off": False}[args.project], lag=args.lag,
+                     project={"auto": "auto", "on": True, "off": False}[args.project], lag=args.lag, state=args.state,
                      faithful=args.faithful, record_forces=args.record_forces, progress=progress)
     wall = time.perf_counter() - t0
     if tty:
@@ -249,12 +249,12 @@ def parser() -> argparse.ArgumentParser:
     s = sub.add_parser("generate", parents=[recipes], help="generate C for a recipe into ./generated/RECIPE "
                        "(or --out)")
     s.add_argument("recipe", help="recipe name (on the search path) or path to a recipe TOML")
-    s.add_argument("--out", help="output folder (default: ./generated/<name>)")
+    s.add_argument("--out", help="output folder (default: ./generated/<recipe>)")
     s.set_defaults(func=_generate)
     s = sub.add_parser("build", parents=[recipes], help="generate and compile a recipe (reuses the cache when "
                        "nothing changed)")
     s.add_argument("recipe", help="recipe name (on the search path) or path to a recipe TOML")
-    s.add_argument("--out", help="where to put the C (default: ./generated/<name>)")
+    s.add_argument("--out", help="where to put the C (default: ./generated/<recipe>)")
     s.set_defaults(func=_build)
     s = sub.add_parser("bench", parents=[recipes], help="time forward dynamics against Pinocchio and CasADi")
     s.add_argument("recipe", nargs="?", default="fivebar",
@@ -288,7 +288,10 @@ def parser() -> argparse.ArgumentParser:
 def _simulate_parser(s: argparse.ArgumentParser) -> None:
     """The options of ``simulate``: the simulator's choices and defaults (``codegen.simulator``)."""
     s.add_argument("recipe", help="recipe name (on the search path) or path to a recipe TOML")
-    s.add_argument("--method", default="lda", choices=simulator.METHODS, help="default lda")
+    s.add_argument("--method", default=simulator.METHODS[0], choices=simulator.METHODS,
+                   help=f"default {simulator.METHODS[0]}")
+    s.add_argument("--state", choices=simulator.STATES, help="what to integrate (default: the independent "
+                   "coordinates for lda and IMEX, the tree for scdd and scdd_lagged)")
     s.add_argument("--t-end", type=float, required=True, help="duration in s")
     s.add_argument("--dt", type=float, required=True, help="step in s")
     s.add_argument("--integrator", default=simulator.DEFAULTS.integrator, choices=simulator.INTEGRATORS,

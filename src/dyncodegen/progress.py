@@ -30,7 +30,10 @@ class Progress:
     """``label: done/total what (elapsed)`` rewritten in place; ``clear()`` before printing other lines,
     ``close()`` (or leaving the ``with`` block) removes it."""
 
-    def __init__(self, label: str, total: int | None = None, what: str = "", stream: IO[str] | None = None) -> None:
+    def __init__(self, label: str, total: int | None = None, what: str = "", stream: IO[str] | None = None,
+                 tick: float | None = None) -> None:
+        """``tick``: redraw every so many seconds while open, so a long step without sub-steps (CasADi's
+        generation) still shows its time going on."""
         self.label, self.total = label, total
         self.stream = stream if stream is not None else sys.stderr
         self.on = enabled(self.stream)
@@ -38,6 +41,10 @@ class Progress:
         self._t0 = time.perf_counter()
         self._lock = threading.Lock()
         self._shown = False
+        self._stop = threading.Event()
+        self._ticker: threading.Thread | None = None
+        if tick and self.on:
+            self._ticker = threading.Thread(target=self._tick, args=(tick,), daemon=True)
 
     def update(self, done: int | None = None, what: str = "") -> None:
         """Show that ``done`` steps (default: one more) are finished, and what is being worked on."""
@@ -54,12 +61,22 @@ class Progress:
                 self._shown = False
 
     def close(self) -> None:
+        self._stop.set()
+        if self._ticker is not None and self._ticker.is_alive():
+            self._ticker.join()
         self.clear()
 
     def __enter__(self) -> Progress:
         with self._lock:
             self._draw()
+        if self._ticker is not None:
+            self._ticker.start()
         return self
+
+    def _tick(self, every: float) -> None:
+        while not self._stop.wait(every):
+            with self._lock:
+                self._draw()
 
     def __exit__(self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None) -> None:
         self.close()

@@ -1036,6 +1036,7 @@ static const char *bad_argument(const Sim *s, int k, SimOpt *o, double *dt, size
     case 25: o->method = s->scdd_lagged, o->state = s->tree, o->lag_tol = NAN; return "lag_tol = NaN";
     case 26: o->method = s->scdd_lagged, o->state = s->tree, o->lag_relax = 0.0; return "lag_relax = 0";
     case 27: o->method = s->scdd_lagged, o->state = s->tree, o->lag_relax = 2.5; return "lag_relax = 2.5";
+    case 28: o->method = s->lda, o->state = s->tree; return "lda on the tree state (as Python refuses it)";
     default: return NULL;
   }
 }

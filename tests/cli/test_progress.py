@@ -53,3 +53,13 @@ def test_cold_build_shows_what_is_compiled(tmp_path) -> None:
     total = int(steps[-1].split(":")[2].split("/")[1].split()[0])
     assert [int(s.split(":")[2].split("/")[0]) for s in steps] == list(range(total + 1))
     assert "the cffi extension" in steps[-1]
+
+
+def test_a_ticking_bar_shows_time_going_on(monkeypatch) -> None:
+    import time
+
+    monkeypatch.delenv("DYNCODEGEN_PROGRESS", raising=False)
+    out = _Tty()
+    with Progress("generating", what="CasADi", stream=out, tick=0.05):
+        time.sleep(0.3)
+    assert out.getvalue().count("generating: CasADi") >= 3  # redrawn while nothing else happened

@@ -414,7 +414,7 @@ def _build_into(recipe: Recipe, tmp: Path, mod: str, flags: tuple[str, ...], fac
     from .render import generate
 
     say(f"generating C for {recipe.name} ...")
-    with Progress(f"dyncodegen: {recipe.name}", what="generating C (CasADi, CSE)"):
+    with Progress(f"dyncodegen: {recipe.name}", what="generating C (CasADi, CSE)", tick=1.0):
         gen = generate(recipe)
     src = tmp / "src"
     gen.write(src, "the build folder")

@@ -37,9 +37,10 @@ class FunctionSpec:
     <= CLOSURE_TOL * entry 1).
 
     What the emitter makes of a function follows from its flags, never from its name: ``role``
-    (one of ROLES), ``method`` (the direct method a forward function computes), ``pair`` (its
-    batch gets a kernel that takes two states at once, interleaved), ``trig`` (it gets a kernel
-    that reads sin and cos of q, which the tree-state simulator supplies).
+    (one of ROLES), ``method`` (the method a forward function computes), ``direct`` (it computes
+    the accelerations from the state, torques and load alone; the lagged SCDD also takes its loop's
+    input), ``pair`` (its batch gets a kernel that takes two states at once, interleaved), ``trig``
+    (it gets a kernel that reads sin and cos of q, which the tree-state simulator supplies).
     """
 
     name: str
@@ -51,6 +52,7 @@ class FunctionSpec:
     lean: ca.Function | None = None
     role: str = "other"
     method: str | None = None
+    direct: bool = False
     pair: bool = False
     trig: bool = False
 
@@ -82,7 +84,8 @@ def _function(name: str, inputs: list[tuple[Port, ca.SX]], outputs: list[tuple[P
 
     Outputs named in ``optional`` may be left out by the caller; when dropping them saves at
     least 5 % of the operations, a ``lean`` variant that writes zeros there is made too.
-    ``flags``: role, method, pair, trig (FunctionSpec); the role defaults to the name.
+    ``flags``: role, method, direct, pair, trig (FunctionSpec); the role defaults to the name when that
+    is one of ROLES, else "other".
     """
     def make(fname: str, exprs: list[ca.SX]) -> ca.Function:
         return ca.Function(fname, [e for _, e in inputs], ca.cse([ca.densify(e) for e in exprs]),
@@ -94,7 +97,7 @@ def _function(name: str, inputs: list[tuple[Port, ca.SX]], outputs: list[tuple[P
         lean = make(name + "_lean", [ca.SX.zeros(e.shape) if p.name in optional else e for p, e in outputs])
         if lean.n_instructions() > 0.95 * fn.n_instructions():
             lean = None
-    flags.setdefault("role", name)
+    flags.setdefault("role", name if name in ROLES else "other")
     return FunctionSpec(name, fn, [p for p, _ in inputs], [p for p, _ in outputs], doc, check or {}, lean, **flags)
 
 
@@ -117,7 +120,8 @@ def build_model(mech: MechanismDef, methods: list[str]) -> SymbolicModel:
             [(Port("ddq", nq, "tree accelerations"), out["ddq"]),
              (Port("f_cut", n_cut, "force each chain exerts on the end effector, stacked"), out["f_cut"]),
              (Port("cond", int(cond.numel()), "condition estimates of the inverted matrices"), cond)],
-            DOCS[meth], {"cond": "cond"}, optional=("f_cut",), role="forward", method=meth, pair=True, trig=True)
+            DOCS[meth], {"cond": "cond"}, optional=("f_cut",), role="forward", method=meth, direct=not extra,
+            pair=True, trig=True)
     if "scdd" in methods:  # the tree-state simulation's stabilised SCDD (not a method of its own)
         bg = ca.SX.sym("baumgarte", 2)
         out = scdd_forward(t, bg)

@@ -137,7 +137,8 @@ def _function_entry(prefix: str, spec: FunctionSpec) -> dict[str, Any]:
                                zeros=lean_for if spec.lean is not None else []))
     for k in kernels:
         k["legend"] = _legend(P, inputs, outputs, k, sc["q"] if sc else [])
-    return {"name": spec.name, "role": spec.role, "method": spec.method, "doc": spec.doc, "inputs": inputs,
+    return {"name": spec.name, "role": spec.role, "method": spec.method, "direct": spec.direct, "doc": spec.doc,
+            "inputs": inputs,
             "outputs": outputs, "args": args,
             "c_args": ", ".join(f"{'const ' if a['input'] else ''}double *{a['name']}" for a in args)
             + ", double *work",
@@ -289,10 +290,24 @@ def describe(recipe: Recipe, sm: SymbolicModel) -> dict[str, Any]:
         "functions": functions, "work_size": work_size,
         "independent_index": [mech.coordinates.index(n) for n in mech.independent],
         "simulate": [m for m in simulator.METHODS if m in sm.methods], "sim": simulator.description(sm.methods),
+        "sim_fn": _sim_functions(sm),
         "sim_work": simulator.work_layout(sm.tree.nq, len(mech.independent), work_size),
         "stabilised": any(s.role == "stabilised" for s in sm.functions.values()),
         "trig_q": sorted({k for f in functions if f["sc"] for k in f["sc"]["q"]}),
     }
+
+
+def _sim_functions(sm: SymbolicModel) -> dict[str, Any]:
+    """What the simulator calls for each method, by the functions' flags: the forward function, whether
+    it is direct (else it takes the lagged loop's input), its stabilised variant; and the direct
+    function that starts a lagged loop (exact SCDD where there is one)."""
+    specs = list(sm.functions.values())
+    stab = {s.method: s.name for s in specs if s.role == "stabilised"}
+    fns = {s.method: {"name": s.name, "direct": s.direct, "stab": stab.get(s.method)}
+           for s in specs if s.role == "forward"}
+    direct = [m for m, f in fns.items() if f["direct"]]
+    start = "scdd" if "scdd" in direct else (direct[0] if direct else None)
+    return {"methods": fns, "lag_start": fns[start]["name"] if start else None}
 
 
 def _load_doc(mech: Any) -> str:

@@ -18,6 +18,11 @@ METHODS = ("lda", "scdd", "scdd_lagged")  # the methods a simulator can integrat
 STATES = ("independent", "tree")
 INTEGRATORS = ("rk4", "imex_euler")
 LAG_MODES = ("previous", "fixed_point", "relaxed", "newton")
+# The states each method and each integrator may run on. lda on the tree would integrate coordinates
+# its closure ties together (its own run never drifts, so there is nothing to gain); IMEX Euler's implicit
+# springs are those on the independent coordinates.
+METHOD_STATES = {"lda": ("independent",), "scdd": STATES, "scdd_lagged": STATES}
+INTEGRATOR_STATES = {"rk4": STATES, "imex_euler": ("independent",)}
 FAITHFUL_LAG = "previous"  # the chapter's lagged loop: the previous evaluation's accelerations
 
 # Baumgarte's alpha = beta = BAUMGARTE_RATE / dt: the closure error's own dynamics then has a
@@ -79,7 +84,7 @@ def work_layout(nq: int, ni: int, start: int) -> dict[str, Any]:
         ("Mc", ni * ni, "IMEX: mass matrix, then the step's matrix"),
         ("rhs", ni, "IMEX: right-hand side, then the change of dq_ind"),
         ("lag_keep", ni, "the lagged input, kept over the last record"),
-        ("mark", 1, "<NAME>_SIM_MARK: there is a state to resume from"),
+        ("mark", 1, "the SIM_MARK value: there is a state to resume from"),
         ("options", len(SAVED_OPTIONS), "the options that state belongs to"),
         ("sn0", nq, "sin of q at the step's start (the stages' base)"),
         ("cs0", nq, "cos of q there"),
@@ -99,5 +104,8 @@ def description(methods: list[str]) -> dict[str, Any]:
     first = next((m for m in METHODS if m in methods), None)
     return {"default_method": first, "default_state": first and default_state(first, DEFAULTS.integrator),
             "methods": list(METHODS), "states": list(STATES), "integrators": list(INTEGRATORS),
-            "lag_modes": list(LAG_MODES), "defaults": asdict(DEFAULTS), "baumgarte_rate": BAUMGARTE_RATE,
+            "lag_modes": list(LAG_MODES),
+            "method_states": {m: list(v) for m, v in METHOD_STATES.items()},
+            "integrator_states": {i: list(v) for i, v in INTEGRATOR_STATES.items()},
+            "defaults": asdict(DEFAULTS), "baumgarte_rate": BAUMGARTE_RATE,
             "saved_options": list(SAVED_OPTIONS)}

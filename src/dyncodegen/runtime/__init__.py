@@ -1,5 +1,5 @@
-"""The compiled model in Python: ``Mechanism`` (``mechanism``), its simulations (``simulation``),
-statics (``statics``) and the export to Pinocchio (``export``)."""
+"""The compiled model in Python: ``Mechanism`` (``mechanism``) over the compiled C (``library``), its
+simulations (``simulation``), statics (``statics``) and the export to Pinocchio (``export``)."""
 
 from .mechanism import Mechanism, SimulationResult, load
 

@@ -10,6 +10,8 @@ import numpy as np
 
 from ..errors import AssemblyError, StatusError
 
+OWN_TYPES = ("dims", "sim_options")  # the generated header's typedefs, without the recipe's prefix
+
 
 class CLibrary:
     """The cffi module of one compiled recipe; every exported symbol is prefixed by ``prefix``."""
@@ -23,10 +25,10 @@ class CLibrary:
         return getattr(self.lib, f"{self.prefix}_{name}")
 
     def new(self, ctype: str) -> Any:
-        """A zeroed C object owned by Python, e.g. ``new("sim_options *")`` for ``<prefix>_sim_options``,
-        ``new("size_t *")`` for a plain C type (names without the prefix are C's own)."""
-        own = ctype.split()[0]
-        return self.ffi.new(ctype if own in ("size_t", "int", "double") else f"{self.prefix}_{ctype}")
+        """A zeroed C object owned by Python: ``new("sim_options *")`` for the model's own type
+        ``<prefix>_sim_options`` (its types: OWN_TYPES), ``new("size_t *")`` for any other C type as written."""
+        own = ctype.split()[0].rstrip("*[")
+        return self.ffi.new(f"{self.prefix}_{ctype}" if own in OWN_TYPES else ctype)
 
     def ptr(self, a: np.ndarray | None) -> Any:
         """A C ``double *`` into a contiguous float64 array (NULL for None); the array must outlive the call."""

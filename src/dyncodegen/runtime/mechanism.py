@@ -33,9 +33,8 @@ __all__ = ["Mechanism", "SimulationResult", "load"]
 
 
 
-
 def load(name: str | Path, params: Mapping[str, Any] | None = None, log: Any = None) -> "Mechanism":
-    """Load a recipe (name in gen/ or path), build or reuse its library, return a Mechanism.
+    """Load a recipe (a name on the search path, or a path), build or reuse its library, return a Mechanism.
 
     A cache entry that fails to load or whose sizes disagree with its library is rebuilt once, and
     said so (through ``log``, or a RuntimeWarning)."""
@@ -124,8 +123,9 @@ class Mechanism:
         # the fast path of forward()
         forward = [f for f in d["functions"] if f["role"] == "forward"]
         self._forward_fn: dict[str, str] = {f["method"]: f["name"] for f in forward}
-        self._direct = {f["method"]: self._fn[f["name"]] for f in forward if len(f["inputs"]) == 4}
-        self._lagged = {f["method"] for f in forward if [x["name"] for x in f["inputs"][4:]] == ["ddq_lagged"]}
+        self._direct = {f["method"]: self._fn[f["name"]] for f in forward if f["direct"]}
+        self._lagged = {f["method"] for f in forward if not f["direct"]}  # they take the loop's input too
+        self.direct_methods: list[str] = list(self._direct)  # the methods needing nothing but the state and load
 
     @property
     def _pw(self) -> Any:

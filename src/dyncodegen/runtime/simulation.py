@@ -28,7 +28,17 @@ from typing import Any
 
 import numpy as np
 
-from ..codegen.simulator import BAUMGARTE_RATE, DEFAULTS, FAITHFUL_LAG, INTEGRATORS, LAG_MODES, STATES, default_state
+from ..codegen.simulator import (
+    BAUMGARTE_RATE,
+    DEFAULTS,
+    FAITHFUL_LAG,
+    INTEGRATOR_STATES,
+    INTEGRATORS,
+    LAG_MODES,
+    METHOD_STATES,
+    STATES,
+    default_state,
+)
 from ..errors import AssemblyError, SimulationError
 
 # Tree-state runs stop (SimulationError) when a recorded state's closure error exceeds this, unless
@@ -100,10 +110,12 @@ def resolve(mech: Any, method: str, dt: float, integrator: str, state: str | Non
     if state not in STATES:
         raise ValueError(f"state: expected one of {', '.join(STATES)}, got {state!r}")
     tree = state == "tree"
-    if integrator == "imex_euler" and tree:
-        raise ValueError("integrator: 'imex_euler' integrates the independent coordinates; use state='independent'")
-    if method == "lda" and tree:
-        raise ValueError("state: lda is simulated on the independent coordinates only (its closure never drifts)")
+    if state not in INTEGRATOR_STATES[integrator]:
+        raise ValueError(f"integrator: {integrator!r} integrates the {' or '.join(INTEGRATOR_STATES[integrator])} "
+                         f"coordinates, not the {state} state; use state='independent'")
+    if state not in METHOD_STATES[method]:
+        raise ValueError(f"state: {method} is simulated on the {' or '.join(METHOD_STATES[method])} coordinates "
+                         "only (its closure never drifts)")
     stabilisable = tree and method == "scdd" and mech.description.get("stabilised", False)
     if baumgarte == "auto":
         baumgarte = (BAUMGARTE_RATE / dt,) * 2 if stabilisable and not faithful else None

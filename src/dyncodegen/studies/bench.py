@@ -318,7 +318,7 @@ def run(recipe: str, n_batch: int = 10000, repeats: int = 7) -> int:
     pf, fb, why = _peer(m)
     states = _states(m, pf, fb, why, n_batch)
     few = list(zip(*(a[:N_CYCLE] for a in states), strict=True))
-    methods = [meth for meth in m.methods if meth != "scdd_lagged"]  # direct methods only
+    methods = list(m.direct_methods)  # the methods needing only the state and load
     ours = _time_ours(m, methods, states, few, repeats)
     self_err = _self_agreement(m, methods, few, ours)
     pin = _time_pinocchio(fb, methods, states, few, ours, repeats) if fb is not None else _Pinocchio()
@@ -343,8 +343,10 @@ def summary(names: list[str], n_batch: int = 2000, repeats: int = 5) -> int:
     bad = 0
     bar = Progress("bench all", total=len(names))
     for k, name in enumerate(names):
-        bar.update(k, f"{name}: build, time, compare")
+        bar.update(k, f"{name}: loading")
+        bar.clear()  # a build prints its own lines
         m = load(name)
+        bar.update(k, f"{name}: timing, comparing with Pinocchio")
         _, peer, _ = _peer(m)
         Q, dQ, TAU, FE = _random_states(m, n_batch, SEED)
         t = {meth: _time_runs(partial(m.forward_batch, meth, Q, dQ, TAU, FE), repeats, n_batch)[0]

@@ -380,10 +380,12 @@ def timings(names: list[str] | None = None, plot: str | None = None) -> str:
              "ns per state |", "|---|---|---|---|---|---|---|"]
     bar = Progress("opcount --timings", total=len(names) + len(SWEEP))
     for k, name in enumerate(names):
-        bar.update(k, f"{name}: generate, compile, time")
+        bar.update(k, f"{name}: generating")
         recipe = load_recipe(name)
         gen = generate(recipe)
+        bar.clear()  # a build prints its own lines
         res = build(recipe)
+        bar.update(k, f"{name}: timing")
         from ..codegen.model import build_model
 
         sm = build_model(recipe.mechanism_parts(), recipe.methods)
@@ -398,6 +400,7 @@ def timings(names: list[str] | None = None, plot: str | None = None) -> str:
     for k, (r, (rec, _, _)) in enumerate(SWEEP.items()):
         bar.update(len(names) + k, f"the {r} scaling study")
         if rec in names:
+            bar.clear()  # its builds print their own lines
             studies[r] = sweep(r, measure=True)
     bar.close()
     for robot, rows in studies.items():

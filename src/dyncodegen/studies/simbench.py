@@ -1,9 +1,9 @@
 """Simulation benchmark on the rigid FIVE-BAR: our generated C RK4 against MuJoCo and against a
 Python RK4 loop around Pinocchio's constraint dynamics, on one scenario.
 
-Scenario: 1 s in steps of dt = 1e-4 (RK4), from rest at p_A = (-0.15, 0.45) m, driven open loop by
-the model's own inverse-dynamics torques along the straight line to p_E = (0.15, 0.45) m in 0.5 s
-and back in 0.5 s (quintic); the torque table is sampled at the step start times k dt and held over
+Scenario: 1 s in steps of dt = 1e-4 (RK4), from rest at the verification's p_A (``studies.scenario``),
+driven open loop by the model's own inverse-dynamics torques along its straight line to p_E in
+T_EACH_WAY = 0.5 s and back as fast (quintic); the torque table is sampled at the step start times k dt and held over
 each step. ``run()`` times the three side by side (medians; the table and model construction are
 not timed) and compares their states and closure errors; ``format_markdown`` tabulates the result.
 """
@@ -23,7 +23,7 @@ from .scenario import P_A, P_E
 
 __all__ = ["scenario", "pinocchio_rk4", "run", "format_markdown"]
 
-T_MOVE = 0.5  # s, each way
+T_EACH_WAY = 0.5  # s out to p_E and as long back (not the verification's T_MOVE, which is one way)
 DT = 1e-4  # s
 N_STEPS = 10_000  # 1 s
 RECORD_EVERY = 100  # timed runs record every 10 ms
@@ -36,7 +36,7 @@ def scenario(mech: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, int]
     """(q0_ind, dq0_ind, tau_table, dt, n_steps): the start state at rest at p_A and the torque
     table (one row per step, sampled at t_k = k dt, k = 0..n_steps-1)."""
     t = np.arange(N_STEPS) * DT
-    motion = trajectory.line_motion(mech, t, P_A, P_E, T_MOVE, back=True)
+    motion = trajectory.line_motion(mech, t, P_A, P_E, T_EACH_WAY, back=True)
     return motion.q_ind[0].copy(), motion.dq_ind[0].copy(), trajectory.torques(mech, motion), DT, N_STEPS
 
 
