@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
+pytestmark = pytest.mark.slow  # fresh processes and a cold build of its own: about 20 s
 
 KEY = ("import json, sys, casadi; from dyncodegen.codegen import build as b; from dyncodegen.recipe import "
        "load_recipe; v = sys.argv[1]; casadi.__version__ = v if v else casadi.__version__; "

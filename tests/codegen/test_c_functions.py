@@ -19,6 +19,7 @@ import pytest
 import dyncodegen as dc
 from dyncodegen.errors import StatusError
 
+pytestmark = pytest.mark.slow  # every function of three recipes, NULL and NaN matrices: about 40 s
 RECIPES = ["fivebar", "fivebar_elastic", "rrr3_elastic"]
 SENTINEL = 12345.678
 
