@@ -100,6 +100,7 @@ class Mechanism:
         # the compiled C, for the simulation runner and for callers who want its functions directly
         self.library = CLibrary(recipe.name, mod.ffi, mod.lib, d["statuses"])
         self._ffi = mod.ffi  # the hot paths' shortcut
+        self._p = self.library.ptr  # a C double * into an array (NULL for None)
         self.name: str = recipe.name
         self.coordinates: list[str] = d["coordinates"]
         self.independent: list[str] = d["independent"]
@@ -136,9 +137,6 @@ class Mechanism:
         return f"<Mechanism {self.name}: {self.nq} tree coordinates, methods {', '.join(self.methods)}>"
 
     # -- helpers -------------------------------------------------------------------------------
-    def _p(self, a: np.ndarray | None) -> Any:
-        return self._ffi.NULL if a is None else self._ffi.from_buffer("double[]", a)
-
     def _raise(self, fn: str, status: int, named: dict[str, np.ndarray], index: int | None = None) -> None:
         raise self.library.error(fn, status, named, index)
 
