@@ -35,6 +35,7 @@ def against_c(m: Any, ref: Any, n: int, seed: int, angles: list[str]) -> dict[st
       independent accelerations);
     - ``f_cut <method>``: the cut forces against the reference's constraint multipliers (world axes);
     - ``mass_matrix``: W' M W on the independent coordinates;
+    - ``energy``: kinetic and potential energy (gravity with the same datum, springs);
     - ``inverse``: m.inverse of the reference's accelerations gives back the torques; ``inverse, off the
       forward``: accelerations moved along the closure's tangent space (so tau and, elastic, the residual
       r_e are not the forward's) against the reference's inverse, residual included.
@@ -60,6 +61,7 @@ def against_c(m: Any, ref: Any, n: int, seed: int, angles: list[str]) -> dict[st
             keep(f"forward {meth}", rel_err(got, ddq))
             keep(f"f_cut {meth}", rel_err(got_f, f_cut))
         keep("mass_matrix", rel_err(m.mass_matrix(q), ref.reduced_mass_matrix(q)))
+        keep("energy", rel_err(np.array(m.energy(q, dq)), np.array(ref.energy(q, dq))))
         keep("inverse", rel_err(m.inverse(q, dq, ddq, fe), tau))
         ddq2 = ddq + ref.projection(q) @ rng.normal(0.0, 1.0, ref.ni) * np.max(np.abs(ddq[ind]))
         tau2, res2 = ref.inverse(q, dq, ddq2, fe)

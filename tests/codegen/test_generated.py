@@ -3,7 +3,9 @@ compiles cleanly under strict C99 warnings."""
 
 from __future__ import annotations
 
+import os
 import subprocess
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -32,30 +34,45 @@ def test_generation_is_deterministic() -> None:
     assert a == b
 
 
+STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O1"]
+_objects: dict[str, dict[Path, subprocess.CompletedProcess]] = {}
+
+
+def strict_objects(name: str, where: Path) -> dict[Path, subprocess.CompletedProcess]:
+    """Every generated/<name> C file compiled once under STRICT (two at a time), with its result: both
+    tests below read the same objects, so a HEXA's C is compiled once, not twice."""
+    if name not in _objects:
+        def one(src: Path) -> tuple[Path, subprocess.CompletedProcess]:
+            obj = where / (src.stem + ".o")
+            return obj, subprocess.run(["cc", *STRICT, "-c", str(src), "-o", str(obj)], capture_output=True, text=True)
+
+        with ThreadPoolExecutor(max_workers=max(1, min(4, os.cpu_count() or 1))) as pool:
+            _objects[name] = dict(pool.map(one, sorted((REPO / "generated" / name).glob("*.c"))))
+    return _objects[name]
+
+
 @pytest.mark.parametrize("name", recipe_names())
-def test_strict_c99(name: str, tmp_path: Path) -> None:
+def test_strict_c99(name: str, tmp_path_factory: pytest.TempPathFactory) -> None:
     """gcc -std=c99 -Wall -Wextra -Werror -pedantic compiles every generated file; no M_PI."""
-    folder = REPO / "generated" / name
-    for src in sorted(folder.glob("*.c")):
+    for src in sorted((REPO / "generated" / name).glob("*.c")):
         assert "M_PI" not in src.read_text()
-        cmd = ["cc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O1", "-c", str(src),
-               "-o", str(tmp_path / (src.stem + ".o"))]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        assert proc.returncode == 0, proc.stderr
+    objects = strict_objects(name, tmp_path_factory.mktemp(name))
+    assert objects
+    for obj, proc in objects.items():
+        assert proc.returncode == 0, f"{obj.stem}.c: {proc.stderr}"
 
 
 @pytest.mark.parametrize("name", recipe_names())
-def test_every_symbol_is_prefixed(name: str, tmp_path: Path) -> None:
+def test_every_symbol_is_prefixed(name: str, tmp_path_factory: pytest.TempPathFactory) -> None:
     """Every exported symbol of the objects starts with the variant's name."""
     folder = REPO / "generated" / name
-    for src in sorted(folder.glob("*.c")):
-        obj = tmp_path / (src.stem + ".o")
-        subprocess.run(["cc", "-std=c99", "-O1", "-c", str(src), "-o", str(obj)], check=True)
+    for obj, proc in strict_objects(name, tmp_path_factory.mktemp(name)).items():
+        assert proc.returncode == 0, f"{obj.stem}.c does not compile: {proc.stderr}"
         out = subprocess.run(["nm", "--defined-only", "-g", str(obj)], capture_output=True, text=True,
                              check=True).stdout
         for line in out.splitlines():
             sym = line.split()[-1]
-            assert sym.startswith(f"{name}_"), f"{src.name}: exported symbol {sym} lacks the prefix"
+            assert sym.startswith(f"{name}_"), f"{obj.stem}.c: exported symbol {sym} lacks the prefix"
     header = (folder / f"{name}.h").read_text()
     for line in header.splitlines():
         if line.startswith("#define "):

@@ -1,15 +1,20 @@
 """Several elastic coordinates per arm (the op-count issue's scaling study): the cantilever
-stiffness, and the dynamics against Pinocchio (side branches in its tree) and energy."""
+stiffness, and the dynamics against Pinocchio (side branches in its tree).
+
+The n_ek = 2 and 3 models are evaluated through CasADi (``tests/symbolic_mechanism.py``), the functions the
+C is emitted from: compiling a HEXA with 3 points per arm takes minutes, and emitting and compiling are
+checked on every shipped recipe elsewhere (``test_c_equals_casadi``; the HEXA with n_ek = 2 is compiled and
+checked against a hand-built reference in ``test_hexa_reference.py``)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-import dyncodegen as dc
 from dyncodegen.mechanism.elastic import stiffness
 from dyncodegen.recipe import load_recipe
 from helpers import rel_err, states
+from symbolic_mechanism import SymbolicMechanism
 
 pytestmark = [pytest.mark.pin]
 
@@ -32,7 +37,7 @@ def test_stiffness_is_the_inverse_cantilever_flexibility() -> None:
 @pytest.mark.parametrize("name", ["fivebar_elastic", "hexa_elastic"])
 def test_two_and_three_points_match_pinocchio(name: str) -> None:
     for n_ek in (2, 3):
-        m = dc.load(name, params={"n_ek": n_ek})
+        m = SymbolicMechanism(name, {"n_ek": n_ek})
         assert len(m.elastic) == len(m.actuated) * n_ek
         ref = m.to_pinocchio()
         Q, dQ, TAU, FE = states(m, 10, seed=41)

@@ -80,7 +80,7 @@ def test_cut_forces_against_multipliers(compared: tuple[str, dict[str, float]]) 
 
 def test_mass_matrix_and_inverse(compared: tuple[str, dict[str, float]]) -> None:
     name, worst = compared
-    bad = {k: worst[k] for k in ("mass_matrix", "inverse", "inverse, off the forward") if not worst[k] < RTOL}
+    bad = {k: worst[k] for k in ("mass_matrix", "energy", "inverse", "inverse, off the forward") if not worst[k] < RTOL}
     assert not bad, f"{name}: {bad}"
 
 

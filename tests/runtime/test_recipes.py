@@ -1,5 +1,5 @@
 """Every recipe: the methods agree, inverse(forward) = tau, the accelerations satisfy the
-closure, the projected mass matrix is SPD, C equals CasADi, and (elastic) energy is conserved."""
+closure, the projected mass matrix is SPD, C equals CasADi, and (elastic) energy balances the dampers' work."""
 
 from __future__ import annotations
 
@@ -77,24 +77,30 @@ def test_c_equals_casadi(name: str) -> None:
 
 
 @pytest.mark.parametrize("name", ELASTIC)
-def test_energy_conserved(name: str) -> None:
-    """d = 0, no drive torque, no load: RK4 (dt = 2e-6) over 4 ms on the independent
-    coordinates (lda, assembled each stage) keeps the total energy constant to 1e-9 of the largest
-    kinetic energy on the way (the energy that moves; the total includes gravity's arbitrary datum).
-    Measured drift: 2e-13 to 4e-12 of it; a force off by 1e-6 of its size would show far above 1e-9."""
-    m = dc.load(name, params={"d": 0.0})
+def test_energy_balance(name: str) -> None:
+    """No drive torque, no load: RK4 (dt = 2e-6) over 4 ms on the independent coordinates (lda,
+    assembled each stage), with the work of the dampers integrated alongside: the total energy plus the
+    dissipated work stays constant to 1e-9 of the largest kinetic energy on the way (the energy that
+    moves; the total includes gravity's arbitrary datum). The dampers are the recipe's: d on each
+    deflection rate (n_ek = 1), so the power lost is d * sum(dqe^2), from the recipe, not the model.
+    Measured: 2e-13 to 8e-12 of it; a force off by 1e-6 of its size, or a damping off by 1 %, shows
+    far above 1e-9. (The shipped build, not a d = 0 one: no extra compile of a HEXA.)"""
+    m = mech(name)
+    assert m.params.get("n_ek", 1) == 1 and m.params["d"] > 0
     ia = [m.coordinates.index(n) for n in m.independent]
+    ie = [m.independent.index(n) for n in m.elastic]
     tau = np.zeros(m.nu)
     rng = np.random.default_rng(15)
     lo, hi = m.workspace[:, 0], m.workspace[:, 1]
-    y = np.concatenate([lo + (hi - lo) * rng.uniform(0.3, 0.7, m.ni), 0.1 * rng.normal(size=m.ni)])
+    y = np.concatenate([lo + (hi - lo) * rng.uniform(0.3, 0.7, m.ni), 0.1 * rng.normal(size=m.ni), [0.0]])
 
     def rhs(y: np.ndarray) -> np.ndarray:
-        q, dq = m.assemble(y[: m.ni], y[m.ni:])
-        return np.concatenate([y[m.ni:], m.forward("lda", q, dq, tau)[ia]])
+        q, dq = m.assemble(y[: m.ni], y[m.ni: 2 * m.ni])
+        lost = m.params["d"] * float(np.sum(y[m.ni: 2 * m.ni][ie] ** 2))
+        return np.concatenate([y[m.ni: 2 * m.ni], m.forward("lda", q, dq, tau)[ia], [lost]])
 
     def energy(y: np.ndarray) -> tuple[float, float]:
-        return m.energy(*m.assemble(y[: m.ni], y[m.ni:]))
+        return m.energy(*m.assemble(y[: m.ni], y[m.ni: 2 * m.ni]))
 
     e0, dt = sum(energy(y)), 2e-6
     kinetic, drift = energy(y)[0], 0.0
@@ -105,8 +111,9 @@ def test_energy_conserved(name: str) -> None:
         k4 = rhs(y + dt * k3)
         y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         kin, pot = energy(y)
-        kinetic, drift = max(kinetic, kin), max(drift, abs(kin + pot - e0))
+        kinetic, drift = max(kinetic, kin), max(drift, abs(kin + pot + y[-1] - e0))
     assert kinetic > 1e-4  # it moves
+    assert y[-1] > 1e-3 * kinetic  # the dampers take a share (seen: 1.6 % to 18 %) that a wrong d would show
     assert drift < 1e-9 * kinetic, f"{name}: energy drift {drift / kinetic:.2e} of the kinetic energy"
 
 
