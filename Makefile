@@ -1,6 +1,6 @@
 PYTHON ?= python3
 
-.PHONY: setup clang test test-fast lint fuzz generate report verify bench clean
+.PHONY: setup clang test test-fast lint fuzz mutate generate report verify bench clean
 
 setup:            ## install dyncodegen (editable) with its test dependencies, and clang for the libFuzzer test
 	$(PYTHON) -m pip install -e '.[test]'
@@ -35,6 +35,9 @@ fuzz:             ## the fuzzers, long: the API properties for 10 min, libFuzzer
 	DYNCODEGEN_HYPOTHESIS_SECONDS=600 DYNCODEGEN_FUZZ_SECONDS=120 $(PYTHON) -m pytest -q -s \
 	  tests/runtime/test_fuzz_api.py tests/codegen/test_fuzz_c.py; status=$$?; \
 	echo "make fuzz: ran $$(( $$(date +%s) - start )) s"; exit $$status
+
+mutate:           ## the mutation lane (tests/mutate.py, on demand, not CI): mutants of the core the suite misses
+	$(PYTHON) tests/mutate.py --out mutants.json
 
 generate:         ## regenerate generated/ from gen/*.toml
 	for r in gen/*.toml; do dyncodegen generate $$r --out generated/$$(basename $$r .toml) || exit 1; done

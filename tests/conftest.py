@@ -5,6 +5,8 @@ Markers (registered in pyproject.toml): ``slow`` (a wheel, a venv, fuzzing, comp
 or a HEXA, whose model takes about 30 s to build and seconds per check: every test whose id names a
 HEXA recipe is marked here), ``study`` (the reports and experiments of studies/), ``pin`` (needs
 Pinocchio). ``make test-fast`` runs ``-m "not slow and not study"``; ``make test`` runs everything.
+``DYNCODEGEN_TEST_BACKEND=casadi`` (set by ``tests/mutate.py`` only) makes ``dc.load`` return the
+recipe's CasADi model (``tests/symbolic_mechanism.py``) instead of compiling it.
 """
 
 from __future__ import annotations
@@ -22,6 +24,15 @@ sys.path.insert(0, str(TESTS))  # tests/helpers.py, for the tests in the folders
 
 import dyncodegen as dc  # noqa: E402
 import dyncodegen.runtime  # noqa: E402,F401
+
+if os.environ.get("DYNCODEGEN_TEST_BACKEND") == "casadi":
+    # the mutation lane's first stage (tests/mutate.py): recipes load as their CasADi models, nothing compiled
+    from symbolic_mechanism import SymbolicMechanism  # noqa: E402
+
+    def _symbolic_load(name: str, params: dict | None = None, **_: object) -> SymbolicMechanism:
+        return SymbolicMechanism(name, params)
+
+    dc.load = _symbolic_load
 
 
 @pytest.fixture(scope="session")

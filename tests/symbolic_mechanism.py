@@ -1,6 +1,6 @@
 """A recipe's model evaluated through CasADi, with no C compiled: the part of ``Mechanism``'s API the
-reference checks use (``assemble``, ``forward``, ``to_pinocchio``, ``inverse``, ``mass_matrix``, ``energy``,
-``closure_error``, and the sizes and names).
+reference checks use (``assemble``, ``forward``, ``forward_batch``, ``to_pinocchio``, ``inverse``,
+``mass_matrix``, ``energy``, ``closure_error``, and the sizes and names).
 
 It evaluates the very functions the C is emitted from (``codegen.model.build_model``), so it checks the
 model, not the emitted C or its build; ``test_recipes.test_c_equals_casadi`` ties the two together. The
@@ -58,11 +58,19 @@ class SymbolicMechanism:
             raise AssemblyError(f"{self.name}: assemble: no assembly (margin {np.min(_col(margin)):.2e})")
         return _col(q), _col(dq)
 
-    def forward(self, method: str, q: Any, dq: Any, tau: Any, f_ext: Any = None, return_forces: bool = False,
-                ddq_lagged: Any = None) -> Any:
+    def forward(self, method: str, q: Any, dq: Any, tau: Any, f_ext: Any = None, backend: str = "casadi",
+                return_forces: bool = False, ddq_lagged: Any = None) -> Any:
+        """As ``Mechanism.forward``; either ``backend`` is CasADi here."""
         extra = [] if ddq_lagged is None else [_col(ddq_lagged)]
         out = self._f[self._forward[method]](_col(q), _col(dq), _col(tau), self._fe(f_ext), *extra)
         ddq, fc = _col(out[0]), _col(out[1])
+        return (ddq, fc) if return_forces else ddq
+
+    def forward_batch(self, method: str, Q: Any, dQ: Any, TAU: Any, F_EXT: Any = None, return_forces: bool = False,
+                      ddq_lagged: Any = None) -> Any:
+        rows = [self.forward(method, Q[k], dQ[k], TAU[k], None if F_EXT is None else F_EXT[k], return_forces=True,
+                             ddq_lagged=None if ddq_lagged is None else ddq_lagged[k]) for k in range(len(Q))]
+        ddq, fc = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
         return (ddq, fc) if return_forces else ddq
 
     def inverse(self, q: Any, dq: Any, ddq: Any, f_ext: Any = None, return_residual: bool = False) -> Any:
