@@ -241,8 +241,11 @@ def _generate(ws: Path) -> None:
 
 
 def _stage2_args(ws: Path) -> list[str]:
+    """Every test file but STAGE2_SKIP and the REGRESSION files (given explicitly, pytest would not
+    --ignore them), without the studies and the HEXA."""
     files = sorted(str(p.relative_to(ws)) for p in (ws / "tests").rglob("test_*.py"))
-    return [f for f in files if f not in STAGE2_SKIP] + ["-m", "not study", "-k", "not hexa"]
+    left_out = STAGE2_SKIP + tuple(r for r in REGRESSION if "::" not in r)
+    return [f for f in files if not f.startswith(left_out)] + ["-m", "not study", "-k", "not hexa"]
 
 
 def _killer(out: str) -> str:

@@ -52,17 +52,18 @@ def test_f_ext_is_applied(recipe: str) -> None:
     assert np.abs(res.q[-1] - res.q[0]).max() > 1e-4  # the force moves it
 
 
-@pytest.mark.parametrize("gain", [20.0, 80.0])
-def test_baumgarte_closure_dynamics(fivebar: dc.runtime.Mechanism, gain: float) -> None:
+@pytest.mark.parametrize("alpha, beta", [(20.0, 20.0), (80.0, 80.0), (30.0, 60.0), (60.0, 30.0)])
+def test_baumgarte_closure_dynamics(fivebar: dc.runtime.Mechanism, alpha: float, beta: float) -> None:
     """Tree state from rest, one passive joint turned off the closure by 1e-3 rad: the distance between
-    the chain ends decays as the critically damped closure dynamics says, while the mechanism moves."""
+    the chain ends follows c'' + 2 alpha c' + beta^2 c = 0 from c'(0) = 0 (critically damped, under- and
+    overdamped), while the mechanism moves. Gains with alpha != beta tell the two apart."""
     m = fivebar
     lib = m.library
     stab = lib.function("forward_scdd_stab")
     work = np.zeros(m.description["work_size"])
     q, _ = m.assemble(Q0, [0.0, 0.0])
     tau = np.array([0.5, -0.3])
-    bg = np.array([gain, gain])
+    bg = np.array([alpha, beta])
 
     def f(_t: float, y: np.ndarray) -> np.ndarray:
         qq, dqq = np.ascontiguousarray(y[: m.nq]), np.ascontiguousarray(y[m.nq:])
@@ -78,10 +79,17 @@ def test_baumgarte_closure_dynamics(fivebar: dc.runtime.Mechanism, gain: float) 
     ys = _rk4(f, np.concatenate([q_off, np.zeros(m.nq)]), dt, n)
     t = dt * np.arange(n + 1)
     c = m.closure_error_batch(ys[:, : m.nq])
-    want = c[0] * (1 + gain * t) * np.exp(-gain * t)
+    if alpha == beta:
+        shape = (1 + alpha * t) * np.exp(-alpha * t)
+    else:  # the roots r1, r2 of r^2 + 2 alpha r + beta^2 (complex when underdamped)
+        root = np.sqrt(complex(alpha * alpha - beta * beta))
+        r1, r2 = -alpha + root, -alpha - root
+        shape = ((r2 * np.exp(r1 * t) - r1 * np.exp(r2 * t)) / (r2 - r1)).real
+    want = c[0] * np.abs(shape)  # every component of c follows the same shape, so its norm does
     assert c[0] > 1e-4 and np.abs(ys[-1, : m.nq] - q_off).max() > 1e-3  # off the closure, and moving
     assert np.abs(c - want).max() < 1e-6 * c[0], np.abs(c - want).max() / c[0]
-    # a damping term of alpha c' instead of 2 alpha c' would leave, at t = 2 / alpha, 0.2 c0 instead of 0.41 c0
+    # a damping term of alpha c' instead of 2 alpha c' would leave, at t = 2 / alpha, 0.2 c0 instead of
+    # 0.41 c0; alpha and beta swapped or equal, an under- for an overdamped decay
 
 
 def test_recorded_forces_of_the_lagged_loop(fivebar_elastic: dc.runtime.Mechanism) -> None:
