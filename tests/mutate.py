@@ -56,7 +56,8 @@ CORE = ("src/dyncodegen/methods/common.py", "src/dyncodegen/methods/lda.py", "sr
 # compared with committed output: any change fails them (see the module docstring)
 REGRESSION = ("tests/codegen/test_generated.py::test_generated_is_up_to_date", "tests/runtime/test_numbers_frozen.py",
               "tests/symbolic/test_opcount.py", "tests/studies")
-STAGE1 = ("tests/symbolic/test_chain_textbook.py", "tests/peers/test_pinocchio_reference.py",
+STAGE1 = ("tests/symbolic/test_linalg.py", "tests/symbolic/test_chain_textbook.py",
+          "tests/peers/test_pinocchio_reference.py",
           "tests/peers/test_rrr3_reference.py", "tests/peers/test_triglide_reference.py",
           "tests/runtime/test_recipes.py", "tests/peers/test_vs_pinocchio.py",
           "tests/peers/test_recipes_vs_pinocchio.py", "tests/peers/test_cantilever.py",
