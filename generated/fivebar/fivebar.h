@@ -28,6 +28,51 @@
  *   mj   = 0.0 kg  (elbow point mass)
  *   g    = 9.81 m/s^2  (gravity, along -y)
  *
+ * Standard parameters, the columns of fivebar_regressor's Y, with the values the parameters above give
+ * (FIVEBAR_NPI = 41; docs/parameters.md): per frame that carries a body, the mass, the first moment
+ * m c and the inertia about the frame's origin, in the frame after the joint, the end-effector point mass.
+ *    0 qa_1.m                 = 1.5 kg
+ *    1 qa_1.mx                = 0.22499999999999998 kg m
+ *    2 qa_1.my                = 0.0 kg m
+ *    3 qa_1.mz                = 0.0 kg m
+ *    4 qa_1.Ixx               = 0.0 kg m^2
+ *    5 qa_1.Ixy               = 0.0 kg m^2
+ *    6 qa_1.Ixz               = 0.0 kg m^2
+ *    7 qa_1.Iyy               = 0.045000000000000005 kg m^2
+ *    8 qa_1.Iyz               = 0.0 kg m^2
+ *    9 qa_1.Izz               = 0.05500000000000001 kg m^2
+ *   10 qp_1.m                 = 1.0 kg
+ *   11 qp_1.mx                = 0.2 kg m
+ *   12 qp_1.my                = 0.0 kg m
+ *   13 qp_1.mz                = 0.0 kg m
+ *   14 qp_1.Ixx               = 0.0 kg m^2
+ *   15 qp_1.Ixy               = 0.0 kg m^2
+ *   16 qp_1.Ixz               = 0.0 kg m^2
+ *   17 qp_1.Iyy               = 0.053333333333333344 kg m^2
+ *   18 qp_1.Iyz               = 0.0 kg m^2
+ *   19 qp_1.Izz               = 0.053333333333333344 kg m^2
+ *   20 qa_2.m                 = 1.5 kg
+ *   21 qa_2.mx                = 0.22499999999999998 kg m
+ *   22 qa_2.my                = 0.0 kg m
+ *   23 qa_2.mz                = 0.0 kg m
+ *   24 qa_2.Ixx               = 0.0 kg m^2
+ *   25 qa_2.Ixy               = 0.0 kg m^2
+ *   26 qa_2.Ixz               = 0.0 kg m^2
+ *   27 qa_2.Iyy               = 0.045000000000000005 kg m^2
+ *   28 qa_2.Iyz               = 0.0 kg m^2
+ *   29 qa_2.Izz               = 0.05500000000000001 kg m^2
+ *   30 qp_2.m                 = 1.0 kg
+ *   31 qp_2.mx                = 0.2 kg m
+ *   32 qp_2.my                = 0.0 kg m
+ *   33 qp_2.mz                = 0.0 kg m
+ *   34 qp_2.Ixx               = 0.0 kg m^2
+ *   35 qp_2.Ixy               = 0.0 kg m^2
+ *   36 qp_2.Ixz               = 0.0 kg m^2
+ *   37 qp_2.Iyy               = 0.053333333333333344 kg m^2
+ *   38 qp_2.Iyz               = 0.0 kg m^2
+ *   39 qp_2.Izz               = 0.053333333333333344 kg m^2
+ *   40 platform.m             = 0.5 kg
+ *
  * Memory: every function takes `work`, an array of doubles owned by the caller, FIVEBAR_WORK_SIZE
  * long (FIVEBAR_SIMULATE_WORK_SIZE for fivebar_simulate). Nothing is allocated and there is no global state, so
  * calls are reentrant and thread safe as long as concurrent calls use different work arrays. Inputs
@@ -45,13 +90,14 @@
 extern "C" {
 #endif
 
-#define FIVEBAR_API_VERSION 1
+#define FIVEBAR_API_VERSION 2
 #define FIVEBAR_NQ 4
 #define FIVEBAR_NI 2
 #define FIVEBAR_NU 2
 #define FIVEBAR_NF 2
 #define FIVEBAR_NE 0
 #define FIVEBAR_NCUT 4
+#define FIVEBAR_NPI 41
 #define FIVEBAR_WORK_SIZE 144
 
 /* Largest accepted condition estimate of a matrix a function inverts (estimates: ||A||_F ||A^-1||_F
@@ -89,6 +135,7 @@ typedef struct {
   int api_version;           /* FIVEBAR_API_VERSION */
   size_t nq, ni, nu, nf, ne; /* FIVEBAR_NQ, FIVEBAR_NI, FIVEBAR_NU, FIVEBAR_NF, FIVEBAR_NE */
   size_t ncut;               /* FIVEBAR_NCUT */
+  size_t npi;                /* FIVEBAR_NPI */
   size_t work_size;          /* FIVEBAR_WORK_SIZE */
   size_t simulate_work_size; /* FIVEBAR_SIMULATE_WORK_SIZE, 0 when the simulator is not generated */
 } fivebar_dims;
@@ -152,6 +199,17 @@ int fivebar_forward_scdd_stab_batch(size_t n, const double *q, const double *dq,
  * Returns FIVEBAR_OK, or FIVEBAR_ERR_NULL, FIVEBAR_ERR_NONFINITE_INPUT, FIVEBAR_ERR_SINGULAR, FIVEBAR_ERR_CLOSURE, FIVEBAR_ERR_NONFINITE_OUTPUT. */
 int fivebar_inverse(const double *q, const double *dq, const double *ddq, const double *f_ext, double *tau, double *work);
 int fivebar_inverse_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *tau, double *work, size_t *failed);
+
+/* the closed mechanism's inverse dynamics, linear in the standard parameters.
+ *   q         [FIVEBAR_NQ] in   tree coordinates
+ *   dq        [FIVEBAR_NQ] in   tree coordinate rates
+ *   ddq       [FIVEBAR_NQ] in   tree accelerations
+ *   f_ext     [FIVEBAR_NF] in   external force on the end effector/platform (NULL: none, zeros)
+ *   Y         [(FIVEBAR_NU + FIVEBAR_NE) * FIVEBAR_NPI] out  regressor: the drive torques, then the elastic rows, per standard parameter; row-major
+ *   y0        [FIVEBAR_NU + FIVEBAR_NE] out  the external load's share of the drive torques and elastic rows
+ * Returns FIVEBAR_OK, or FIVEBAR_ERR_NULL, FIVEBAR_ERR_NONFINITE_INPUT, FIVEBAR_ERR_SINGULAR, FIVEBAR_ERR_CLOSURE, FIVEBAR_ERR_NONFINITE_OUTPUT. */
+int fivebar_regressor(const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work);
+int fivebar_regressor_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work, size_t *failed);
 
 /* position and velocity closure.
  *   q_ind     [FIVEBAR_NI] in   independent coordinates

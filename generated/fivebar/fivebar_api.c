@@ -24,6 +24,7 @@ int fivebar_dimensions(fivebar_dims *out) {
   out->nf = FIVEBAR_NF;
   out->ne = FIVEBAR_NE;
   out->ncut = FIVEBAR_NCUT;
+  out->npi = FIVEBAR_NPI;
   out->work_size = FIVEBAR_WORK_SIZE;
   out->simulate_work_size = FIVEBAR_SIMULATE_WORK_SIZE;
   return FIVEBAR_OK;
@@ -464,6 +465,50 @@ int fivebar_inverse_batch(size_t n, const double *q, const double *dq, const dou
   }
   for (; k < n; ++k) {
     int status = fivebar_inverse(q + k * 4, dq + k * 4, ddq + k * 4, f_ext ? f_ext + k * 2 : NULL, tau + k * 2, work);
+    if (status != FIVEBAR_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return FIVEBAR_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int fivebar_regressor_finish(double *const *res, double *Y, double *y0) {
+  if (!(res[2][0] <= FIVEBAR_CLOSURE_TOL * res[2][1])) return FIVEBAR_ERR_CLOSURE;
+  if (!fivebar_cond_ok(res[3], 3)) return FIVEBAR_ERR_SINGULAR;
+  if (!fivebar_finite_here(res[0], 82)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_finite_here(res[1], 2)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  memcpy(Y, res[0], 82 * sizeof(double));
+  memcpy(y0, res[1], 2 * sizeof(double));
+  return FIVEBAR_OK;
+}
+
+int fivebar_regressor(const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work) {
+  const double *arg[4];
+  double *res[4];
+  if (!q || !dq || !ddq || !Y || !y0 || !work) return FIVEBAR_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = ddq;
+  arg[3] = f_ext ? f_ext : fivebar_zero_f_ext;
+  if (!fivebar_finite_here(arg[0], 4) || !fivebar_finite_here(arg[1], 4) || !fivebar_finite_here(arg[2], 4) || !fivebar_finite_here(arg[3], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
+  res[0] = work + 48;
+  res[1] = work + 130;
+  res[2] = work + 132;
+  res[3] = work + 134;
+  fivebar_kernel_regressor(arg, res, work);
+  return fivebar_regressor_finish(res, Y, y0);
+}
+
+int fivebar_regressor_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !ddq || !Y || !y0 || !work) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = fivebar_regressor(q + k * 4, dq + k * 4, ddq + k * 4, f_ext ? f_ext + k * 2 : NULL, Y + k * 82, y0 + k * 2, work);
     if (status != FIVEBAR_OK) {
       if (failed) *failed = k;
       return status;

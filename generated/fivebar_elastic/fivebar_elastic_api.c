@@ -24,6 +24,7 @@ int fivebar_elastic_dimensions(fivebar_elastic_dims *out) {
   out->nf = FIVEBAR_ELASTIC_NF;
   out->ne = FIVEBAR_ELASTIC_NE;
   out->ncut = FIVEBAR_ELASTIC_NCUT;
+  out->npi = FIVEBAR_ELASTIC_NPI;
   out->work_size = FIVEBAR_ELASTIC_WORK_SIZE;
   out->simulate_work_size = FIVEBAR_ELASTIC_SIMULATE_WORK_SIZE;
   return FIVEBAR_ELASTIC_OK;
@@ -466,6 +467,50 @@ int fivebar_elastic_inverse_batch(size_t n, const double *q, const double *dq, c
   }
   for (; k < n; ++k) {
     int status = fivebar_elastic_inverse(q + k * 6, dq + k * 6, ddq + k * 6, f_ext ? f_ext + k * 2 : NULL, tau + k * 2, residual ? residual + k * 2 : NULL, work);
+    if (status != FIVEBAR_ELASTIC_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return FIVEBAR_ELASTIC_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int fivebar_elastic_regressor_finish(double *const *res, double *Y, double *y0) {
+  if (!(res[2][0] <= FIVEBAR_ELASTIC_CLOSURE_TOL * res[2][1])) return FIVEBAR_ELASTIC_ERR_CLOSURE;
+  if (!fivebar_elastic_cond_ok(res[3], 5)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
+  if (!fivebar_elastic_finite_here(res[0], 260)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_elastic_finite_here(res[1], 4)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  memcpy(Y, res[0], 260 * sizeof(double));
+  memcpy(y0, res[1], 4 * sizeof(double));
+  return FIVEBAR_ELASTIC_OK;
+}
+
+int fivebar_elastic_regressor(const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work) {
+  const double *arg[4];
+  double *res[4];
+  if (!q || !dq || !ddq || !Y || !y0 || !work) return FIVEBAR_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = ddq;
+  arg[3] = f_ext ? f_ext : fivebar_elastic_zero_f_ext;
+  if (!fivebar_elastic_finite_here(arg[0], 6) || !fivebar_elastic_finite_here(arg[1], 6) || !fivebar_elastic_finite_here(arg[2], 6) || !fivebar_elastic_finite_here(arg[3], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 79;
+  res[1] = work + 339;
+  res[2] = work + 343;
+  res[3] = work + 345;
+  fivebar_elastic_kernel_regressor(arg, res, work);
+  return fivebar_elastic_regressor_finish(res, Y, y0);
+}
+
+int fivebar_elastic_regressor_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !ddq || !Y || !y0 || !work) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = fivebar_elastic_regressor(q + k * 6, dq + k * 6, ddq + k * 6, f_ext ? f_ext + k * 2 : NULL, Y + k * 260, y0 + k * 4, work);
     if (status != FIVEBAR_ELASTIC_OK) {
       if (failed) *failed = k;
       return status;

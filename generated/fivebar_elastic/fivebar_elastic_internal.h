@@ -34,6 +34,7 @@ void fivebar_elastic_kernel_forward_scdd_stab(const double *const *arg, double *
 void fivebar_elastic_kernel_forward_scdd_stab_sc(const double *const *arg, double *const *res, const double *sn,
     const double *cs, double *w);
 void fivebar_elastic_kernel_inverse(const double *const *arg, double *const *res, double *w);
+void fivebar_elastic_kernel_regressor(const double *const *arg, double *const *res, double *w);
 void fivebar_elastic_kernel_assemble(const double *const *arg, double *const *res, double *w);
 void fivebar_elastic_kernel_closure_error(const double *const *arg, double *const *res, double *w);
 void fivebar_elastic_kernel_mass_matrix(const double *const *arg, double *const *res, double *w);

@@ -34,6 +34,140 @@
  *   mj   = 0.1 kg  (elbow point mass (at the upper arm's end))
  *   g    = 9.81 m/s^2  (gravity, along -z)
  *
+ * Standard parameters, the columns of hexa_regressor's Y, with the values the parameters above give
+ * (HEXA_NPI = 130; docs/parameters.md): per frame that carries a body, the mass, the first moment
+ * m c and the inertia about the frame's origin, in the frame after the joint.
+ *    0 qa_1.m                 = 0.9 kg
+ *    1 qa_1.mx                = 0.15 kg m
+ *    2 qa_1.my                = 0.0 kg m
+ *    3 qa_1.mz                = 0.0 kg m
+ *    4 qa_1.Ixx               = 0.0 kg m^2
+ *    5 qa_1.Ixy               = 0.0 kg m^2
+ *    6 qa_1.Ixz               = 0.0 kg m^2
+ *    7 qa_1.Iyy               = 0.032999999999999995 kg m^2
+ *    8 qa_1.Iyz               = 0.0 kg m^2
+ *    9 qa_1.Izz               = 0.038 kg m^2
+ *   10 qp_1_2.m               = 0.2 kg
+ *   11 qp_1_2.mx              = 0.0 kg m
+ *   12 qp_1_2.my              = 0.04000000000000001 kg m
+ *   13 qp_1_2.mz              = 0.0 kg m
+ *   14 qp_1_2.Ixx             = 0.01066666666666667 kg m^2
+ *   15 qp_1_2.Ixy             = 0.0 kg m^2
+ *   16 qp_1_2.Ixz             = 0.0 kg m^2
+ *   17 qp_1_2.Iyy             = 0.0 kg m^2
+ *   18 qp_1_2.Iyz             = 0.0 kg m^2
+ *   19 qp_1_2.Izz             = 0.01066666666666667 kg m^2
+ *   20 qa_2.m                 = 0.9 kg
+ *   21 qa_2.mx                = 0.15 kg m
+ *   22 qa_2.my                = 0.0 kg m
+ *   23 qa_2.mz                = 0.0 kg m
+ *   24 qa_2.Ixx               = 0.0 kg m^2
+ *   25 qa_2.Ixy               = 0.0 kg m^2
+ *   26 qa_2.Ixz               = 0.0 kg m^2
+ *   27 qa_2.Iyy               = 0.032999999999999995 kg m^2
+ *   28 qa_2.Iyz               = 0.0 kg m^2
+ *   29 qa_2.Izz               = 0.038 kg m^2
+ *   30 qp_2_2.m               = 0.2 kg
+ *   31 qp_2_2.mx              = 0.0 kg m
+ *   32 qp_2_2.my              = 0.04000000000000001 kg m
+ *   33 qp_2_2.mz              = 0.0 kg m
+ *   34 qp_2_2.Ixx             = 0.01066666666666667 kg m^2
+ *   35 qp_2_2.Ixy             = 0.0 kg m^2
+ *   36 qp_2_2.Ixz             = 0.0 kg m^2
+ *   37 qp_2_2.Iyy             = 0.0 kg m^2
+ *   38 qp_2_2.Iyz             = 0.0 kg m^2
+ *   39 qp_2_2.Izz             = 0.01066666666666667 kg m^2
+ *   40 qa_3.m                 = 0.9 kg
+ *   41 qa_3.mx                = 0.15 kg m
+ *   42 qa_3.my                = 0.0 kg m
+ *   43 qa_3.mz                = 0.0 kg m
+ *   44 qa_3.Ixx               = 0.0 kg m^2
+ *   45 qa_3.Ixy               = 0.0 kg m^2
+ *   46 qa_3.Ixz               = 0.0 kg m^2
+ *   47 qa_3.Iyy               = 0.032999999999999995 kg m^2
+ *   48 qa_3.Iyz               = 0.0 kg m^2
+ *   49 qa_3.Izz               = 0.038 kg m^2
+ *   50 qp_3_2.m               = 0.2 kg
+ *   51 qp_3_2.mx              = 0.0 kg m
+ *   52 qp_3_2.my              = 0.04000000000000001 kg m
+ *   53 qp_3_2.mz              = 0.0 kg m
+ *   54 qp_3_2.Ixx             = 0.01066666666666667 kg m^2
+ *   55 qp_3_2.Ixy             = 0.0 kg m^2
+ *   56 qp_3_2.Ixz             = 0.0 kg m^2
+ *   57 qp_3_2.Iyy             = 0.0 kg m^2
+ *   58 qp_3_2.Iyz             = 0.0 kg m^2
+ *   59 qp_3_2.Izz             = 0.01066666666666667 kg m^2
+ *   60 qa_4.m                 = 0.9 kg
+ *   61 qa_4.mx                = 0.15 kg m
+ *   62 qa_4.my                = 0.0 kg m
+ *   63 qa_4.mz                = 0.0 kg m
+ *   64 qa_4.Ixx               = 0.0 kg m^2
+ *   65 qa_4.Ixy               = 0.0 kg m^2
+ *   66 qa_4.Ixz               = 0.0 kg m^2
+ *   67 qa_4.Iyy               = 0.032999999999999995 kg m^2
+ *   68 qa_4.Iyz               = 0.0 kg m^2
+ *   69 qa_4.Izz               = 0.038 kg m^2
+ *   70 qp_4_2.m               = 0.2 kg
+ *   71 qp_4_2.mx              = 0.0 kg m
+ *   72 qp_4_2.my              = 0.04000000000000001 kg m
+ *   73 qp_4_2.mz              = 0.0 kg m
+ *   74 qp_4_2.Ixx             = 0.01066666666666667 kg m^2
+ *   75 qp_4_2.Ixy             = 0.0 kg m^2
+ *   76 qp_4_2.Ixz             = 0.0 kg m^2
+ *   77 qp_4_2.Iyy             = 0.0 kg m^2
+ *   78 qp_4_2.Iyz             = 0.0 kg m^2
+ *   79 qp_4_2.Izz             = 0.01066666666666667 kg m^2
+ *   80 qa_5.m                 = 0.9 kg
+ *   81 qa_5.mx                = 0.15 kg m
+ *   82 qa_5.my                = 0.0 kg m
+ *   83 qa_5.mz                = 0.0 kg m
+ *   84 qa_5.Ixx               = 0.0 kg m^2
+ *   85 qa_5.Ixy               = 0.0 kg m^2
+ *   86 qa_5.Ixz               = 0.0 kg m^2
+ *   87 qa_5.Iyy               = 0.032999999999999995 kg m^2
+ *   88 qa_5.Iyz               = 0.0 kg m^2
+ *   89 qa_5.Izz               = 0.038 kg m^2
+ *   90 qp_5_2.m               = 0.2 kg
+ *   91 qp_5_2.mx              = 0.0 kg m
+ *   92 qp_5_2.my              = 0.04000000000000001 kg m
+ *   93 qp_5_2.mz              = 0.0 kg m
+ *   94 qp_5_2.Ixx             = 0.01066666666666667 kg m^2
+ *   95 qp_5_2.Ixy             = 0.0 kg m^2
+ *   96 qp_5_2.Ixz             = 0.0 kg m^2
+ *   97 qp_5_2.Iyy             = 0.0 kg m^2
+ *   98 qp_5_2.Iyz             = 0.0 kg m^2
+ *   99 qp_5_2.Izz             = 0.01066666666666667 kg m^2
+ *   100 qa_6.m                 = 0.9 kg
+ *   101 qa_6.mx                = 0.15 kg m
+ *   102 qa_6.my                = 0.0 kg m
+ *   103 qa_6.mz                = 0.0 kg m
+ *   104 qa_6.Ixx               = 0.0 kg m^2
+ *   105 qa_6.Ixy               = 0.0 kg m^2
+ *   106 qa_6.Ixz               = 0.0 kg m^2
+ *   107 qa_6.Iyy               = 0.032999999999999995 kg m^2
+ *   108 qa_6.Iyz               = 0.0 kg m^2
+ *   109 qa_6.Izz               = 0.038 kg m^2
+ *   110 qp_6_2.m               = 0.2 kg
+ *   111 qp_6_2.mx              = 0.0 kg m
+ *   112 qp_6_2.my              = 0.04000000000000001 kg m
+ *   113 qp_6_2.mz              = 0.0 kg m
+ *   114 qp_6_2.Ixx             = 0.01066666666666667 kg m^2
+ *   115 qp_6_2.Ixy             = 0.0 kg m^2
+ *   116 qp_6_2.Ixz             = 0.0 kg m^2
+ *   117 qp_6_2.Iyy             = 0.0 kg m^2
+ *   118 qp_6_2.Iyz             = 0.0 kg m^2
+ *   119 qp_6_2.Izz             = 0.01066666666666667 kg m^2
+ *   120 platform.m             = 0.5 kg
+ *   121 platform.mx            = 0.0 kg m
+ *   122 platform.my            = 0.0 kg m
+ *   123 platform.mz            = 0.0 kg m
+ *   124 platform.Ixx           = 0.0012500000000000002 kg m^2
+ *   125 platform.Ixy           = 0.0 kg m^2
+ *   126 platform.Ixz           = 0.0 kg m^2
+ *   127 platform.Iyy           = 0.0012500000000000002 kg m^2
+ *   128 platform.Iyz           = 0.0 kg m^2
+ *   129 platform.Izz           = 0.0025000000000000005 kg m^2
+ *
  * Memory: every function takes `work`, an array of doubles owned by the caller, HEXA_WORK_SIZE
  * long (HEXA_SIMULATE_WORK_SIZE for hexa_simulate). Nothing is allocated and there is no global state, so
  * calls are reentrant and thread safe as long as concurrent calls use different work arrays. Inputs
@@ -51,14 +185,15 @@
 extern "C" {
 #endif
 
-#define HEXA_API_VERSION 1
+#define HEXA_API_VERSION 2
 #define HEXA_NQ 24
 #define HEXA_NI 6
 #define HEXA_NU 6
 #define HEXA_NF 6
 #define HEXA_NE 0
 #define HEXA_NCUT 18
-#define HEXA_WORK_SIZE 1358
+#define HEXA_NPI 130
+#define HEXA_WORK_SIZE 1544
 
 /* Largest accepted condition estimate of a matrix a function inverts (estimates: ||A||_F ||A^-1||_F
  * for the small geometric blocks, max(D)/min(D) of the LDL^T pivots for mass matrices). A solve's
@@ -95,6 +230,7 @@ typedef struct {
   int api_version;           /* HEXA_API_VERSION */
   size_t nq, ni, nu, nf, ne; /* HEXA_NQ, HEXA_NI, HEXA_NU, HEXA_NF, HEXA_NE */
   size_t ncut;               /* HEXA_NCUT */
+  size_t npi;                /* HEXA_NPI */
   size_t work_size;          /* HEXA_WORK_SIZE */
   size_t simulate_work_size; /* HEXA_SIMULATE_WORK_SIZE, 0 when the simulator is not generated */
 } hexa_dims;
@@ -158,6 +294,17 @@ int hexa_forward_scdd_stab_batch(size_t n, const double *q, const double *dq, co
  * Returns HEXA_OK, or HEXA_ERR_NULL, HEXA_ERR_NONFINITE_INPUT, HEXA_ERR_SINGULAR, HEXA_ERR_CLOSURE, HEXA_ERR_NONFINITE_OUTPUT. */
 int hexa_inverse(const double *q, const double *dq, const double *ddq, const double *f_ext, double *tau, double *work);
 int hexa_inverse_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *tau, double *work, size_t *failed);
+
+/* the closed mechanism's inverse dynamics, linear in the standard parameters.
+ *   q         [HEXA_NQ] in   tree coordinates
+ *   dq        [HEXA_NQ] in   tree coordinate rates
+ *   ddq       [HEXA_NQ] in   tree accelerations
+ *   f_ext     [HEXA_NF] in   external force on the end effector/platform (NULL: none, zeros)
+ *   Y         [(HEXA_NU + HEXA_NE) * HEXA_NPI] out  regressor: the drive torques, then the elastic rows, per standard parameter; row-major
+ *   y0        [HEXA_NU + HEXA_NE] out  the external load's share of the drive torques and elastic rows
+ * Returns HEXA_OK, or HEXA_ERR_NULL, HEXA_ERR_NONFINITE_INPUT, HEXA_ERR_SINGULAR, HEXA_ERR_CLOSURE, HEXA_ERR_NONFINITE_OUTPUT. */
+int hexa_regressor(const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work);
+int hexa_regressor_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work, size_t *failed);
 
 /* position and velocity closure.
  *   q_ind     [HEXA_NI] in   independent coordinates
@@ -238,9 +385,9 @@ int hexa_energy_batch(size_t n, const double *q, const double *dq, double *energ
 #ifndef HEXA_STEP_RESOLUTION
 #define HEXA_STEP_RESOLUTION 0.5
 #endif
-/* Doubles of work hexa_simulate takes: the functions' HEXA_WORK_SIZE = 1358, then the simulator's
+/* Doubles of work hexa_simulate takes: the functions' HEXA_WORK_SIZE = 1544, then the simulator's
  * own 624 (HEXA_SIM_OFF_* in hexa_simulate.c lay them out). */
-#define HEXA_SIMULATE_WORK_SIZE 1982
+#define HEXA_SIMULATE_WORK_SIZE 2168
 #define HEXA_METHOD_LDA 0
 #define HEXA_METHOD_SCDD 1
 #define HEXA_METHOD_SCDD_LAGGED 2

@@ -24,6 +24,7 @@ int hexa_dimensions(hexa_dims *out) {
   out->nf = HEXA_NF;
   out->ne = HEXA_NE;
   out->ncut = HEXA_NCUT;
+  out->npi = HEXA_NPI;
   out->work_size = HEXA_WORK_SIZE;
   out->simulate_work_size = HEXA_SIMULATE_WORK_SIZE;
   return HEXA_OK;
@@ -456,6 +457,50 @@ int hexa_inverse_batch(size_t n, const double *q, const double *dq, const double
   }
   for (; k < n; ++k) {
     int status = hexa_inverse(q + k * 24, dq + k * 24, ddq + k * 24, f_ext ? f_ext + k * 6 : NULL, tau + k * 6, work);
+    if (status != HEXA_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return HEXA_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int hexa_regressor_finish(double *const *res, double *Y, double *y0) {
+  if (!(res[2][0] <= HEXA_CLOSURE_TOL * res[2][1])) return HEXA_ERR_CLOSURE;
+  if (!hexa_cond_ok(res[3], 7)) return HEXA_ERR_SINGULAR;
+  if (!hexa_finite_here(res[0], 780)) return HEXA_ERR_NONFINITE_OUTPUT;
+  if (!hexa_finite_here(res[1], 6)) return HEXA_ERR_NONFINITE_OUTPUT;
+  memcpy(Y, res[0], 780 * sizeof(double));
+  memcpy(y0, res[1], 6 * sizeof(double));
+  return HEXA_OK;
+}
+
+int hexa_regressor(const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work) {
+  const double *arg[4];
+  double *res[4];
+  if (!q || !dq || !ddq || !Y || !y0 || !work) return HEXA_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = ddq;
+  arg[3] = f_ext ? f_ext : hexa_zero_f_ext;
+  if (!hexa_finite_here(arg[0], 24) || !hexa_finite_here(arg[1], 24) || !hexa_finite_here(arg[2], 24) || !hexa_finite_here(arg[3], 6)) return HEXA_ERR_NONFINITE_INPUT;
+  res[0] = work + 749;
+  res[1] = work + 1529;
+  res[2] = work + 1535;
+  res[3] = work + 1537;
+  hexa_kernel_regressor(arg, res, work);
+  return hexa_regressor_finish(res, Y, y0);
+}
+
+int hexa_regressor_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !ddq || !Y || !y0 || !work) {
+    if (failed) *failed = 0;
+    return HEXA_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = hexa_regressor(q + k * 24, dq + k * 24, ddq + k * 24, f_ext ? f_ext + k * 6 : NULL, Y + k * 780, y0 + k * 6, work);
     if (status != HEXA_OK) {
       if (failed) *failed = k;
       return status;

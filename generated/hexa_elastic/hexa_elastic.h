@@ -37,6 +37,212 @@
  *   d    = 50.0 N s/m  (damping of each upper arm's end in its swing plane)
  *   n_ek = 1.0 -  (number of elastic coordinates per arm (cantilever points))
  *
+ * Standard parameters, the columns of hexa_elastic_regressor's Y, with the values the parameters above give
+ * (HEXA_ELASTIC_NPI = 202; docs/parameters.md): per frame that carries a body, the mass, the first moment
+ * m c and the inertia about the frame's origin, in the frame after the joint, then each elastic chain's stiffness and damping entries.
+ *    0 qa_1.m                 = 0.8 kg
+ *    1 qa_1.mx                = 0.12 kg m
+ *    2 qa_1.my                = 0.0 kg m
+ *    3 qa_1.mz                = 0.0 kg m
+ *    4 qa_1.Ixx               = 0.0 kg m^2
+ *    5 qa_1.Ixy               = 0.0 kg m^2
+ *    6 qa_1.Ixz               = 0.0 kg m^2
+ *    7 qa_1.Iyy               = 0.023999999999999997 kg m^2
+ *    8 qa_1.Iyz               = 0.0 kg m^2
+ *    9 qa_1.Izz               = 0.028999999999999998 kg m^2
+ *   10 qe_1.m                 = 0.1 kg
+ *   11 qe_1.mx                = 0.0 kg m
+ *   12 qe_1.my                = 0.0 kg m
+ *   13 qe_1.mz                = 0.0 kg m
+ *   14 qe_1.Ixx               = 0.0 kg m^2
+ *   15 qe_1.Ixy               = 0.0 kg m^2
+ *   16 qe_1.Ixz               = 0.0 kg m^2
+ *   17 qe_1.Iyy               = 0.0 kg m^2
+ *   18 qe_1.Iyz               = 0.0 kg m^2
+ *   19 qe_1.Izz               = 0.0 kg m^2
+ *   20 qp_1_2.m               = 0.2 kg
+ *   21 qp_1_2.mx              = 0.0 kg m
+ *   22 qp_1_2.my              = 0.04000000000000001 kg m
+ *   23 qp_1_2.mz              = 0.0 kg m
+ *   24 qp_1_2.Ixx             = 0.01066666666666667 kg m^2
+ *   25 qp_1_2.Ixy             = 0.0 kg m^2
+ *   26 qp_1_2.Ixz             = 0.0 kg m^2
+ *   27 qp_1_2.Iyy             = 0.0 kg m^2
+ *   28 qp_1_2.Iyz             = 0.0 kg m^2
+ *   29 qp_1_2.Izz             = 0.01066666666666667 kg m^2
+ *   30 qa_2.m                 = 0.8 kg
+ *   31 qa_2.mx                = 0.12 kg m
+ *   32 qa_2.my                = 0.0 kg m
+ *   33 qa_2.mz                = 0.0 kg m
+ *   34 qa_2.Ixx               = 0.0 kg m^2
+ *   35 qa_2.Ixy               = 0.0 kg m^2
+ *   36 qa_2.Ixz               = 0.0 kg m^2
+ *   37 qa_2.Iyy               = 0.023999999999999997 kg m^2
+ *   38 qa_2.Iyz               = 0.0 kg m^2
+ *   39 qa_2.Izz               = 0.028999999999999998 kg m^2
+ *   40 qe_2.m                 = 0.1 kg
+ *   41 qe_2.mx                = 0.0 kg m
+ *   42 qe_2.my                = 0.0 kg m
+ *   43 qe_2.mz                = 0.0 kg m
+ *   44 qe_2.Ixx               = 0.0 kg m^2
+ *   45 qe_2.Ixy               = 0.0 kg m^2
+ *   46 qe_2.Ixz               = 0.0 kg m^2
+ *   47 qe_2.Iyy               = 0.0 kg m^2
+ *   48 qe_2.Iyz               = 0.0 kg m^2
+ *   49 qe_2.Izz               = 0.0 kg m^2
+ *   50 qp_2_2.m               = 0.2 kg
+ *   51 qp_2_2.mx              = 0.0 kg m
+ *   52 qp_2_2.my              = 0.04000000000000001 kg m
+ *   53 qp_2_2.mz              = 0.0 kg m
+ *   54 qp_2_2.Ixx             = 0.01066666666666667 kg m^2
+ *   55 qp_2_2.Ixy             = 0.0 kg m^2
+ *   56 qp_2_2.Ixz             = 0.0 kg m^2
+ *   57 qp_2_2.Iyy             = 0.0 kg m^2
+ *   58 qp_2_2.Iyz             = 0.0 kg m^2
+ *   59 qp_2_2.Izz             = 0.01066666666666667 kg m^2
+ *   60 qa_3.m                 = 0.8 kg
+ *   61 qa_3.mx                = 0.12 kg m
+ *   62 qa_3.my                = 0.0 kg m
+ *   63 qa_3.mz                = 0.0 kg m
+ *   64 qa_3.Ixx               = 0.0 kg m^2
+ *   65 qa_3.Ixy               = 0.0 kg m^2
+ *   66 qa_3.Ixz               = 0.0 kg m^2
+ *   67 qa_3.Iyy               = 0.023999999999999997 kg m^2
+ *   68 qa_3.Iyz               = 0.0 kg m^2
+ *   69 qa_3.Izz               = 0.028999999999999998 kg m^2
+ *   70 qe_3.m                 = 0.1 kg
+ *   71 qe_3.mx                = 0.0 kg m
+ *   72 qe_3.my                = 0.0 kg m
+ *   73 qe_3.mz                = 0.0 kg m
+ *   74 qe_3.Ixx               = 0.0 kg m^2
+ *   75 qe_3.Ixy               = 0.0 kg m^2
+ *   76 qe_3.Ixz               = 0.0 kg m^2
+ *   77 qe_3.Iyy               = 0.0 kg m^2
+ *   78 qe_3.Iyz               = 0.0 kg m^2
+ *   79 qe_3.Izz               = 0.0 kg m^2
+ *   80 qp_3_2.m               = 0.2 kg
+ *   81 qp_3_2.mx              = 0.0 kg m
+ *   82 qp_3_2.my              = 0.04000000000000001 kg m
+ *   83 qp_3_2.mz              = 0.0 kg m
+ *   84 qp_3_2.Ixx             = 0.01066666666666667 kg m^2
+ *   85 qp_3_2.Ixy             = 0.0 kg m^2
+ *   86 qp_3_2.Ixz             = 0.0 kg m^2
+ *   87 qp_3_2.Iyy             = 0.0 kg m^2
+ *   88 qp_3_2.Iyz             = 0.0 kg m^2
+ *   89 qp_3_2.Izz             = 0.01066666666666667 kg m^2
+ *   90 qa_4.m                 = 0.8 kg
+ *   91 qa_4.mx                = 0.12 kg m
+ *   92 qa_4.my                = 0.0 kg m
+ *   93 qa_4.mz                = 0.0 kg m
+ *   94 qa_4.Ixx               = 0.0 kg m^2
+ *   95 qa_4.Ixy               = 0.0 kg m^2
+ *   96 qa_4.Ixz               = 0.0 kg m^2
+ *   97 qa_4.Iyy               = 0.023999999999999997 kg m^2
+ *   98 qa_4.Iyz               = 0.0 kg m^2
+ *   99 qa_4.Izz               = 0.028999999999999998 kg m^2
+ *   100 qe_4.m                 = 0.1 kg
+ *   101 qe_4.mx                = 0.0 kg m
+ *   102 qe_4.my                = 0.0 kg m
+ *   103 qe_4.mz                = 0.0 kg m
+ *   104 qe_4.Ixx               = 0.0 kg m^2
+ *   105 qe_4.Ixy               = 0.0 kg m^2
+ *   106 qe_4.Ixz               = 0.0 kg m^2
+ *   107 qe_4.Iyy               = 0.0 kg m^2
+ *   108 qe_4.Iyz               = 0.0 kg m^2
+ *   109 qe_4.Izz               = 0.0 kg m^2
+ *   110 qp_4_2.m               = 0.2 kg
+ *   111 qp_4_2.mx              = 0.0 kg m
+ *   112 qp_4_2.my              = 0.04000000000000001 kg m
+ *   113 qp_4_2.mz              = 0.0 kg m
+ *   114 qp_4_2.Ixx             = 0.01066666666666667 kg m^2
+ *   115 qp_4_2.Ixy             = 0.0 kg m^2
+ *   116 qp_4_2.Ixz             = 0.0 kg m^2
+ *   117 qp_4_2.Iyy             = 0.0 kg m^2
+ *   118 qp_4_2.Iyz             = 0.0 kg m^2
+ *   119 qp_4_2.Izz             = 0.01066666666666667 kg m^2
+ *   120 qa_5.m                 = 0.8 kg
+ *   121 qa_5.mx                = 0.12 kg m
+ *   122 qa_5.my                = 0.0 kg m
+ *   123 qa_5.mz                = 0.0 kg m
+ *   124 qa_5.Ixx               = 0.0 kg m^2
+ *   125 qa_5.Ixy               = 0.0 kg m^2
+ *   126 qa_5.Ixz               = 0.0 kg m^2
+ *   127 qa_5.Iyy               = 0.023999999999999997 kg m^2
+ *   128 qa_5.Iyz               = 0.0 kg m^2
+ *   129 qa_5.Izz               = 0.028999999999999998 kg m^2
+ *   130 qe_5.m                 = 0.1 kg
+ *   131 qe_5.mx                = 0.0 kg m
+ *   132 qe_5.my                = 0.0 kg m
+ *   133 qe_5.mz                = 0.0 kg m
+ *   134 qe_5.Ixx               = 0.0 kg m^2
+ *   135 qe_5.Ixy               = 0.0 kg m^2
+ *   136 qe_5.Ixz               = 0.0 kg m^2
+ *   137 qe_5.Iyy               = 0.0 kg m^2
+ *   138 qe_5.Iyz               = 0.0 kg m^2
+ *   139 qe_5.Izz               = 0.0 kg m^2
+ *   140 qp_5_2.m               = 0.2 kg
+ *   141 qp_5_2.mx              = 0.0 kg m
+ *   142 qp_5_2.my              = 0.04000000000000001 kg m
+ *   143 qp_5_2.mz              = 0.0 kg m
+ *   144 qp_5_2.Ixx             = 0.01066666666666667 kg m^2
+ *   145 qp_5_2.Ixy             = 0.0 kg m^2
+ *   146 qp_5_2.Ixz             = 0.0 kg m^2
+ *   147 qp_5_2.Iyy             = 0.0 kg m^2
+ *   148 qp_5_2.Iyz             = 0.0 kg m^2
+ *   149 qp_5_2.Izz             = 0.01066666666666667 kg m^2
+ *   150 qa_6.m                 = 0.8 kg
+ *   151 qa_6.mx                = 0.12 kg m
+ *   152 qa_6.my                = 0.0 kg m
+ *   153 qa_6.mz                = 0.0 kg m
+ *   154 qa_6.Ixx               = 0.0 kg m^2
+ *   155 qa_6.Ixy               = 0.0 kg m^2
+ *   156 qa_6.Ixz               = 0.0 kg m^2
+ *   157 qa_6.Iyy               = 0.023999999999999997 kg m^2
+ *   158 qa_6.Iyz               = 0.0 kg m^2
+ *   159 qa_6.Izz               = 0.028999999999999998 kg m^2
+ *   160 qe_6.m                 = 0.1 kg
+ *   161 qe_6.mx                = 0.0 kg m
+ *   162 qe_6.my                = 0.0 kg m
+ *   163 qe_6.mz                = 0.0 kg m
+ *   164 qe_6.Ixx               = 0.0 kg m^2
+ *   165 qe_6.Ixy               = 0.0 kg m^2
+ *   166 qe_6.Ixz               = 0.0 kg m^2
+ *   167 qe_6.Iyy               = 0.0 kg m^2
+ *   168 qe_6.Iyz               = 0.0 kg m^2
+ *   169 qe_6.Izz               = 0.0 kg m^2
+ *   170 qp_6_2.m               = 0.2 kg
+ *   171 qp_6_2.mx              = 0.0 kg m
+ *   172 qp_6_2.my              = 0.04000000000000001 kg m
+ *   173 qp_6_2.mz              = 0.0 kg m
+ *   174 qp_6_2.Ixx             = 0.01066666666666667 kg m^2
+ *   175 qp_6_2.Ixy             = 0.0 kg m^2
+ *   176 qp_6_2.Ixz             = 0.0 kg m^2
+ *   177 qp_6_2.Iyy             = 0.0 kg m^2
+ *   178 qp_6_2.Iyz             = 0.0 kg m^2
+ *   179 qp_6_2.Izz             = 0.01066666666666667 kg m^2
+ *   180 platform.m             = 0.5 kg
+ *   181 platform.mx            = 0.0 kg m
+ *   182 platform.my            = 0.0 kg m
+ *   183 platform.mz            = 0.0 kg m
+ *   184 platform.Ixx           = 0.0012500000000000002 kg m^2
+ *   185 platform.Ixy           = 0.0 kg m^2
+ *   186 platform.Ixz           = 0.0 kg m^2
+ *   187 platform.Iyy           = 0.0012500000000000002 kg m^2
+ *   188 platform.Iyz           = 0.0 kg m^2
+ *   189 platform.Izz           = 0.0025000000000000005 kg m^2
+ *   190 K[qe_1,qe_1]           = 2000000.0 N/m
+ *   191 D[qe_1,qe_1]           = 50.0 N s/m
+ *   192 K[qe_2,qe_2]           = 2000000.0 N/m
+ *   193 D[qe_2,qe_2]           = 50.0 N s/m
+ *   194 K[qe_3,qe_3]           = 2000000.0 N/m
+ *   195 D[qe_3,qe_3]           = 50.0 N s/m
+ *   196 K[qe_4,qe_4]           = 2000000.0 N/m
+ *   197 D[qe_4,qe_4]           = 50.0 N s/m
+ *   198 K[qe_5,qe_5]           = 2000000.0 N/m
+ *   199 D[qe_5,qe_5]           = 50.0 N s/m
+ *   200 K[qe_6,qe_6]           = 2000000.0 N/m
+ *   201 D[qe_6,qe_6]           = 50.0 N s/m
+ *
  * Memory: every function takes `work`, an array of doubles owned by the caller, HEXA_ELASTIC_WORK_SIZE
  * long (HEXA_ELASTIC_SIMULATE_WORK_SIZE for hexa_elastic_simulate). Nothing is allocated and there is no global state, so
  * calls are reentrant and thread safe as long as concurrent calls use different work arrays. Inputs
@@ -54,14 +260,15 @@
 extern "C" {
 #endif
 
-#define HEXA_ELASTIC_API_VERSION 1
+#define HEXA_ELASTIC_API_VERSION 2
 #define HEXA_ELASTIC_NQ 30
 #define HEXA_ELASTIC_NI 12
 #define HEXA_ELASTIC_NU 6
 #define HEXA_ELASTIC_NF 6
 #define HEXA_ELASTIC_NE 6
 #define HEXA_ELASTIC_NCUT 18
-#define HEXA_ELASTIC_WORK_SIZE 1446
+#define HEXA_ELASTIC_NPI 202
+#define HEXA_ELASTIC_WORK_SIZE 3574
 
 /* Largest accepted condition estimate of a matrix a function inverts (estimates: ||A||_F ||A^-1||_F
  * for the small geometric blocks, max(D)/min(D) of the LDL^T pivots for mass matrices). A solve's
@@ -98,6 +305,7 @@ typedef struct {
   int api_version;           /* HEXA_ELASTIC_API_VERSION */
   size_t nq, ni, nu, nf, ne; /* HEXA_ELASTIC_NQ, HEXA_ELASTIC_NI, HEXA_ELASTIC_NU, HEXA_ELASTIC_NF, HEXA_ELASTIC_NE */
   size_t ncut;               /* HEXA_ELASTIC_NCUT */
+  size_t npi;                /* HEXA_ELASTIC_NPI */
   size_t work_size;          /* HEXA_ELASTIC_WORK_SIZE */
   size_t simulate_work_size; /* HEXA_ELASTIC_SIMULATE_WORK_SIZE, 0 when the simulator is not generated */
 } hexa_elastic_dims;
@@ -162,6 +370,17 @@ int hexa_elastic_forward_scdd_stab_batch(size_t n, const double *q, const double
  * Returns HEXA_ELASTIC_OK, or HEXA_ELASTIC_ERR_NULL, HEXA_ELASTIC_ERR_NONFINITE_INPUT, HEXA_ELASTIC_ERR_SINGULAR, HEXA_ELASTIC_ERR_CLOSURE, HEXA_ELASTIC_ERR_NONFINITE_OUTPUT. */
 int hexa_elastic_inverse(const double *q, const double *dq, const double *ddq, const double *f_ext, double *tau, double *residual, double *work);
 int hexa_elastic_inverse_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *tau, double *residual, double *work, size_t *failed);
+
+/* the closed mechanism's inverse dynamics, linear in the standard parameters.
+ *   q         [HEXA_ELASTIC_NQ] in   tree coordinates
+ *   dq        [HEXA_ELASTIC_NQ] in   tree coordinate rates
+ *   ddq       [HEXA_ELASTIC_NQ] in   tree accelerations
+ *   f_ext     [HEXA_ELASTIC_NF] in   external force on the end effector/platform (NULL: none, zeros)
+ *   Y         [(HEXA_ELASTIC_NU + HEXA_ELASTIC_NE) * HEXA_ELASTIC_NPI] out  regressor: the drive torques, then the elastic rows, per standard parameter; row-major
+ *   y0        [HEXA_ELASTIC_NU + HEXA_ELASTIC_NE] out  the external load's share of the drive torques and elastic rows
+ * Returns HEXA_ELASTIC_OK, or HEXA_ELASTIC_ERR_NULL, HEXA_ELASTIC_ERR_NONFINITE_INPUT, HEXA_ELASTIC_ERR_SINGULAR, HEXA_ELASTIC_ERR_CLOSURE, HEXA_ELASTIC_ERR_NONFINITE_OUTPUT. */
+int hexa_elastic_regressor(const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work);
+int hexa_elastic_regressor_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work, size_t *failed);
 
 /* position and velocity closure.
  *   q_ind     [HEXA_ELASTIC_NI] in   independent coordinates
@@ -242,9 +461,9 @@ int hexa_elastic_energy_batch(size_t n, const double *q, const double *dq, doubl
 #ifndef HEXA_ELASTIC_STEP_RESOLUTION
 #define HEXA_ELASTIC_STEP_RESOLUTION 0.5
 #endif
-/* Doubles of work hexa_elastic_simulate takes: the functions' HEXA_ELASTIC_WORK_SIZE = 1446, then the simulator's
+/* Doubles of work hexa_elastic_simulate takes: the functions' HEXA_ELASTIC_WORK_SIZE = 3574, then the simulator's
  * own 1200 (HEXA_ELASTIC_SIM_OFF_* in hexa_elastic_simulate.c lay them out). */
-#define HEXA_ELASTIC_SIMULATE_WORK_SIZE 2646
+#define HEXA_ELASTIC_SIMULATE_WORK_SIZE 4774
 #define HEXA_ELASTIC_METHOD_LDA 0
 #define HEXA_ELASTIC_METHOD_SCDD 1
 #define HEXA_ELASTIC_METHOD_SCDD_LAGGED 2

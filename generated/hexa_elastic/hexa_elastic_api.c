@@ -24,6 +24,7 @@ int hexa_elastic_dimensions(hexa_elastic_dims *out) {
   out->nf = HEXA_ELASTIC_NF;
   out->ne = HEXA_ELASTIC_NE;
   out->ncut = HEXA_ELASTIC_NCUT;
+  out->npi = HEXA_ELASTIC_NPI;
   out->work_size = HEXA_ELASTIC_WORK_SIZE;
   out->simulate_work_size = HEXA_ELASTIC_SIMULATE_WORK_SIZE;
   return HEXA_ELASTIC_OK;
@@ -458,6 +459,50 @@ int hexa_elastic_inverse_batch(size_t n, const double *q, const double *dq, cons
   }
   for (; k < n; ++k) {
     int status = hexa_elastic_inverse(q + k * 30, dq + k * 30, ddq + k * 30, f_ext ? f_ext + k * 6 : NULL, tau + k * 6, residual ? residual + k * 6 : NULL, work);
+    if (status != HEXA_ELASTIC_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return HEXA_ELASTIC_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int hexa_elastic_regressor_finish(double *const *res, double *Y, double *y0) {
+  if (!(res[2][0] <= HEXA_ELASTIC_CLOSURE_TOL * res[2][1])) return HEXA_ELASTIC_ERR_CLOSURE;
+  if (!hexa_elastic_cond_ok(res[3], 7)) return HEXA_ELASTIC_ERR_SINGULAR;
+  if (!hexa_elastic_finite_here(res[0], 2424)) return HEXA_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!hexa_elastic_finite_here(res[1], 12)) return HEXA_ELASTIC_ERR_NONFINITE_OUTPUT;
+  memcpy(Y, res[0], 2424 * sizeof(double));
+  memcpy(y0, res[1], 12 * sizeof(double));
+  return HEXA_ELASTIC_OK;
+}
+
+int hexa_elastic_regressor(const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work) {
+  const double *arg[4];
+  double *res[4];
+  if (!q || !dq || !ddq || !Y || !y0 || !work) return HEXA_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = ddq;
+  arg[3] = f_ext ? f_ext : hexa_elastic_zero_f_ext;
+  if (!hexa_elastic_finite_here(arg[0], 30) || !hexa_elastic_finite_here(arg[1], 30) || !hexa_elastic_finite_here(arg[2], 30) || !hexa_elastic_finite_here(arg[3], 6)) return HEXA_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 1129;
+  res[1] = work + 3553;
+  res[2] = work + 3565;
+  res[3] = work + 3567;
+  hexa_elastic_kernel_regressor(arg, res, work);
+  return hexa_elastic_regressor_finish(res, Y, y0);
+}
+
+int hexa_elastic_regressor_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !ddq || !Y || !y0 || !work) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = hexa_elastic_regressor(q + k * 30, dq + k * 30, ddq + k * 30, f_ext ? f_ext + k * 6 : NULL, Y + k * 2424, y0 + k * 12, work);
     if (status != HEXA_ELASTIC_OK) {
       if (failed) *failed = k;
       return status;

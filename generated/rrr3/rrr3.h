@@ -30,6 +30,80 @@
  *   mj   = 0.0 kg  (elbow point mass)
  *   g    = 9.81 m/s^2  (gravity, along -y)
  *
+ * Standard parameters, the columns of rrr3_regressor's Y, with the values the parameters above give
+ * (RRR3_NPI = 70; docs/parameters.md): per frame that carries a body, the mass, the first moment
+ * m c and the inertia about the frame's origin, in the frame after the joint.
+ *    0 qa_1.m                 = 0.8 kg
+ *    1 qa_1.mx                = 0.08000000000000002 kg m
+ *    2 qa_1.my                = 0.0 kg m
+ *    3 qa_1.mz                = 0.0 kg m
+ *    4 qa_1.Ixx               = 0.0 kg m^2
+ *    5 qa_1.Ixy               = 0.0 kg m^2
+ *    6 qa_1.Ixz               = 0.0 kg m^2
+ *    7 qa_1.Iyy               = 0.01066666666666667 kg m^2
+ *    8 qa_1.Iyz               = 0.0 kg m^2
+ *    9 qa_1.Izz               = 0.01566666666666667 kg m^2
+ *   10 qp_1.m                 = 0.5 kg
+ *   11 qp_1.mx                = 0.05 kg m
+ *   12 qp_1.my                = 0.0 kg m
+ *   13 qp_1.mz                = 0.0 kg m
+ *   14 qp_1.Ixx               = 0.0 kg m^2
+ *   15 qp_1.Ixy               = 0.0 kg m^2
+ *   16 qp_1.Ixz               = 0.0 kg m^2
+ *   17 qp_1.Iyy               = 0.006666666666666668 kg m^2
+ *   18 qp_1.Iyz               = 0.0 kg m^2
+ *   19 qp_1.Izz               = 0.006666666666666668 kg m^2
+ *   20 qa_2.m                 = 0.8 kg
+ *   21 qa_2.mx                = 0.08000000000000002 kg m
+ *   22 qa_2.my                = 0.0 kg m
+ *   23 qa_2.mz                = 0.0 kg m
+ *   24 qa_2.Ixx               = 0.0 kg m^2
+ *   25 qa_2.Ixy               = 0.0 kg m^2
+ *   26 qa_2.Ixz               = 0.0 kg m^2
+ *   27 qa_2.Iyy               = 0.01066666666666667 kg m^2
+ *   28 qa_2.Iyz               = 0.0 kg m^2
+ *   29 qa_2.Izz               = 0.01566666666666667 kg m^2
+ *   30 qp_2.m                 = 0.5 kg
+ *   31 qp_2.mx                = 0.05 kg m
+ *   32 qp_2.my                = 0.0 kg m
+ *   33 qp_2.mz                = 0.0 kg m
+ *   34 qp_2.Ixx               = 0.0 kg m^2
+ *   35 qp_2.Ixy               = 0.0 kg m^2
+ *   36 qp_2.Ixz               = 0.0 kg m^2
+ *   37 qp_2.Iyy               = 0.006666666666666668 kg m^2
+ *   38 qp_2.Iyz               = 0.0 kg m^2
+ *   39 qp_2.Izz               = 0.006666666666666668 kg m^2
+ *   40 qa_3.m                 = 0.8 kg
+ *   41 qa_3.mx                = 0.08000000000000002 kg m
+ *   42 qa_3.my                = 0.0 kg m
+ *   43 qa_3.mz                = 0.0 kg m
+ *   44 qa_3.Ixx               = 0.0 kg m^2
+ *   45 qa_3.Ixy               = 0.0 kg m^2
+ *   46 qa_3.Ixz               = 0.0 kg m^2
+ *   47 qa_3.Iyy               = 0.01066666666666667 kg m^2
+ *   48 qa_3.Iyz               = 0.0 kg m^2
+ *   49 qa_3.Izz               = 0.01566666666666667 kg m^2
+ *   50 qp_3.m                 = 0.5 kg
+ *   51 qp_3.mx                = 0.05 kg m
+ *   52 qp_3.my                = 0.0 kg m
+ *   53 qp_3.mz                = 0.0 kg m
+ *   54 qp_3.Ixx               = 0.0 kg m^2
+ *   55 qp_3.Ixy               = 0.0 kg m^2
+ *   56 qp_3.Ixz               = 0.0 kg m^2
+ *   57 qp_3.Iyy               = 0.006666666666666668 kg m^2
+ *   58 qp_3.Iyz               = 0.0 kg m^2
+ *   59 qp_3.Izz               = 0.006666666666666668 kg m^2
+ *   60 platform.m             = 0.5 kg
+ *   61 platform.mx            = 0.0 kg m
+ *   62 platform.my            = 0.0 kg m
+ *   63 platform.mz            = 0.0 kg m
+ *   64 platform.Ixx           = 0.0008 kg m^2
+ *   65 platform.Ixy           = 0.0 kg m^2
+ *   66 platform.Ixz           = 0.0 kg m^2
+ *   67 platform.Iyy           = 0.0008 kg m^2
+ *   68 platform.Iyz           = 0.0 kg m^2
+ *   69 platform.Izz           = 0.0016 kg m^2
+ *
  * Memory: every function takes `work`, an array of doubles owned by the caller, RRR3_WORK_SIZE
  * long (RRR3_SIMULATE_WORK_SIZE for rrr3_simulate). Nothing is allocated and there is no global state, so
  * calls are reentrant and thread safe as long as concurrent calls use different work arrays. Inputs
@@ -47,14 +121,15 @@
 extern "C" {
 #endif
 
-#define RRR3_API_VERSION 1
+#define RRR3_API_VERSION 2
 #define RRR3_NQ 9
 #define RRR3_NI 3
 #define RRR3_NU 3
 #define RRR3_NF 3
 #define RRR3_NE 0
 #define RRR3_NCUT 6
-#define RRR3_WORK_SIZE 298
+#define RRR3_NPI 70
+#define RRR3_WORK_SIZE 330
 
 /* Largest accepted condition estimate of a matrix a function inverts (estimates: ||A||_F ||A^-1||_F
  * for the small geometric blocks, max(D)/min(D) of the LDL^T pivots for mass matrices). A solve's
@@ -91,6 +166,7 @@ typedef struct {
   int api_version;           /* RRR3_API_VERSION */
   size_t nq, ni, nu, nf, ne; /* RRR3_NQ, RRR3_NI, RRR3_NU, RRR3_NF, RRR3_NE */
   size_t ncut;               /* RRR3_NCUT */
+  size_t npi;                /* RRR3_NPI */
   size_t work_size;          /* RRR3_WORK_SIZE */
   size_t simulate_work_size; /* RRR3_SIMULATE_WORK_SIZE, 0 when the simulator is not generated */
 } rrr3_dims;
@@ -154,6 +230,17 @@ int rrr3_forward_scdd_stab_batch(size_t n, const double *q, const double *dq, co
  * Returns RRR3_OK, or RRR3_ERR_NULL, RRR3_ERR_NONFINITE_INPUT, RRR3_ERR_SINGULAR, RRR3_ERR_CLOSURE, RRR3_ERR_NONFINITE_OUTPUT. */
 int rrr3_inverse(const double *q, const double *dq, const double *ddq, const double *f_ext, double *tau, double *work);
 int rrr3_inverse_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *tau, double *work, size_t *failed);
+
+/* the closed mechanism's inverse dynamics, linear in the standard parameters.
+ *   q         [RRR3_NQ] in   tree coordinates
+ *   dq        [RRR3_NQ] in   tree coordinate rates
+ *   ddq       [RRR3_NQ] in   tree accelerations
+ *   f_ext     [RRR3_NF] in   external force on the end effector/platform (NULL: none, zeros)
+ *   Y         [(RRR3_NU + RRR3_NE) * RRR3_NPI] out  regressor: the drive torques, then the elastic rows, per standard parameter; row-major
+ *   y0        [RRR3_NU + RRR3_NE] out  the external load's share of the drive torques and elastic rows
+ * Returns RRR3_OK, or RRR3_ERR_NULL, RRR3_ERR_NONFINITE_INPUT, RRR3_ERR_SINGULAR, RRR3_ERR_CLOSURE, RRR3_ERR_NONFINITE_OUTPUT. */
+int rrr3_regressor(const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work);
+int rrr3_regressor_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work, size_t *failed);
 
 /* position and velocity closure.
  *   q_ind     [RRR3_NI] in   independent coordinates
@@ -234,9 +321,9 @@ int rrr3_energy_batch(size_t n, const double *q, const double *dq, double *energ
 #ifndef RRR3_STEP_RESOLUTION
 #define RRR3_STEP_RESOLUTION 0.5
 #endif
-/* Doubles of work rrr3_simulate takes: the functions' RRR3_WORK_SIZE = 298, then the simulator's
+/* Doubles of work rrr3_simulate takes: the functions' RRR3_WORK_SIZE = 330, then the simulator's
  * own 228 (RRR3_SIM_OFF_* in rrr3_simulate.c lay them out). */
-#define RRR3_SIMULATE_WORK_SIZE 526
+#define RRR3_SIMULATE_WORK_SIZE 558
 #define RRR3_METHOD_LDA 0
 #define RRR3_METHOD_SCDD 1
 #define RRR3_METHOD_SCDD_LAGGED 2

@@ -24,6 +24,7 @@ int rrr3_dimensions(rrr3_dims *out) {
   out->nf = RRR3_NF;
   out->ne = RRR3_NE;
   out->ncut = RRR3_NCUT;
+  out->npi = RRR3_NPI;
   out->work_size = RRR3_WORK_SIZE;
   out->simulate_work_size = RRR3_SIMULATE_WORK_SIZE;
   return RRR3_OK;
@@ -464,6 +465,50 @@ int rrr3_inverse_batch(size_t n, const double *q, const double *dq, const double
   }
   for (; k < n; ++k) {
     int status = rrr3_inverse(q + k * 9, dq + k * 9, ddq + k * 9, f_ext ? f_ext + k * 3 : NULL, tau + k * 3, work);
+    if (status != RRR3_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return RRR3_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int rrr3_regressor_finish(double *const *res, double *Y, double *y0) {
+  if (!(res[2][0] <= RRR3_CLOSURE_TOL * res[2][1])) return RRR3_ERR_CLOSURE;
+  if (!rrr3_cond_ok(res[3], 4)) return RRR3_ERR_SINGULAR;
+  if (!rrr3_finite_here(res[0], 210)) return RRR3_ERR_NONFINITE_OUTPUT;
+  if (!rrr3_finite_here(res[1], 3)) return RRR3_ERR_NONFINITE_OUTPUT;
+  memcpy(Y, res[0], 210 * sizeof(double));
+  memcpy(y0, res[1], 3 * sizeof(double));
+  return RRR3_OK;
+}
+
+int rrr3_regressor(const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work) {
+  const double *arg[4];
+  double *res[4];
+  if (!q || !dq || !ddq || !Y || !y0 || !work) return RRR3_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = ddq;
+  arg[3] = f_ext ? f_ext : rrr3_zero_f_ext;
+  if (!rrr3_finite_here(arg[0], 9) || !rrr3_finite_here(arg[1], 9) || !rrr3_finite_here(arg[2], 9) || !rrr3_finite_here(arg[3], 3)) return RRR3_ERR_NONFINITE_INPUT;
+  res[0] = work + 111;
+  res[1] = work + 321;
+  res[2] = work + 324;
+  res[3] = work + 326;
+  rrr3_kernel_regressor(arg, res, work);
+  return rrr3_regressor_finish(res, Y, y0);
+}
+
+int rrr3_regressor_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !ddq || !Y || !y0 || !work) {
+    if (failed) *failed = 0;
+    return RRR3_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = rrr3_regressor(q + k * 9, dq + k * 9, ddq + k * 9, f_ext ? f_ext + k * 3 : NULL, Y + k * 210, y0 + k * 3, work);
     if (status != RRR3_OK) {
       if (failed) *failed = k;
       return status;

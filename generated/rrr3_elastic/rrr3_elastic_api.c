@@ -24,6 +24,7 @@ int rrr3_elastic_dimensions(rrr3_elastic_dims *out) {
   out->nf = RRR3_ELASTIC_NF;
   out->ne = RRR3_ELASTIC_NE;
   out->ncut = RRR3_ELASTIC_NCUT;
+  out->npi = RRR3_ELASTIC_NPI;
   out->work_size = RRR3_ELASTIC_WORK_SIZE;
   out->simulate_work_size = RRR3_ELASTIC_SIMULATE_WORK_SIZE;
   return RRR3_ELASTIC_OK;
@@ -466,6 +467,50 @@ int rrr3_elastic_inverse_batch(size_t n, const double *q, const double *dq, cons
   }
   for (; k < n; ++k) {
     int status = rrr3_elastic_inverse(q + k * 12, dq + k * 12, ddq + k * 12, f_ext ? f_ext + k * 3 : NULL, tau + k * 3, residual ? residual + k * 3 : NULL, work);
+    if (status != RRR3_ELASTIC_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return RRR3_ELASTIC_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int rrr3_elastic_regressor_finish(double *const *res, double *Y, double *y0) {
+  if (!(res[2][0] <= RRR3_ELASTIC_CLOSURE_TOL * res[2][1])) return RRR3_ELASTIC_ERR_CLOSURE;
+  if (!rrr3_elastic_cond_ok(res[3], 4)) return RRR3_ELASTIC_ERR_SINGULAR;
+  if (!rrr3_elastic_finite_here(res[0], 636)) return RRR3_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!rrr3_elastic_finite_here(res[1], 6)) return RRR3_ELASTIC_ERR_NONFINITE_OUTPUT;
+  memcpy(Y, res[0], 636 * sizeof(double));
+  memcpy(y0, res[1], 6 * sizeof(double));
+  return RRR3_ELASTIC_OK;
+}
+
+int rrr3_elastic_regressor(const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work) {
+  const double *arg[4];
+  double *res[4];
+  if (!q || !dq || !ddq || !Y || !y0 || !work) return RRR3_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = ddq;
+  arg[3] = f_ext ? f_ext : rrr3_elastic_zero_f_ext;
+  if (!rrr3_elastic_finite_here(arg[0], 12) || !rrr3_elastic_finite_here(arg[1], 12) || !rrr3_elastic_finite_here(arg[2], 12) || !rrr3_elastic_finite_here(arg[3], 3)) return RRR3_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 223;
+  res[1] = work + 859;
+  res[2] = work + 865;
+  res[3] = work + 867;
+  rrr3_elastic_kernel_regressor(arg, res, work);
+  return rrr3_elastic_regressor_finish(res, Y, y0);
+}
+
+int rrr3_elastic_regressor_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !ddq || !Y || !y0 || !work) {
+    if (failed) *failed = 0;
+    return RRR3_ELASTIC_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = rrr3_elastic_regressor(q + k * 12, dq + k * 12, ddq + k * 12, f_ext ? f_ext + k * 3 : NULL, Y + k * 636, y0 + k * 6, work);
     if (status != RRR3_ELASTIC_OK) {
       if (failed) *failed = k;
       return status;

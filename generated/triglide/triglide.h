@@ -29,6 +29,80 @@
  *   Rdisc = 0.08 m  (radius of the disc the platform's inertia is modelled as)
  *   g    = 9.81 m/s^2  (gravity, along -z)
  *
+ * Standard parameters, the columns of triglide_regressor's Y, with the values the parameters above give
+ * (TRIGLIDE_NPI = 70; docs/parameters.md): per frame that carries a body, the mass, the first moment
+ * m c and the inertia about the frame's origin, in the frame after the joint.
+ *    0 qa_1.m                 = 3.0 kg
+ *    1 qa_1.mx                = 0.0 kg m
+ *    2 qa_1.my                = 0.0 kg m
+ *    3 qa_1.mz                = 0.0 kg m
+ *    4 qa_1.Ixx               = 0.0 kg m^2
+ *    5 qa_1.Ixy               = 0.0 kg m^2
+ *    6 qa_1.Ixz               = 0.0 kg m^2
+ *    7 qa_1.Iyy               = 0.0 kg m^2
+ *    8 qa_1.Iyz               = 0.0 kg m^2
+ *    9 qa_1.Izz               = 0.0 kg m^2
+ *   10 qp_1_2.m               = 0.3 kg
+ *   11 qp_1_2.mx              = 0.075 kg m
+ *   12 qp_1_2.my              = 0.0 kg m
+ *   13 qp_1_2.mz              = 0.0 kg m
+ *   14 qp_1_2.Ixx             = 0.0 kg m^2
+ *   15 qp_1_2.Ixy             = 0.0 kg m^2
+ *   16 qp_1_2.Ixz             = 0.0 kg m^2
+ *   17 qp_1_2.Iyy             = 0.024999999999999998 kg m^2
+ *   18 qp_1_2.Iyz             = 0.0 kg m^2
+ *   19 qp_1_2.Izz             = 0.024999999999999998 kg m^2
+ *   20 qa_2.m                 = 3.0 kg
+ *   21 qa_2.mx                = 0.0 kg m
+ *   22 qa_2.my                = 0.0 kg m
+ *   23 qa_2.mz                = 0.0 kg m
+ *   24 qa_2.Ixx               = 0.0 kg m^2
+ *   25 qa_2.Ixy               = 0.0 kg m^2
+ *   26 qa_2.Ixz               = 0.0 kg m^2
+ *   27 qa_2.Iyy               = 0.0 kg m^2
+ *   28 qa_2.Iyz               = 0.0 kg m^2
+ *   29 qa_2.Izz               = 0.0 kg m^2
+ *   30 qp_2_2.m               = 0.3 kg
+ *   31 qp_2_2.mx              = 0.075 kg m
+ *   32 qp_2_2.my              = 0.0 kg m
+ *   33 qp_2_2.mz              = 0.0 kg m
+ *   34 qp_2_2.Ixx             = 0.0 kg m^2
+ *   35 qp_2_2.Ixy             = 0.0 kg m^2
+ *   36 qp_2_2.Ixz             = 0.0 kg m^2
+ *   37 qp_2_2.Iyy             = 0.024999999999999998 kg m^2
+ *   38 qp_2_2.Iyz             = 0.0 kg m^2
+ *   39 qp_2_2.Izz             = 0.024999999999999998 kg m^2
+ *   40 qa_3.m                 = 3.0 kg
+ *   41 qa_3.mx                = 0.0 kg m
+ *   42 qa_3.my                = 0.0 kg m
+ *   43 qa_3.mz                = 0.0 kg m
+ *   44 qa_3.Ixx               = 0.0 kg m^2
+ *   45 qa_3.Ixy               = 0.0 kg m^2
+ *   46 qa_3.Ixz               = 0.0 kg m^2
+ *   47 qa_3.Iyy               = 0.0 kg m^2
+ *   48 qa_3.Iyz               = 0.0 kg m^2
+ *   49 qa_3.Izz               = 0.0 kg m^2
+ *   50 qp_3_2.m               = 0.3 kg
+ *   51 qp_3_2.mx              = 0.075 kg m
+ *   52 qp_3_2.my              = 0.0 kg m
+ *   53 qp_3_2.mz              = 0.0 kg m
+ *   54 qp_3_2.Ixx             = 0.0 kg m^2
+ *   55 qp_3_2.Ixy             = 0.0 kg m^2
+ *   56 qp_3_2.Ixz             = 0.0 kg m^2
+ *   57 qp_3_2.Iyy             = 0.024999999999999998 kg m^2
+ *   58 qp_3_2.Iyz             = 0.0 kg m^2
+ *   59 qp_3_2.Izz             = 0.024999999999999998 kg m^2
+ *   60 platform.m             = 0.5 kg
+ *   61 platform.mx            = 0.0 kg m
+ *   62 platform.my            = 0.0 kg m
+ *   63 platform.mz            = 0.0 kg m
+ *   64 platform.Ixx           = 0.0008 kg m^2
+ *   65 platform.Ixy           = 0.0 kg m^2
+ *   66 platform.Ixz           = 0.0 kg m^2
+ *   67 platform.Iyy           = 0.0008 kg m^2
+ *   68 platform.Iyz           = 0.0 kg m^2
+ *   69 platform.Izz           = 0.0016 kg m^2
+ *
  * Memory: every function takes `work`, an array of doubles owned by the caller, TRIGLIDE_WORK_SIZE
  * long (TRIGLIDE_SIMULATE_WORK_SIZE for triglide_simulate). Nothing is allocated and there is no global state, so
  * calls are reentrant and thread safe as long as concurrent calls use different work arrays. Inputs
@@ -46,13 +120,14 @@
 extern "C" {
 #endif
 
-#define TRIGLIDE_API_VERSION 1
+#define TRIGLIDE_API_VERSION 2
 #define TRIGLIDE_NQ 12
 #define TRIGLIDE_NI 3
 #define TRIGLIDE_NU 3
 #define TRIGLIDE_NF 3
 #define TRIGLIDE_NE 0
 #define TRIGLIDE_NCUT 9
+#define TRIGLIDE_NPI 70
 #define TRIGLIDE_WORK_SIZE 434
 
 /* Largest accepted condition estimate of a matrix a function inverts (estimates: ||A||_F ||A^-1||_F
@@ -90,6 +165,7 @@ typedef struct {
   int api_version;           /* TRIGLIDE_API_VERSION */
   size_t nq, ni, nu, nf, ne; /* TRIGLIDE_NQ, TRIGLIDE_NI, TRIGLIDE_NU, TRIGLIDE_NF, TRIGLIDE_NE */
   size_t ncut;               /* TRIGLIDE_NCUT */
+  size_t npi;                /* TRIGLIDE_NPI */
   size_t work_size;          /* TRIGLIDE_WORK_SIZE */
   size_t simulate_work_size; /* TRIGLIDE_SIMULATE_WORK_SIZE, 0 when the simulator is not generated */
 } triglide_dims;
@@ -153,6 +229,17 @@ int triglide_forward_scdd_stab_batch(size_t n, const double *q, const double *dq
  * Returns TRIGLIDE_OK, or TRIGLIDE_ERR_NULL, TRIGLIDE_ERR_NONFINITE_INPUT, TRIGLIDE_ERR_SINGULAR, TRIGLIDE_ERR_CLOSURE, TRIGLIDE_ERR_NONFINITE_OUTPUT. */
 int triglide_inverse(const double *q, const double *dq, const double *ddq, const double *f_ext, double *tau, double *work);
 int triglide_inverse_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *tau, double *work, size_t *failed);
+
+/* the closed mechanism's inverse dynamics, linear in the standard parameters.
+ *   q         [TRIGLIDE_NQ] in   tree coordinates
+ *   dq        [TRIGLIDE_NQ] in   tree coordinate rates
+ *   ddq       [TRIGLIDE_NQ] in   tree accelerations
+ *   f_ext     [TRIGLIDE_NF] in   external force on the end effector/platform (NULL: none, zeros)
+ *   Y         [(TRIGLIDE_NU + TRIGLIDE_NE) * TRIGLIDE_NPI] out  regressor: the drive torques, then the elastic rows, per standard parameter; row-major
+ *   y0        [TRIGLIDE_NU + TRIGLIDE_NE] out  the external load's share of the drive torques and elastic rows
+ * Returns TRIGLIDE_OK, or TRIGLIDE_ERR_NULL, TRIGLIDE_ERR_NONFINITE_INPUT, TRIGLIDE_ERR_SINGULAR, TRIGLIDE_ERR_CLOSURE, TRIGLIDE_ERR_NONFINITE_OUTPUT. */
+int triglide_regressor(const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work);
+int triglide_regressor_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work, size_t *failed);
 
 /* position and velocity closure.
  *   q_ind     [TRIGLIDE_NI] in   independent coordinates

@@ -24,6 +24,7 @@ int triglide_dimensions(triglide_dims *out) {
   out->nf = TRIGLIDE_NF;
   out->ne = TRIGLIDE_NE;
   out->ncut = TRIGLIDE_NCUT;
+  out->npi = TRIGLIDE_NPI;
   out->work_size = TRIGLIDE_WORK_SIZE;
   out->simulate_work_size = TRIGLIDE_SIMULATE_WORK_SIZE;
   return TRIGLIDE_OK;
@@ -464,6 +465,50 @@ int triglide_inverse_batch(size_t n, const double *q, const double *dq, const do
   }
   for (; k < n; ++k) {
     int status = triglide_inverse(q + k * 12, dq + k * 12, ddq + k * 12, f_ext ? f_ext + k * 3 : NULL, tau + k * 3, work);
+    if (status != TRIGLIDE_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return TRIGLIDE_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int triglide_regressor_finish(double *const *res, double *Y, double *y0) {
+  if (!(res[2][0] <= TRIGLIDE_CLOSURE_TOL * res[2][1])) return TRIGLIDE_ERR_CLOSURE;
+  if (!triglide_cond_ok(res[3], 4)) return TRIGLIDE_ERR_SINGULAR;
+  if (!triglide_finite_here(res[0], 210)) return TRIGLIDE_ERR_NONFINITE_OUTPUT;
+  if (!triglide_finite_here(res[1], 3)) return TRIGLIDE_ERR_NONFINITE_OUTPUT;
+  memcpy(Y, res[0], 210 * sizeof(double));
+  memcpy(y0, res[1], 3 * sizeof(double));
+  return TRIGLIDE_OK;
+}
+
+int triglide_regressor(const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work) {
+  const double *arg[4];
+  double *res[4];
+  if (!q || !dq || !ddq || !Y || !y0 || !work) return TRIGLIDE_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = ddq;
+  arg[3] = f_ext ? f_ext : triglide_zero_f_ext;
+  if (!triglide_finite_here(arg[0], 12) || !triglide_finite_here(arg[1], 12) || !triglide_finite_here(arg[2], 12) || !triglide_finite_here(arg[3], 3)) return TRIGLIDE_ERR_NONFINITE_INPUT;
+  res[0] = work + 197;
+  res[1] = work + 407;
+  res[2] = work + 410;
+  res[3] = work + 412;
+  triglide_kernel_regressor(arg, res, work);
+  return triglide_regressor_finish(res, Y, y0);
+}
+
+int triglide_regressor_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !ddq || !Y || !y0 || !work) {
+    if (failed) *failed = 0;
+    return TRIGLIDE_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = triglide_regressor(q + k * 12, dq + k * 12, ddq + k * 12, f_ext ? f_ext + k * 3 : NULL, Y + k * 210, y0 + k * 3, work);
     if (status != TRIGLIDE_OK) {
       if (failed) *failed = k;
       return status;

@@ -31,6 +31,116 @@
  *   c    = 2000000.0 N/m  (stiffness of each drive along its axis)
  *   d    = 50.0 N s/m  (damping of each drive along its axis)
  *
+ * Standard parameters, the columns of triglide_elastic_regressor's Y, with the values the parameters above give
+ * (TRIGLIDE_ELASTIC_NPI = 106; docs/parameters.md): per frame that carries a body, the mass, the first moment
+ * m c and the inertia about the frame's origin, in the frame after the joint, then each elastic chain's stiffness and damping entries.
+ *    0 qa_1.m                 = 2.0 kg
+ *    1 qa_1.mx                = 0.0 kg m
+ *    2 qa_1.my                = 0.0 kg m
+ *    3 qa_1.mz                = 0.0 kg m
+ *    4 qa_1.Ixx               = 0.0 kg m^2
+ *    5 qa_1.Ixy               = 0.0 kg m^2
+ *    6 qa_1.Ixz               = 0.0 kg m^2
+ *    7 qa_1.Iyy               = 0.0 kg m^2
+ *    8 qa_1.Iyz               = 0.0 kg m^2
+ *    9 qa_1.Izz               = 0.0 kg m^2
+ *   10 qe_1.m                 = 1.0 kg
+ *   11 qe_1.mx                = 0.0 kg m
+ *   12 qe_1.my                = 0.0 kg m
+ *   13 qe_1.mz                = 0.0 kg m
+ *   14 qe_1.Ixx               = 0.0 kg m^2
+ *   15 qe_1.Ixy               = 0.0 kg m^2
+ *   16 qe_1.Ixz               = 0.0 kg m^2
+ *   17 qe_1.Iyy               = 0.0 kg m^2
+ *   18 qe_1.Iyz               = 0.0 kg m^2
+ *   19 qe_1.Izz               = 0.0 kg m^2
+ *   20 qp_1_2.m               = 0.3 kg
+ *   21 qp_1_2.mx              = 0.075 kg m
+ *   22 qp_1_2.my              = 0.0 kg m
+ *   23 qp_1_2.mz              = 0.0 kg m
+ *   24 qp_1_2.Ixx             = 0.0 kg m^2
+ *   25 qp_1_2.Ixy             = 0.0 kg m^2
+ *   26 qp_1_2.Ixz             = 0.0 kg m^2
+ *   27 qp_1_2.Iyy             = 0.024999999999999998 kg m^2
+ *   28 qp_1_2.Iyz             = 0.0 kg m^2
+ *   29 qp_1_2.Izz             = 0.024999999999999998 kg m^2
+ *   30 qa_2.m                 = 2.0 kg
+ *   31 qa_2.mx                = 0.0 kg m
+ *   32 qa_2.my                = 0.0 kg m
+ *   33 qa_2.mz                = 0.0 kg m
+ *   34 qa_2.Ixx               = 0.0 kg m^2
+ *   35 qa_2.Ixy               = 0.0 kg m^2
+ *   36 qa_2.Ixz               = 0.0 kg m^2
+ *   37 qa_2.Iyy               = 0.0 kg m^2
+ *   38 qa_2.Iyz               = 0.0 kg m^2
+ *   39 qa_2.Izz               = 0.0 kg m^2
+ *   40 qe_2.m                 = 1.0 kg
+ *   41 qe_2.mx                = 0.0 kg m
+ *   42 qe_2.my                = 0.0 kg m
+ *   43 qe_2.mz                = 0.0 kg m
+ *   44 qe_2.Ixx               = 0.0 kg m^2
+ *   45 qe_2.Ixy               = 0.0 kg m^2
+ *   46 qe_2.Ixz               = 0.0 kg m^2
+ *   47 qe_2.Iyy               = 0.0 kg m^2
+ *   48 qe_2.Iyz               = 0.0 kg m^2
+ *   49 qe_2.Izz               = 0.0 kg m^2
+ *   50 qp_2_2.m               = 0.3 kg
+ *   51 qp_2_2.mx              = 0.075 kg m
+ *   52 qp_2_2.my              = 0.0 kg m
+ *   53 qp_2_2.mz              = 0.0 kg m
+ *   54 qp_2_2.Ixx             = 0.0 kg m^2
+ *   55 qp_2_2.Ixy             = 0.0 kg m^2
+ *   56 qp_2_2.Ixz             = 0.0 kg m^2
+ *   57 qp_2_2.Iyy             = 0.024999999999999998 kg m^2
+ *   58 qp_2_2.Iyz             = 0.0 kg m^2
+ *   59 qp_2_2.Izz             = 0.024999999999999998 kg m^2
+ *   60 qa_3.m                 = 2.0 kg
+ *   61 qa_3.mx                = 0.0 kg m
+ *   62 qa_3.my                = 0.0 kg m
+ *   63 qa_3.mz                = 0.0 kg m
+ *   64 qa_3.Ixx               = 0.0 kg m^2
+ *   65 qa_3.Ixy               = 0.0 kg m^2
+ *   66 qa_3.Ixz               = 0.0 kg m^2
+ *   67 qa_3.Iyy               = 0.0 kg m^2
+ *   68 qa_3.Iyz               = 0.0 kg m^2
+ *   69 qa_3.Izz               = 0.0 kg m^2
+ *   70 qe_3.m                 = 1.0 kg
+ *   71 qe_3.mx                = 0.0 kg m
+ *   72 qe_3.my                = 0.0 kg m
+ *   73 qe_3.mz                = 0.0 kg m
+ *   74 qe_3.Ixx               = 0.0 kg m^2
+ *   75 qe_3.Ixy               = 0.0 kg m^2
+ *   76 qe_3.Ixz               = 0.0 kg m^2
+ *   77 qe_3.Iyy               = 0.0 kg m^2
+ *   78 qe_3.Iyz               = 0.0 kg m^2
+ *   79 qe_3.Izz               = 0.0 kg m^2
+ *   80 qp_3_2.m               = 0.3 kg
+ *   81 qp_3_2.mx              = 0.075 kg m
+ *   82 qp_3_2.my              = 0.0 kg m
+ *   83 qp_3_2.mz              = 0.0 kg m
+ *   84 qp_3_2.Ixx             = 0.0 kg m^2
+ *   85 qp_3_2.Ixy             = 0.0 kg m^2
+ *   86 qp_3_2.Ixz             = 0.0 kg m^2
+ *   87 qp_3_2.Iyy             = 0.024999999999999998 kg m^2
+ *   88 qp_3_2.Iyz             = 0.0 kg m^2
+ *   89 qp_3_2.Izz             = 0.024999999999999998 kg m^2
+ *   90 platform.m             = 0.5 kg
+ *   91 platform.mx            = 0.0 kg m
+ *   92 platform.my            = 0.0 kg m
+ *   93 platform.mz            = 0.0 kg m
+ *   94 platform.Ixx           = 0.0008 kg m^2
+ *   95 platform.Ixy           = 0.0 kg m^2
+ *   96 platform.Ixz           = 0.0 kg m^2
+ *   97 platform.Iyy           = 0.0008 kg m^2
+ *   98 platform.Iyz           = 0.0 kg m^2
+ *   99 platform.Izz           = 0.0016 kg m^2
+ *   100 K[qe_1,qe_1]           = 2000000.0 N/m
+ *   101 D[qe_1,qe_1]           = 50.0 N s/m
+ *   102 K[qe_2,qe_2]           = 2000000.0 N/m
+ *   103 D[qe_2,qe_2]           = 50.0 N s/m
+ *   104 K[qe_3,qe_3]           = 2000000.0 N/m
+ *   105 D[qe_3,qe_3]           = 50.0 N s/m
+ *
  * Memory: every function takes `work`, an array of doubles owned by the caller, TRIGLIDE_ELASTIC_WORK_SIZE
  * long (TRIGLIDE_ELASTIC_SIMULATE_WORK_SIZE for triglide_elastic_simulate). Nothing is allocated and there is no global state, so
  * calls are reentrant and thread safe as long as concurrent calls use different work arrays. Inputs
@@ -48,14 +158,15 @@
 extern "C" {
 #endif
 
-#define TRIGLIDE_ELASTIC_API_VERSION 1
+#define TRIGLIDE_ELASTIC_API_VERSION 2
 #define TRIGLIDE_ELASTIC_NQ 15
 #define TRIGLIDE_ELASTIC_NI 6
 #define TRIGLIDE_ELASTIC_NU 3
 #define TRIGLIDE_ELASTIC_NF 3
 #define TRIGLIDE_ELASTIC_NE 3
 #define TRIGLIDE_ELASTIC_NCUT 9
-#define TRIGLIDE_ELASTIC_WORK_SIZE 478
+#define TRIGLIDE_ELASTIC_NPI 106
+#define TRIGLIDE_ELASTIC_WORK_SIZE 949
 
 /* Largest accepted condition estimate of a matrix a function inverts (estimates: ||A||_F ||A^-1||_F
  * for the small geometric blocks, max(D)/min(D) of the LDL^T pivots for mass matrices). A solve's
@@ -92,6 +203,7 @@ typedef struct {
   int api_version;           /* TRIGLIDE_ELASTIC_API_VERSION */
   size_t nq, ni, nu, nf, ne; /* TRIGLIDE_ELASTIC_NQ, TRIGLIDE_ELASTIC_NI, TRIGLIDE_ELASTIC_NU, TRIGLIDE_ELASTIC_NF, TRIGLIDE_ELASTIC_NE */
   size_t ncut;               /* TRIGLIDE_ELASTIC_NCUT */
+  size_t npi;                /* TRIGLIDE_ELASTIC_NPI */
   size_t work_size;          /* TRIGLIDE_ELASTIC_WORK_SIZE */
   size_t simulate_work_size; /* TRIGLIDE_ELASTIC_SIMULATE_WORK_SIZE, 0 when the simulator is not generated */
 } triglide_elastic_dims;
@@ -156,6 +268,17 @@ int triglide_elastic_forward_scdd_stab_batch(size_t n, const double *q, const do
  * Returns TRIGLIDE_ELASTIC_OK, or TRIGLIDE_ELASTIC_ERR_NULL, TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT, TRIGLIDE_ELASTIC_ERR_SINGULAR, TRIGLIDE_ELASTIC_ERR_CLOSURE, TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT. */
 int triglide_elastic_inverse(const double *q, const double *dq, const double *ddq, const double *f_ext, double *tau, double *residual, double *work);
 int triglide_elastic_inverse_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *tau, double *residual, double *work, size_t *failed);
+
+/* the closed mechanism's inverse dynamics, linear in the standard parameters.
+ *   q         [TRIGLIDE_ELASTIC_NQ] in   tree coordinates
+ *   dq        [TRIGLIDE_ELASTIC_NQ] in   tree coordinate rates
+ *   ddq       [TRIGLIDE_ELASTIC_NQ] in   tree accelerations
+ *   f_ext     [TRIGLIDE_ELASTIC_NF] in   external force on the end effector/platform (NULL: none, zeros)
+ *   Y         [(TRIGLIDE_ELASTIC_NU + TRIGLIDE_ELASTIC_NE) * TRIGLIDE_ELASTIC_NPI] out  regressor: the drive torques, then the elastic rows, per standard parameter; row-major
+ *   y0        [TRIGLIDE_ELASTIC_NU + TRIGLIDE_ELASTIC_NE] out  the external load's share of the drive torques and elastic rows
+ * Returns TRIGLIDE_ELASTIC_OK, or TRIGLIDE_ELASTIC_ERR_NULL, TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT, TRIGLIDE_ELASTIC_ERR_SINGULAR, TRIGLIDE_ELASTIC_ERR_CLOSURE, TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT. */
+int triglide_elastic_regressor(const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work);
+int triglide_elastic_regressor_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work, size_t *failed);
 
 /* position and velocity closure.
  *   q_ind     [TRIGLIDE_ELASTIC_NI] in   independent coordinates
@@ -236,9 +359,9 @@ int triglide_elastic_energy_batch(size_t n, const double *q, const double *dq, d
 #ifndef TRIGLIDE_ELASTIC_STEP_RESOLUTION
 #define TRIGLIDE_ELASTIC_STEP_RESOLUTION 0.5
 #endif
-/* Doubles of work triglide_elastic_simulate takes: the functions' TRIGLIDE_ELASTIC_WORK_SIZE = 478, then the simulator's
+/* Doubles of work triglide_elastic_simulate takes: the functions' TRIGLIDE_ELASTIC_WORK_SIZE = 949, then the simulator's
  * own 462 (TRIGLIDE_ELASTIC_SIM_OFF_* in triglide_elastic_simulate.c lay them out). */
-#define TRIGLIDE_ELASTIC_SIMULATE_WORK_SIZE 940
+#define TRIGLIDE_ELASTIC_SIMULATE_WORK_SIZE 1411
 #define TRIGLIDE_ELASTIC_METHOD_LDA 0
 #define TRIGLIDE_ELASTIC_METHOD_SCDD 1
 #define TRIGLIDE_ELASTIC_METHOD_SCDD_LAGGED 2

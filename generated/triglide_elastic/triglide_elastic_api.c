@@ -24,6 +24,7 @@ int triglide_elastic_dimensions(triglide_elastic_dims *out) {
   out->nf = TRIGLIDE_ELASTIC_NF;
   out->ne = TRIGLIDE_ELASTIC_NE;
   out->ncut = TRIGLIDE_ELASTIC_NCUT;
+  out->npi = TRIGLIDE_ELASTIC_NPI;
   out->work_size = TRIGLIDE_ELASTIC_WORK_SIZE;
   out->simulate_work_size = TRIGLIDE_ELASTIC_SIMULATE_WORK_SIZE;
   return TRIGLIDE_ELASTIC_OK;
@@ -466,6 +467,50 @@ int triglide_elastic_inverse_batch(size_t n, const double *q, const double *dq, 
   }
   for (; k < n; ++k) {
     int status = triglide_elastic_inverse(q + k * 15, dq + k * 15, ddq + k * 15, f_ext ? f_ext + k * 3 : NULL, tau + k * 3, residual ? residual + k * 3 : NULL, work);
+    if (status != TRIGLIDE_ELASTIC_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return TRIGLIDE_ELASTIC_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int triglide_elastic_regressor_finish(double *const *res, double *Y, double *y0) {
+  if (!(res[2][0] <= TRIGLIDE_ELASTIC_CLOSURE_TOL * res[2][1])) return TRIGLIDE_ELASTIC_ERR_CLOSURE;
+  if (!triglide_elastic_cond_ok(res[3], 4)) return TRIGLIDE_ELASTIC_ERR_SINGULAR;
+  if (!triglide_elastic_finite_here(res[0], 636)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!triglide_elastic_finite_here(res[1], 6)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  memcpy(Y, res[0], 636 * sizeof(double));
+  memcpy(y0, res[1], 6 * sizeof(double));
+  return TRIGLIDE_ELASTIC_OK;
+}
+
+int triglide_elastic_regressor(const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work) {
+  const double *arg[4];
+  double *res[4];
+  if (!q || !dq || !ddq || !Y || !y0 || !work) return TRIGLIDE_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = ddq;
+  arg[3] = f_ext ? f_ext : triglide_elastic_zero_f_ext;
+  if (!triglide_elastic_finite_here(arg[0], 15) || !triglide_elastic_finite_here(arg[1], 15) || !triglide_elastic_finite_here(arg[2], 15) || !triglide_elastic_finite_here(arg[3], 3)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 301;
+  res[1] = work + 937;
+  res[2] = work + 943;
+  res[3] = work + 945;
+  triglide_elastic_kernel_regressor(arg, res, work);
+  return triglide_elastic_regressor_finish(res, Y, y0);
+}
+
+int triglide_elastic_regressor_batch(size_t n, const double *q, const double *dq, const double *ddq, const double *f_ext, double *Y, double *y0, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !ddq || !Y || !y0 || !work) {
+    if (failed) *failed = 0;
+    return TRIGLIDE_ELASTIC_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = triglide_elastic_regressor(q + k * 15, dq + k * 15, ddq + k * 15, f_ext ? f_ext + k * 3 : NULL, Y + k * 636, y0 + k * 6, work);
     if (status != TRIGLIDE_ELASTIC_OK) {
       if (failed) *failed = k;
       return status;

@@ -355,7 +355,7 @@ static void check_meta(const Model *m) {
            "generated/ may be stale\n", m->name, (unsigned long)m->e.py_work_size, (unsigned long)m->work_len);
   }
   snprintf(detail, sizeof detail, "API_VERSION %d", m->api_version);
-  check_true(m, "API_VERSION", m->api_version == 1, detail);
+  check_true(m, "API_VERSION", m->api_version == 2, detail);
   for (k = 0; k < m->e.n_status; ++k) {
     const char *s = m->status_string(k);
     snprintf(what, sizeof what, "status_string(%d)", k);

@@ -17,6 +17,7 @@ from ..methods.lda import mass_matrix
 from ..methods.scdd import forward as scdd_forward
 from ..symbolic import linalg
 from ..symbolic.closure import Tree, build_tree
+from ..symbolic.regressor import standard_tree, tree_regressor
 
 
 @dataclass(frozen=True)
@@ -63,8 +64,8 @@ class FunctionSpec:
 
 # What a generated function is for: a direct method's forward dynamics, the Baumgarte-stabilised
 # forward function of the tree-state simulator, or one of the other functions of every model.
-ROLES = ("forward", "stabilised", "inverse", "assemble", "closure_error", "mass_matrix", "spring_matrices",
-         "energy", "other")
+ROLES = ("forward", "stabilised", "inverse", "regressor", "assemble", "closure_error", "mass_matrix",
+         "spring_matrices", "energy", "other")
 
 
 @dataclass
@@ -134,6 +135,7 @@ def build_model(mech: MechanismDef, methods: list[str]) -> SymbolicModel:
             "exact SCDD with Baumgarte stabilisation c'' + 2 alpha c' + beta^2 c = 0 of the chain ends' closure",
             {"cond": "cond"}, optional=("f_cut",), role="stabilised", method="scdd", trig=True)
     fns["inverse"] = _inverse(t, p_q, p_dq, p_f)
+    fns["regressor"] = _regressor(mech)
     fns["assemble"] = _assemble(t, nc)
     fns["closure_error"] = _function(
         "closure_error", [(p_q, t.q)],
@@ -187,6 +189,27 @@ def _closure_distance(t: Tree) -> ca.SX:
     return out
 
 
+def _drive_solve(t: Tree, tree_forces: Any) -> tuple[ca.SX, list[ca.SX]]:
+    """The drive torques and elastic rows [tau; r_e] that balance generalized tree forces
+    (columns of ``tree_forces``): solves W' [S_a S_e] [tau; r_e] = W' tree_forces, S_a and S_e
+    selecting the actuated and elastic coordinates; with the conditions of W's solve and this one."""
+    W, _, w_conds = t.projection()
+    sel = t.actuated + t.elastic
+    S = ca.SX.zeros(t.nq, len(sel))
+    for k, i in enumerate(sel):
+        S[i, k] = 1.0
+    E = ca.mtimes(W.T, S)
+    sol, conds = linalg.block_inverse_solve(E, tree_forces(W))
+    return sol, w_conds + conds  # W itself comes from a solve that degenerates at singular poses
+
+
+def _closure_rows(t: Tree, ddq: ca.SX) -> ca.SX:
+    """The acceleration-level closure residual |C ddq + C' dq|_inf and its scale."""
+    acc = ca.mtimes(t.C, ddq) + t.Cdot_dq
+    scale = 1.0 + ca.norm_inf(ca.fabs(t.C) @ ca.fabs(ddq)) + ca.norm_inf(t.Cdot_dq)
+    return ca.vertcat(ca.norm_inf(acc), scale)
+
+
 def _inverse(t: Tree, p_q: Port, p_dq: Port, p_f: Port) -> FunctionSpec:
     """Drive torques (and the elastic rows' residual) that produce given accelerations.
 
@@ -194,27 +217,44 @@ def _inverse(t: Tree, p_q: Port, p_dq: Port, p_f: Port) -> FunctionSpec:
     force the elastic coordinates would need (zero when ddq came from ``forward``).
     """
     ddq = ca.SX.sym("ddq", t.nq)
-    W, _, w_conds = t.projection()
     Mt, ht = t.tree_mass_bias()
-    sel = t.actuated + t.elastic
-    S = ca.SX.zeros(t.nq, len(sel))
-    for k, i in enumerate(sel):
-        S[i, k] = 1.0
-    E = ca.mtimes(W.T, S)
-    rhs = ca.mtimes(W.T, ca.mtimes(Mt, ddq) + ht - ca.mtimes(t.E.T, t.f_ext))
-    sol, conds = linalg.block_inverse_solve(E, rhs)
-    conds = w_conds + conds  # W itself comes from a solve that degenerates at singular poses
-    acc = ca.mtimes(t.C, ddq) + t.Cdot_dq
-    scale = 1.0 + ca.norm_inf(ca.fabs(t.C) @ ca.fabs(ddq)) + ca.norm_inf(t.Cdot_dq)
+    sol, conds = _drive_solve(t, lambda W: ca.mtimes(W.T, ca.mtimes(Mt, ddq) + ht - ca.mtimes(t.E.T, t.f_ext)))
     nu, ne = len(t.actuated), len(t.elastic)
     return _function(
         "inverse", [(p_q, t.q), (p_dq, t.dq), (Port("ddq", t.nq, "tree accelerations"), ddq), (p_f, t.f_ext)],
         [(Port("tau", nu, "drive torques/forces"), sol[:nu]),
          (Port("residual", ne, "generalized force the elastic rows would need"), sol[nu:]),
-         (Port("closure", 2, "acceleration-level closure residual and its scale"),
-          ca.vertcat(ca.norm_inf(acc), scale)),
+         (Port("closure", 2, "acceleration-level closure residual and its scale"), _closure_rows(t, ddq)),
          (Port("cond", len(conds), "condition estimates"), ca.vertcat(*conds))],
         "inverse dynamics of the closed mechanism", {"closure": "closure", "cond": "cond"})
+
+
+def _regressor(mech: MechanismDef) -> FunctionSpec:
+    """The closed mechanism's inverse dynamics as linear in the standard parameters pi
+    (``mechanism.standard``): [tau; r_e] = Y pi + y0, with y0 the external load's share.
+
+    The tree's M_t ddq + h_t is built with a symbol per standard parameter, so it is linear in pi and
+    its Jacobian Y_t is free of pi; then [Y, y0] = Z [Y_t, -P' f_ext] with Z = E^-1 W', E = W' [S_a S_e],
+    the solve of ``inverse`` (method.md section 9), made once for the nq columns of W' and not per
+    parameter. Y is written row-major."""
+    t, pi, _specs = standard_tree(mech)
+    ddq = ca.SX.sym("ddq", t.nq)
+    Yt = tree_regressor(t, pi, ddq)
+    n_pi = int(pi.numel())
+    Z, conds = _drive_solve(t, lambda W: W.T)  # E^-1 W', nq columns: cheaper than one solve per parameter
+    sol = ca.horzcat(ca.mtimes(Z, Yt), -ca.mtimes(Z, ca.mtimes(t.E.T, t.f_ext)))
+    nr = len(t.actuated) + len(t.elastic)
+    return _function(
+        "regressor", [(Port("q", t.nq, "tree coordinates"), t.q), (Port("dq", t.nq, "tree coordinate rates"), t.dq),
+                      (Port("ddq", t.nq, "tree accelerations"), ddq),
+                      (Port("f_ext", mech.n_ext, "external force on the end effector/platform"), t.f_ext)],
+        [(Port("Y", nr * n_pi, "regressor: the drive torques, then the elastic rows, per standard parameter; "
+                               "row-major"), ca.vec(sol[:, :n_pi].T)),
+         (Port("y0", nr, "the external load's share of the drive torques and elastic rows"), sol[:, n_pi]),
+         (Port("closure", 2, "acceleration-level closure residual and its scale"), _closure_rows(t, ddq)),
+         (Port("cond", len(conds), "condition estimates"), ca.vertcat(*conds))],
+        "the closed mechanism's inverse dynamics, linear in the standard parameters",
+        {"closure": "closure", "cond": "cond"})
 
 
 NEWTON_ITERATIONS = 8  # from the home pose; quadratic convergence reaches rounding well before

@@ -21,6 +21,7 @@ import casadi as ca
 import jinja2
 
 from .. import __version__
+from ..mechanism.standard import standard_parameters
 from ..outputs import manifest, manifest_name, write_model
 from ..recipe import Recipe
 from ..resources import shipped
@@ -28,7 +29,7 @@ from . import simulator
 from .emit import statements
 from .model import FunctionSpec, SymbolicModel, build_model
 
-API_VERSION = 1
+API_VERSION = 2  # 2: the standard parameters (NPI, npi in the dims) and the regressor
 STATUSES = [
     ("OK", 0, "ok"),
     ("ERR_NULL", 1, "a required pointer argument is NULL"),
@@ -80,6 +81,7 @@ def _environment(**options: Any) -> jinja2.Environment:
                              trim_blocks=True, lstrip_blocks=True, **options)
     env.filters["c_comment"] = c_comment
     env.filters["comment_wrap"] = comment_wrap
+    env.filters["shortest"] = lambda v: repr(float(v))  # the shortest text that reads back as the same double
     return env
 
 
@@ -264,7 +266,7 @@ def _decls(n: int, letter: str = "w", per_line: int = 12) -> list[str]:
 def _size_macro(P: str, name: str, size: int) -> str:
     return {"q": f"{P}_NQ", "dq": f"{P}_NQ", "ddq": f"{P}_NQ", "tau": f"{P}_NU", "f_ext": f"{P}_NF",
             "f_cut": f"{P}_NCUT", "q_ind": f"{P}_NI", "dq_ind": f"{P}_NI",
-            "residual": f"{P}_NE"}.get(name, str(size))
+            "residual": f"{P}_NE", "Y": f"({P}_NU + {P}_NE) * {P}_NPI", "y0": f"{P}_NU + {P}_NE"}.get(name, str(size))
 
 
 def describe(recipe: Recipe, sm: SymbolicModel) -> dict[str, Any]:
@@ -272,6 +274,9 @@ def describe(recipe: Recipe, sm: SymbolicModel) -> dict[str, Any]:
     mech = sm.mech
     p = recipe.name
     functions = [_function_entry(p, spec) for spec in sm.functions.values()]
+    specs, values = standard_parameters(mech)
+    standard = [{"name": s.name, "unit": s.unit, "doc": s.doc, "value": float(v)}
+                for s, v in zip(specs, values, strict=True)]
     work_size = max(f["work"] for f in functions)  # the largest function's
     return {
         "name": p, "P": p.upper(), "p": p, "version": __version__, "casadi_version": ca.__version__,
@@ -282,6 +287,7 @@ def describe(recipe: Recipe, sm: SymbolicModel) -> dict[str, Any]:
         "workspace": [list(r) for r in mech.workspace], "loads": list(mech.loads),
         "nq": sm.tree.nq, "ni": len(mech.independent), "nu": len(mech.actuated), "nf": mech.n_ext,
         "ne": len(mech.elastic), "ncut": len(mech.chains) * mech.dim, "dim": mech.dim,
+        "npi": len(standard), "standard": standard, "platform": mech.platform.kind,
         "f_ext_doc": _load_doc(mech),
         "notes": [f"{k}: {v}" for k, v in sorted(mech.notes.items())],
         "parameters": [{"name": s.name, "value": recipe.parameters[s.name], "unit": s.unit, "doc": s.doc}

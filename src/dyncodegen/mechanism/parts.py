@@ -34,6 +34,20 @@ class Body:
     inertia: Mat3 = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 
 
+@dataclass(frozen=True)
+class Inertial:
+    """A frame's standard inertial parameters, in which the dynamics is linear: the mass, the first
+    moment ``m c`` (frame axes) and the inertia tensor about the frame's origin (frame axes).
+
+    A joint may carry these instead of, or besides, ``Body`` parts; ``mechanism.standard`` lumps a
+    frame's bodies into one and builds the mechanism whose frames carry symbols."""
+
+    name: str
+    mass: Any
+    first_moment: Vec3 = ZERO3
+    inertia: Mat3 = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+
 def slender_rod(name: str, mass: Any, length: Any) -> Body:
     """A slender rod along local +x from the joint: centre of mass at half length, m l^2 / 12
     about the transverse axes, none about its own axis."""
@@ -59,7 +73,7 @@ class Joint:
     axis: Vec3 = (0.0, 0.0, 1.0)
     origin: Vec3 = ZERO3
     rotation: Mat3 = IDENTITY
-    bodies: tuple[Body, ...] = ()
+    bodies: tuple[Body | Inertial, ...] = ()
     parent: int | None = None
 
 
@@ -125,7 +139,8 @@ class Platform:
     ry = +-90 deg): a rigid body with its own coordinates, modelled as a chain of prismatic and
     revolute joints from the world origin. ``attachments`` are the points (platform frame)
     where chain i's cut point is held; ``com`` and ``inertia`` (about the com, platform axes)
-    describe the body.
+    describe the body; ``standard``, when given, replaces all three by the body's standard
+    parameters about the platform frame's origin (``mechanism.standard``).
     """
 
     kind: PlatformKind
@@ -134,6 +149,7 @@ class Platform:
     com: Vec3 = ZERO3
     inertia: Mat3 = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     attachments: tuple[Vec3, ...] = ()
+    standard: Inertial | None = None
 
     @property
     def coordinates(self) -> tuple[str, ...]:
@@ -148,7 +164,8 @@ class Platform:
         joints = []
         for k, n in enumerate(names):
             last = k == len(names) - 1
-            body = (Body(self.name, self.mass, self.com, self.inertia),) if last else ()
+            part = self.standard if self.standard is not None else Body(self.name, self.mass, self.com, self.inertia)
+            body = (part,) if last else ()
             if n in axes:
                 joints.append(Joint(n, "prismatic", "platform", axis=axes[n], bodies=body))
             else:
@@ -231,8 +248,9 @@ def validate(mech: MechanismDef) -> None:
     need = {"translational": 3, "spatial": 3, "planar": 2}.get(mech.platform.kind)
     if need is not None and mech.dim != need:
         fail("platform", f"a {mech.platform.kind} platform needs dim = {need}, got {mech.dim}")
-    bodies = [(mech.platform.name, Body(mech.platform.name, mech.platform.mass, mech.platform.com,
-                                        mech.platform.inertia))]
+    pf = mech.platform
+    bodies: list[tuple[str, Body | Inertial]] = [
+        (pf.name, pf.standard if pf.standard is not None else Body(pf.name, pf.mass, pf.com, pf.inertia))]
     for ch in mech.chains:
         for k, j in enumerate(ch.joints):
             where = f"{ch.name}.{j.name}"
@@ -249,6 +267,8 @@ def validate(mech: MechanismDef) -> None:
             if n_e and (len(mat) != n_e or any(len(row) != n_e for row in mat)):
                 fail(ch.name, f"{label} must be {n_e}x{n_e} over its elastic coordinates")
     for where, b in bodies:
+        if not all(isinstance(v, (int, float)) for row in b.inertia for v in row):
+            continue  # symbols (runtime parameters): symmetric by construction
         inertia = np.array(b.inertia, dtype=float)
         if np.abs(inertia - inertia.T).max() > 1e-12 * max(1.0, np.abs(inertia).max()):
             fail(where, "inertia tensor is not symmetric")

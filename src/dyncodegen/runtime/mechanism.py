@@ -113,6 +113,7 @@ class Mechanism:
         self.params: dict[str, float] = dict(recipe.parameters)
         self.nq, self.ni, self.nu, self.nf, self.ne = d["nq"], d["ni"], d["nu"], d["nf"], d["ne"]
         self.ncut = d["ncut"]
+        self.npi: int = d["npi"]  # standard parameters (regressor columns)
         self._tls = _Work(self._ffi, d["work_size"])
         self._fn = {f["name"]: self.library.function(f["name"]) for f in d["functions"]}
         self._fn.update({f["name"] + "_batch": self.library.function(f["name"] + "_batch") for f in d["functions"]})
@@ -397,6 +398,28 @@ class Mechanism:
             return tau, (res if res is not None else np.empty(0))
         return tau
 
+    def standard_parameters(self) -> tuple[list[str], np.ndarray]:
+        """The standard parameters' names and the values the recipe gives them: per frame that carries a
+        body, mass, first moment m c and inertia about the frame's origin; a point end effector's mass;
+        the elastic chains' stiffness and damping entries (docs/parameters.md). The order of Y's columns."""
+        return [s["name"] for s in self.description["standard"]], np.array(
+            [s["value"] for s in self.description["standard"]], dtype=float)
+
+    def regressor(self, q: Any, dq: Any, ddq: Any, f_ext: Any = None) -> tuple[np.ndarray, np.ndarray]:
+        """Y (NU + NE rows, NPI columns) and y0 with [tau; r_e] = Y pi + y0 for a closure-consistent
+        motion: the drive torques (``actuated`` order), then the elastic rows (``elastic`` order, zero when
+        ddq came from ``forward``), linear in the standard parameters pi (``standard_parameters``); y0 is
+        the share of the load ``f_ext``."""
+        q, dq, ddq = _vec(q, self.nq, "q"), _vec(dq, self.nq, "dq"), _vec(ddq, self.nq, "ddq")
+        fe = None if f_ext is None else _vec(f_ext, self.nf, "f_ext")
+        nr = self.nu + self.ne
+        Y, y0 = np.empty((nr, self.npi)), np.empty(nr)
+        st = self._fn["regressor"](self._p(q), self._p(dq), self._p(ddq), self._p(fe), self._p(Y), self._p(y0),
+                                   self._tls.ptr)
+        if st:
+            self._raise("regressor", st, {"q": q, "dq": dq, "ddq": ddq, "f_ext": fe})
+        return Y, y0
+
     def closure_error(self, q: Any) -> float:
         """Largest distance between a chain's cut point and the end effector point."""
         q = _vec(q, self.nq, "q")
@@ -436,7 +459,7 @@ class Mechanism:
 
 
 # Description keys that size a buffer, and the library's answer for each (``<name>_dimensions()``).
-SIZED = ("api_version", "nq", "ni", "nu", "nf", "ne", "ncut", "work_size")
+SIZED = ("api_version", "nq", "ni", "nu", "nf", "ne", "ncut", "npi", "work_size")
 
 
 def _description(res: _build.BuildResult, name: str, ffi: Any, lib: Any) -> dict[str, Any]:

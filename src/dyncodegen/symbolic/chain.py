@@ -9,10 +9,11 @@ J' dq. Robot-agnostic: it reads only the parts of ``mechanism.parts``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import casadi as ca
 
-from ..mechanism.parts import Chain
+from ..mechanism.parts import Body, Chain
 
 
 @dataclass
@@ -53,6 +54,15 @@ class ChainModel:
             out[:3, j] = lin
             out[3:, j] = ang
         return out
+
+
+class _Lumped(NamedTuple):
+    """A frame's standard parameters in world axes: mass, first moment R (m c), inertia about the
+    frame's origin R I R'. The dynamics written in these is linear in them (``parts.Inertial``)."""
+
+    m: ca.SX
+    h: ca.SX
+    I: ca.SX
 
 
 def _mat3(m: object) -> ca.SX:
@@ -125,11 +135,13 @@ def _forward_pass(chain: Chain, q: ca.SX, dq: ca.SX) -> tuple[list, ca.SX]:
             al = al + ca.cross(w, z) * dq[k]
             w = w + z * dq[k]
         R = ca.mtimes(R, _rotation(joint.kind, ca.vertcat(*joint.axis), q[k]))
-        bodies = []
+        bodies: list = []
         for body in joint.bodies:
-            r = ca.mtimes(R, ca.vertcat(*body.com))
             Iw = ca.mtimes(ca.mtimes(R, _mat3(body.inertia)), R.T)
-            bodies.append((body.mass, r, Iw))
+            if isinstance(body, Body):
+                bodies.append((body.mass, ca.mtimes(R, ca.vertcat(*body.com)), Iw))
+            else:  # parts.Inertial
+                bodies.append(_Lumped(body.mass, ca.mtimes(R, ca.vertcat(*body.first_moment)), Iw))
         states.append((R, p, w, al, a))
         frames.append((p, z, w, al, a, bodies))
     return frames, states[-1][0]
@@ -143,7 +155,12 @@ def _mass_matrix(chain: Chain, frames: list, g: ca.SX) -> tuple[ca.SX, ca.SX]:
     potential = ca.SX(0)
     for k, (pk, _z, _w, _al, _a, bodies) in enumerate(frames):
         anc = chain.ancestors(k)
-        for m, r, Iw in bodies:
+        for body in bodies:
+            if isinstance(body, _Lumped):
+                M += _lumped_mass(chain, frames, k, body)
+                potential -= ca.dot(g, body.m * pk + body.h)
+                continue
+            m, r, Iw = body
             c = pk + r
             cols = [_column(chain, frames, j, c) for j in anc]
             for ii, i in enumerate(anc):
@@ -156,6 +173,26 @@ def _mass_matrix(chain: Chain, frames: list, g: ca.SX) -> tuple[ca.SX, ca.SX]:
     return M, potential
 
 
+def _lumped_mass(chain: Chain, frames: list, k: int, body: _Lumped) -> ca.SX:
+    """The mass matrix of standard parameters on frame k: with v_i, w_i the velocity of the frame's
+    origin and its angular velocity per unit rate of joint i, the kinetic energy
+    m |v|^2 / 2 + v . (w x h) + w . I w / 2 gives M_ij = m v_i.v_j + v_i.(w_j x h) + v_j.(w_i x h) + w_i.I w_j."""
+    n = chain.n
+    M = ca.SX.zeros(n, n)
+    anc = chain.ancestors(k)
+    cols = [_column(chain, frames, j, frames[k][0]) for j in anc]
+    for ii, i in enumerate(anc):
+        vi, wi = cols[ii]
+        for jj, j in enumerate(anc[: ii + 1]):
+            vj, wj = cols[jj]
+            e = (body.m * ca.dot(vi, vj) + ca.dot(vi, ca.cross(wj, body.h)) + ca.dot(vj, ca.cross(wi, body.h))
+                 + ca.dot(wi, ca.mtimes(body.I, wj)))
+            M[i, j] += e
+            if i != j:
+                M[j, i] += e
+    return M
+
+
 def _backward_pass(chain: Chain, frames: list, g: ca.SX) -> ca.SX:
     """h: the wrench (force f, moment nm about the joint's origin) of each subtree, handed to the
     parent with its moment moved to the parent's origin, projected on the joint's axis."""
@@ -165,7 +202,13 @@ def _backward_pass(chain: Chain, frames: list, g: ca.SX) -> ca.SX:
     nm = [ca.SX.zeros(3, 1) for _ in range(n)]
     for k in reversed(range(n)):
         pk, z, wk, alk, ak, bodies = frames[k]
-        for m, r, Iw in bodies:
+        for body in bodies:
+            if isinstance(body, _Lumped):  # about the origin: linear in m, h, I
+                ag = ak - g
+                f[k] = f[k] + body.m * ag + ca.cross(alk, body.h) + ca.cross(wk, ca.cross(wk, body.h))
+                nm[k] = nm[k] + ca.mtimes(body.I, alk) + ca.cross(wk, ca.mtimes(body.I, wk)) + ca.cross(body.h, ag)
+                continue
+            m, r, Iw = body
             acc = ak + ca.cross(alk, r) + ca.cross(wk, ca.cross(wk, r))
             F = m * (acc - g)
             N = ca.mtimes(Iw, alk) + ca.cross(wk, ca.mtimes(Iw, wk))

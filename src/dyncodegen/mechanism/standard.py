@@ -1,0 +1,149 @@
+"""Standard parameters: the numbers the dynamics is linear in, and their map from the recipe's.
+
+Two levels of parameters (docs/parameters.md):
+
+- **recipe parameters**, named in the TOML (``m1``, ``l1``, ``me``, ``c``, ...), from which a builder
+  makes the parts: bodies on the joints, a platform, the chains' stiffness and damping;
+- **standard parameters** ``pi``, which this module derives from the parts:
+  - per moving frame (every joint that carries a body, chain by chain, then the platform body): the
+    mass ``m``, the first moment ``m c`` (``mx, my, mz``) and the inertia about the frame's origin
+    (``Ixx, Ixy, Ixz, Iyy, Iyz, Izz``), all in the frame after the joint. A frame's bodies (links,
+    rotors, point masses) are lumped into these ten, so a rotor on a drive adds to its frame's ``Izz``
+    about the drive axis;
+  - the mass of a point end effector (it has no frame of its own);
+  - per chain with elastic coordinates, every entry of its stiffness and damping matrices, row by row
+    (``K[a,b]``: the force on coordinate a per unit of coordinate b; ``D[a,b]`` per unit rate). Both
+    triangles, so a damping that is not symmetric is represented too.
+
+The map recipe -> standard is the builder followed by ``lump``; run on CasADi symbols it gives the
+map symbolically (a recipe mass feeds several frames, a length the inertias). ``standard_mechanism``
+makes the same mechanism with a symbol in place of every standard parameter: its dynamics is then
+linear in them by construction (``symbolic.chain`` writes it in these terms), which is what the
+regressor is the Jacobian of.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+import casadi as ca
+
+from .parts import Body, Chain, Inertial, Joint, MechanismDef
+
+INERTIAL = (("m", "kg", "mass"), ("mx", "kg m", "first moment m c, x"), ("my", "kg m", "first moment m c, y"),
+            ("mz", "kg m", "first moment m c, z"), ("Ixx", "kg m^2", "inertia about the origin, xx"),
+            ("Ixy", "kg m^2", "inertia about the origin, xy"), ("Ixz", "kg m^2", "inertia about the origin, xz"),
+            ("Iyy", "kg m^2", "inertia about the origin, yy"), ("Iyz", "kg m^2", "inertia about the origin, yz"),
+            ("Izz", "kg m^2", "inertia about the origin, zz"))
+_TENSOR = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))  # Ixx .. Izz in the 3x3 tensor
+
+
+@dataclass(frozen=True)
+class StandardParameter:
+    """One entry of pi: its name, unit and meaning."""
+
+    name: str
+    unit: str
+    doc: str
+
+
+def lump(bodies: Sequence[Body | Inertial]) -> tuple[Any, list[Any], list[list[Any]]]:
+    """The bodies of one frame as (m, m c, inertia about the origin), in the frame's axes (parallel axes
+    for each ``Body``: I_c + m (|c|^2 1 - c c')). Works on floats and on CasADi symbols."""
+    m: Any = 0.0
+    h: list[Any] = [0.0, 0.0, 0.0]
+    inertia: list[list[Any]] = [[0.0] * 3 for _ in range(3)]
+    for b in bodies:
+        if isinstance(b, Inertial):
+            bm, bh, bi = b.mass, list(b.first_moment), [list(r) for r in b.inertia]
+        else:
+            c = list(b.com)
+            cc = c[0] * c[0] + c[1] * c[1] + c[2] * c[2]
+            bm, bh = b.mass, [b.mass * x for x in c]
+            bi = [[b.inertia[i][j] + b.mass * ((cc if i == j else 0.0) - c[i] * c[j]) for j in range(3)]
+                  for i in range(3)]
+        m = m + bm
+        h = [h[i] + bh[i] for i in range(3)]
+        inertia = [[inertia[i][j] + bi[i][j] for j in range(3)] for i in range(3)]
+    return m, h, inertia
+
+
+def _frames(mech: MechanismDef) -> list[tuple[str, Sequence[Body | Inertial]]]:
+    """(joint name, bodies) of every frame that carries a body: chain by chain, then the platform's."""
+    out = [(j.name, j.bodies) for ch in mech.chains for j in ch.joints if j.bodies]
+    pf = mech.platform
+    if pf.kind != "point":
+        out.append((pf.name, (pf.standard if pf.standard is not None else
+                              Body(pf.name, pf.mass, pf.com, pf.inertia),)))
+    return out
+
+
+def _spring_unit(a: Joint, b: Joint, damping: bool) -> str:
+    kinds = {a.kind, b.kind}
+    unit = "N/m" if kinds == {"prismatic"} else "N m/rad" if kinds == {"revolute"} else "N/rad"
+    return unit.replace("/", " s/", 1) if damping else unit
+
+
+def _spring_entries(ch: Chain) -> list[tuple[int, int]]:
+    n = len(ch.indices("elastic"))
+    return [(i, j) for i in range(n) for j in range(n)]
+
+
+def standard_parameters(mech: MechanismDef) -> tuple[list[StandardParameter], list[Any]]:
+    """The standard parameters of a mechanism, in pi's order, and their values (floats for a numeric
+    mechanism, expressions for a symbolic one)."""
+    specs: list[StandardParameter] = []
+    values: list[Any] = []
+    for frame, bodies in _frames(mech):
+        m, h, inertia = lump(bodies)
+        specs += [StandardParameter(f"{frame}.{f}", unit, f"{doc}, frame of {frame}") for f, unit, doc in INERTIAL]
+        values += [m, *h] + [inertia[i][j] for i, j in _TENSOR]
+    pf = mech.platform
+    if pf.kind == "point":
+        specs.append(StandardParameter(f"{pf.name}.m", "kg", "end-effector point mass"))
+        values.append(pf.mass)
+    for ch in mech.chains:
+        el = [ch.joints[k] for k in ch.indices("elastic")]
+        for label, mat, damp in (("K", ch.stiffness, False), ("D", ch.damping, True)):
+            for i, j in _spring_entries(ch):
+                specs.append(StandardParameter(f"{label}[{el[i].name},{el[j].name}]", _spring_unit(el[i], el[j], damp),
+                                               f"{'damping' if damp else 'stiffness'} entry of {ch.name}"))
+                values.append(mat[i][j])
+    return specs, values
+
+
+def standard_mechanism(mech: MechanismDef) -> tuple[MechanismDef, ca.SX, list[StandardParameter]]:
+    """The mechanism with a symbol for every standard parameter (the vector ``pi``, in
+    ``standard_parameters`` order): each body-carrying frame holds one ``Inertial`` of symbols, a point
+    end effector a symbolic mass, each elastic chain stiffness and damping matrices of symbols."""
+    specs, _ = standard_parameters(mech)
+    pi = ca.SX.sym("pi", len(specs))
+    it = iter(range(len(specs)))
+
+    def inertial(name: str) -> Inertial:
+        k = [next(it) for _ in INERTIAL]
+        tensor = [[ca.SX(0)] * 3 for _ in range(3)]
+        for (i, j), kk in zip(_TENSOR, k[4:], strict=True):
+            tensor[i][j] = tensor[j][i] = pi[kk]
+        return Inertial(name, pi[k[0]], (pi[k[1]], pi[k[2]], pi[k[3]]), tuple(tuple(r) for r in tensor))
+
+    chains = []
+    for ch in mech.chains:
+        joints = tuple(replace(j, bodies=(inertial(j.name),)) if j.bodies else j for j in ch.joints)
+        chains.append(replace(ch, joints=joints))
+    pf = mech.platform
+    pf = replace(pf, standard=inertial(pf.name)) if pf.kind != "point" else replace(pf, mass=pi[next(it)])
+    for c, ch in enumerate(chains):
+        n = len(ch.indices("elastic"))
+        if not n:
+            continue
+        mats = []
+        for _ in ("K", "D"):
+            mat = [[ca.SX(0)] * n for _ in range(n)]
+            for i, j in _spring_entries(ch):
+                mat[i][j] = pi[next(it)]
+            mats.append(tuple(tuple(r) for r in mat))
+        chains[c] = replace(ch, stiffness=mats[0], damping=mats[1])
+    return replace(mech, chains=tuple(chains), platform=pf), pi, specs

@@ -1,0 +1,82 @@
+"""The tree regressor (``symbolic.regressor``) against Pinocchio's ``computeJointTorqueRegressor`` on the
+exported open tree, column by column, for every shipped recipe and for the exporter's synthetic
+mechanisms (unaligned axes, rotated placements, full inertia tensors, coupled springs).
+
+Pinocchio lumps each joint's bodies itself (``appendBodyToJoint``) and orders a joint's ten parameters
+m, m c, then the inertia about the joint's origin as xx, xy, yy, xz, yz, zz; ours are in
+``mechanism.standard`` order (xx, xy, xz, yy, yz, zz). A point end effector's mass is a point mass at
+chain 1's tip, so its column is Pinocchio's block of that joint times the parameters of a unit mass
+there. Spring columns have the closed form: K[a,b] puts q_b on row a (D[a,b]: dq_b). Every
+column of Y_t is compared, and the sum Y_t pi against Pinocchio's rnea plus the springs."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from dyncodegen.mechanism.parts import MechanismDef
+from dyncodegen.recipe import load_recipe, recipe_names
+from dyncodegen.runtime.export import export
+from dyncodegen.symbolic.regressor import standard_tree, tree_regressor
+from peers.test_pinocchio_export import KINDS, build_case
+
+pytestmark = [pytest.mark.pin]
+PIN_ORDER = {"m": 0, "mx": 1, "my": 2, "mz": 3, "Ixx": 4, "Ixy": 5, "Iyy": 6, "Ixz": 7, "Iyz": 8, "Izz": 9}
+
+
+def _expected(mech: MechanismDef, ex, R: np.ndarray, specs, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    """Y_t's columns from Pinocchio's regressor R (rows in our coordinate order) and the closed forms."""
+    model, names = ex.model, mech.coordinates
+    pf = mech.platform
+    out = np.zeros((len(names), len(specs)))
+    for col, spec in enumerate(specs):
+        if spec.name.startswith(("K[", "D[")):
+            a, b = (names.index(n) for n in spec.name[2:-1].split(","))
+            x = q if spec.name[0] == "K" else dq
+            out[a, col] = x[b]
+            continue
+        frame, field = spec.name.rsplit(".", 1)
+        if pf.kind == "point" and frame == pf.name:
+            jid = model.getJointId(mech.chains[0].joints[-1].name)
+            unit = pin.Inertia(1.0, np.array(mech.chains[0].tip, dtype=float), np.zeros((3, 3)))
+            out[:, col] = R[:, 10 * (jid - 1):10 * jid] @ unit.toDynamicParameters()
+            continue
+        joint = pf.as_chain().joints[-1].name if frame == pf.name else frame
+        out[:, col] = R[:, 10 * (model.getJointId(joint) - 1) + PIN_ORDER[field]]
+    return out
+
+
+def _check(mech: MechanismDef, seed: int) -> None:
+    t, pi, specs = standard_tree(mech)
+    ddq_s = ca.SX.sym("ddq", t.nq)
+    f = ca.Function("Yt", [t.q, t.dq, ddq_s], [tree_regressor(t, pi, ddq_s)])
+    ex = export(mech)
+    from dyncodegen.mechanism.standard import standard_parameters
+
+    values = np.array([float(v) for v in standard_parameters(mech)[1]])
+    rng = np.random.default_rng(seed)
+    for _ in range(5):
+        q, dq, ddq = rng.normal(size=(3, t.nq))
+        Y = np.array(f(q, dq, ddq))
+        q_pin, v_pin = ex.to_pin(q, dq)
+        a_pin = ex.to_pin(q, ddq)[1]
+        R = pin.computeJointTorqueRegressor(ex.model, ex.data, q_pin, v_pin, a_pin)[ex.v_index]
+        want = _expected(mech, ex, R, specs, q, dq)
+        scale = max(1.0, np.abs(want).max())
+        assert np.abs(Y - want).max() <= 1e-12 * scale, f"{mech.name}: worst column " \
+            f"{specs[int(np.abs(Y - want).max(axis=0).argmax())].name}"
+        # the whole: Y_t pi is Pinocchio's inverse dynamics of the open tree plus the springs
+        tau = ex.from_pin_v(pin.rnea(ex.model, ex.data, q_pin, v_pin, a_pin) - ex.passive_forces(q, dq))
+        assert np.abs(Y @ values - tau).max() <= 1e-11 * max(1.0, np.abs(tau).max())
+
+
+@pytest.mark.parametrize("name", recipe_names())
+def test_tree_regressor_of_every_recipe(name: str) -> None:
+    _check(load_recipe(name).mechanism_parts(), seed=41)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_tree_regressor_of_synthetic_mechanisms(kind: str) -> None:
+    _check(build_case(kind, damped=True).ex.mech, seed=42)
