@@ -27,10 +27,12 @@
  *   Jm   = 0.01 kg m^2  (rotor inertia on each drive)
  *   mj   = 0.0 kg  (elbow point mass)
  *   g    = 9.81 m/s^2  (gravity, along -y)
+ *   fv   = 0.0 N m s/rad  (viscous friction on each drive (N s/m on a linear drive))
+ *   fc   = 0.0 N m  (Coulomb friction on each drive (N on a linear drive))
  *
  * Standard parameters, the columns of fivebar_regressor's Y, with the values the parameters above give
- * (FIVEBAR_NPI = 41; docs/parameters.md): per frame that carries a body, the mass, the first moment
- * m c and the inertia about the frame's origin, in the frame after the joint, the end-effector point mass.
+ * (FIVEBAR_NPI = 47; docs/parameters.md): per frame that carries a body, the mass, the first moment
+ * m c and the inertia about the frame's origin, in the frame after the joint, then a drive's rotor inertia Ia, the end-effector point mass.
  *    0 qa_1.m                 = 1.5 kg
  *    1 qa_1.mx                = 0.22499999999999998 kg m
  *    2 qa_1.my                = 0.0 kg m
@@ -40,38 +42,44 @@
  *    6 qa_1.Ixz               = 0.0 kg m^2
  *    7 qa_1.Iyy               = 0.045000000000000005 kg m^2
  *    8 qa_1.Iyz               = 0.0 kg m^2
- *    9 qa_1.Izz               = 0.05500000000000001 kg m^2
- *   10 qp_1.m                 = 1.0 kg
- *   11 qp_1.mx                = 0.2 kg m
- *   12 qp_1.my                = 0.0 kg m
- *   13 qp_1.mz                = 0.0 kg m
- *   14 qp_1.Ixx               = 0.0 kg m^2
- *   15 qp_1.Ixy               = 0.0 kg m^2
- *   16 qp_1.Ixz               = 0.0 kg m^2
- *   17 qp_1.Iyy               = 0.053333333333333344 kg m^2
- *   18 qp_1.Iyz               = 0.0 kg m^2
- *   19 qp_1.Izz               = 0.053333333333333344 kg m^2
- *   20 qa_2.m                 = 1.5 kg
- *   21 qa_2.mx                = 0.22499999999999998 kg m
- *   22 qa_2.my                = 0.0 kg m
- *   23 qa_2.mz                = 0.0 kg m
- *   24 qa_2.Ixx               = 0.0 kg m^2
- *   25 qa_2.Ixy               = 0.0 kg m^2
- *   26 qa_2.Ixz               = 0.0 kg m^2
- *   27 qa_2.Iyy               = 0.045000000000000005 kg m^2
- *   28 qa_2.Iyz               = 0.0 kg m^2
- *   29 qa_2.Izz               = 0.05500000000000001 kg m^2
- *   30 qp_2.m                 = 1.0 kg
- *   31 qp_2.mx                = 0.2 kg m
- *   32 qp_2.my                = 0.0 kg m
- *   33 qp_2.mz                = 0.0 kg m
- *   34 qp_2.Ixx               = 0.0 kg m^2
- *   35 qp_2.Ixy               = 0.0 kg m^2
- *   36 qp_2.Ixz               = 0.0 kg m^2
- *   37 qp_2.Iyy               = 0.053333333333333344 kg m^2
- *   38 qp_2.Iyz               = 0.0 kg m^2
- *   39 qp_2.Izz               = 0.053333333333333344 kg m^2
- *   40 platform.m             = 0.5 kg
+ *    9 qa_1.Izz               = 0.045000000000000005 kg m^2
+ *   10 qa_1.Ia                = 0.01 kg m^2
+ *   11 qp_1.m                 = 1.0 kg
+ *   12 qp_1.mx                = 0.2 kg m
+ *   13 qp_1.my                = 0.0 kg m
+ *   14 qp_1.mz                = 0.0 kg m
+ *   15 qp_1.Ixx               = 0.0 kg m^2
+ *   16 qp_1.Ixy               = 0.0 kg m^2
+ *   17 qp_1.Ixz               = 0.0 kg m^2
+ *   18 qp_1.Iyy               = 0.053333333333333344 kg m^2
+ *   19 qp_1.Iyz               = 0.0 kg m^2
+ *   20 qp_1.Izz               = 0.053333333333333344 kg m^2
+ *   21 qa_2.m                 = 1.5 kg
+ *   22 qa_2.mx                = 0.22499999999999998 kg m
+ *   23 qa_2.my                = 0.0 kg m
+ *   24 qa_2.mz                = 0.0 kg m
+ *   25 qa_2.Ixx               = 0.0 kg m^2
+ *   26 qa_2.Ixy               = 0.0 kg m^2
+ *   27 qa_2.Ixz               = 0.0 kg m^2
+ *   28 qa_2.Iyy               = 0.045000000000000005 kg m^2
+ *   29 qa_2.Iyz               = 0.0 kg m^2
+ *   30 qa_2.Izz               = 0.045000000000000005 kg m^2
+ *   31 qa_2.Ia                = 0.01 kg m^2
+ *   32 qp_2.m                 = 1.0 kg
+ *   33 qp_2.mx                = 0.2 kg m
+ *   34 qp_2.my                = 0.0 kg m
+ *   35 qp_2.mz                = 0.0 kg m
+ *   36 qp_2.Ixx               = 0.0 kg m^2
+ *   37 qp_2.Ixy               = 0.0 kg m^2
+ *   38 qp_2.Ixz               = 0.0 kg m^2
+ *   39 qp_2.Iyy               = 0.053333333333333344 kg m^2
+ *   40 qp_2.Iyz               = 0.0 kg m^2
+ *   41 qp_2.Izz               = 0.053333333333333344 kg m^2
+ *   42 platform.m             = 0.5 kg
+ *   43 qa_1.fv                = 0.0 N m s/rad
+ *   44 qa_1.fc                = 0.0 N m
+ *   45 qa_2.fv                = 0.0 N m s/rad
+ *   46 qa_2.fc                = 0.0 N m
  *
  * Memory: every function takes `work`, an array of doubles owned by the caller, FIVEBAR_WORK_SIZE
  * long (FIVEBAR_SIMULATE_WORK_SIZE for fivebar_simulate). Nothing is allocated and there is no global state, so
@@ -97,8 +105,9 @@ extern "C" {
 #define FIVEBAR_NF 2
 #define FIVEBAR_NE 0
 #define FIVEBAR_NCUT 4
-#define FIVEBAR_NPI 41
-#define FIVEBAR_WORK_SIZE 144
+#define FIVEBAR_NPI 47
+#define FIVEBAR_NP 0
+#define FIVEBAR_WORK_SIZE 150
 
 /* Largest accepted condition estimate of a matrix a function inverts (estimates: ||A||_F ||A^-1||_F
  * for the small geometric blocks, max(D)/min(D) of the LDL^T pivots for mass matrices). A solve's
@@ -126,6 +135,7 @@ extern "C" {
 #define FIVEBAR_ERR_ARGUMENT 7 /* an argument is out of range (a step that is not positive, a count of zero) */
 #define FIVEBAR_ERR_DIVERGED 8 /* the run diverged: the state became NaN or infinite, or a step no longer resolved the motion */
 #define FIVEBAR_ERR_NO_CONVERGENCE 9 /* the lagged loop did not converge within its iteration limit */
+#define FIVEBAR_ERR_PARAMETER 10 /* a runtime parameter is not physical (a negative mass or length, an inertia that is not physically consistent) */
 
 /* Number of doubles the caller provides as `work` to any function below but fivebar_simulate. */
 size_t fivebar_work_size(void);
@@ -136,6 +146,7 @@ typedef struct {
   size_t nq, ni, nu, nf, ne; /* FIVEBAR_NQ, FIVEBAR_NI, FIVEBAR_NU, FIVEBAR_NF, FIVEBAR_NE */
   size_t ncut;               /* FIVEBAR_NCUT */
   size_t npi;                /* FIVEBAR_NPI */
+  size_t np;                 /* FIVEBAR_NP, 0 without runtime parameters */
   size_t work_size;          /* FIVEBAR_WORK_SIZE */
   size_t simulate_work_size; /* FIVEBAR_SIMULATE_WORK_SIZE, 0 when the simulator is not generated */
 } fivebar_dims;
@@ -143,6 +154,7 @@ typedef struct {
 int fivebar_dimensions(fivebar_dims *out);
 /* A static, human-readable text for a status code. */
 const char *fivebar_status_string(int status);
+
 
 /* Lagrange-D'Alembert: projection onto the independent coordinates, one solve of size n_c.
  *   q         [FIVEBAR_NQ] in   tree coordinates
@@ -290,9 +302,9 @@ int fivebar_energy_batch(size_t n, const double *q, const double *dq, double *en
 #ifndef FIVEBAR_STEP_RESOLUTION
 #define FIVEBAR_STEP_RESOLUTION 0.5
 #endif
-/* Doubles of work fivebar_simulate takes: the functions' FIVEBAR_WORK_SIZE = 144, then the simulator's
+/* Doubles of work fivebar_simulate takes: the functions' FIVEBAR_WORK_SIZE = 150, then the simulator's
  * own 112 (FIVEBAR_SIM_OFF_* in fivebar_simulate.c lay them out). */
-#define FIVEBAR_SIMULATE_WORK_SIZE 256
+#define FIVEBAR_SIMULATE_WORK_SIZE 262
 #define FIVEBAR_METHOD_LDA 0
 #define FIVEBAR_METHOD_SCDD 1
 #define FIVEBAR_METHOD_SCDD_LAGGED 2

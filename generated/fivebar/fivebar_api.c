@@ -25,6 +25,7 @@ int fivebar_dimensions(fivebar_dims *out) {
   out->ne = FIVEBAR_NE;
   out->ncut = FIVEBAR_NCUT;
   out->npi = FIVEBAR_NPI;
+  out->np = FIVEBAR_NP;
   out->work_size = FIVEBAR_WORK_SIZE;
   out->simulate_work_size = FIVEBAR_SIMULATE_WORK_SIZE;
   return FIVEBAR_OK;
@@ -42,6 +43,7 @@ const char *fivebar_status_string(int status) {
     case FIVEBAR_ERR_ARGUMENT: return "an argument is out of range (a step that is not positive, a count of zero)";
     case FIVEBAR_ERR_DIVERGED: return "the run diverged: the state became NaN or infinite, or a step no longer resolved the motion";
     case FIVEBAR_ERR_NO_CONVERGENCE: return "the lagged loop did not converge within its iteration limit";
+    case FIVEBAR_ERR_PARAMETER: return "a runtime parameter is not physical (a negative mass or length, an inertia that is not physically consistent)";
     default: return "unknown status";
   }
 }
@@ -477,9 +479,9 @@ int fivebar_inverse_batch(size_t n, const double *q, const double *dq, const dou
 static int fivebar_regressor_finish(double *const *res, double *Y, double *y0) {
   if (!(res[2][0] <= FIVEBAR_CLOSURE_TOL * res[2][1])) return FIVEBAR_ERR_CLOSURE;
   if (!fivebar_cond_ok(res[3], 3)) return FIVEBAR_ERR_SINGULAR;
-  if (!fivebar_finite_here(res[0], 82)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_finite_here(res[0], 94)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
   if (!fivebar_finite_here(res[1], 2)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
-  memcpy(Y, res[0], 82 * sizeof(double));
+  memcpy(Y, res[0], 94 * sizeof(double));
   memcpy(y0, res[1], 2 * sizeof(double));
   return FIVEBAR_OK;
 }
@@ -493,10 +495,10 @@ int fivebar_regressor(const double *q, const double *dq, const double *ddq, cons
   arg[2] = ddq;
   arg[3] = f_ext ? f_ext : fivebar_zero_f_ext;
   if (!fivebar_finite_here(arg[0], 4) || !fivebar_finite_here(arg[1], 4) || !fivebar_finite_here(arg[2], 4) || !fivebar_finite_here(arg[3], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
-  res[0] = work + 48;
-  res[1] = work + 130;
-  res[2] = work + 132;
-  res[3] = work + 134;
+  res[0] = work + 49;
+  res[1] = work + 143;
+  res[2] = work + 145;
+  res[3] = work + 147;
   fivebar_kernel_regressor(arg, res, work);
   return fivebar_regressor_finish(res, Y, y0);
 }
@@ -508,7 +510,7 @@ int fivebar_regressor_batch(size_t n, const double *q, const double *dq, const d
     return FIVEBAR_ERR_NULL;
   }
   for (; k < n; ++k) {
-    int status = fivebar_regressor(q + k * 4, dq + k * 4, ddq + k * 4, f_ext ? f_ext + k * 2 : NULL, Y + k * 82, y0 + k * 2, work);
+    int status = fivebar_regressor(q + k * 4, dq + k * 4, ddq + k * 4, f_ext ? f_ext + k * 2 : NULL, Y + k * 94, y0 + k * 2, work);
     if (status != FIVEBAR_OK) {
       if (failed) *failed = k;
       return status;

@@ -18,31 +18,31 @@
 /* The simulator's pieces of work after the functions' own FIVEBAR_WORK_SIZE doubles: each one's offset
  * into work, [its size] and what it holds (from dyncodegen.codegen.simulator.work_layout). A piece
  * the size of the state has room for the larger one, the tree's [q, dq]. */
-#define FIVEBAR_SIM_OFF_Y         144 /* [8] the state: [q_ind, dq_ind] or the tree's [q, dq] */
-#define FIVEBAR_SIM_OFF_K1        152 /* [8] RK4's stage rates (k1: the IMEX step's too) */
-#define FIVEBAR_SIM_OFF_K2        160 /* [8] */
-#define FIVEBAR_SIM_OFF_K3        168 /* [8] */
-#define FIVEBAR_SIM_OFF_K4        176 /* [8] */
-#define FIVEBAR_SIM_OFF_YT        184 /* [8] a stage's state; the projection's q_ind, dq_ind */
-#define FIVEBAR_SIM_OFF_Q         192 /* [4] tree state and accelerations, last evaluation */
-#define FIVEBAR_SIM_OFF_DQ        196 /* [4] */
-#define FIVEBAR_SIM_OFF_DDQ       200 /* [4] */
-#define FIVEBAR_SIM_OFF_LAG       204 /* [2] scdd_lagged: the lagged independent accelerations */
-#define FIVEBAR_SIM_OFF_LAG_X     206 /* [2] scdd_lagged: a pass's input */
-#define FIVEBAR_SIM_OFF_LAG_BASE  208 /* [2] scdd_lagged: the last pass's output g(x) */
-#define FIVEBAR_SIM_OFF_LAG_A     210 /* [4] scdd_lagged, Newton: the matrix I - A */
-#define FIVEBAR_SIM_OFF_LAG_RHS   214 /* [2] scdd_lagged, Newton: g(lag + e_j); rhs, then x */
-#define FIVEBAR_SIM_OFF_K         216 /* [4] IMEX: stiffness on the independent coordinates */
-#define FIVEBAR_SIM_OFF_D         220 /* [4] IMEX: damping on them */
-#define FIVEBAR_SIM_OFF_MC        224 /* [4] IMEX: mass matrix, then the step's matrix */
-#define FIVEBAR_SIM_OFF_RHS       228 /* [2] IMEX: right-hand side, then the change of dq_ind */
-#define FIVEBAR_SIM_OFF_LAG_KEEP  230 /* [2] the lagged input, kept over the last record */
-#define FIVEBAR_SIM_OFF_MARK      232 /* [1] the SIM_MARK value: there is a state to resume from */
-#define FIVEBAR_SIM_OFF_OPTIONS   233 /* [10] the options that state belongs to */
-#define FIVEBAR_SIM_OFF_SN0       243 /* [4] sin of q at the step's start (the stages' base) */
-#define FIVEBAR_SIM_OFF_CS0       247 /* [4] cos of q there */
-#define FIVEBAR_SIM_OFF_Y0        251 /* [4] the q they belong to */
-#define FIVEBAR_SIM_OFF_TRIG_N    255 /* [1] steps the run has taken (libm every TRIG_SYNC-th) */
+#define FIVEBAR_SIM_OFF_Y         150 /* [8] the state: [q_ind, dq_ind] or the tree's [q, dq] */
+#define FIVEBAR_SIM_OFF_K1        158 /* [8] RK4's stage rates (k1: the IMEX step's too) */
+#define FIVEBAR_SIM_OFF_K2        166 /* [8] */
+#define FIVEBAR_SIM_OFF_K3        174 /* [8] */
+#define FIVEBAR_SIM_OFF_K4        182 /* [8] */
+#define FIVEBAR_SIM_OFF_YT        190 /* [8] a stage's state; the projection's q_ind, dq_ind */
+#define FIVEBAR_SIM_OFF_Q         198 /* [4] tree state and accelerations, last evaluation */
+#define FIVEBAR_SIM_OFF_DQ        202 /* [4] */
+#define FIVEBAR_SIM_OFF_DDQ       206 /* [4] */
+#define FIVEBAR_SIM_OFF_LAG       210 /* [2] scdd_lagged: the lagged independent accelerations */
+#define FIVEBAR_SIM_OFF_LAG_X     212 /* [2] scdd_lagged: a pass's input */
+#define FIVEBAR_SIM_OFF_LAG_BASE  214 /* [2] scdd_lagged: the last pass's output g(x) */
+#define FIVEBAR_SIM_OFF_LAG_A     216 /* [4] scdd_lagged, Newton: the matrix I - A */
+#define FIVEBAR_SIM_OFF_LAG_RHS   220 /* [2] scdd_lagged, Newton: g(lag + e_j); rhs, then x */
+#define FIVEBAR_SIM_OFF_K         222 /* [4] IMEX: stiffness on the independent coordinates */
+#define FIVEBAR_SIM_OFF_D         226 /* [4] IMEX: damping on them */
+#define FIVEBAR_SIM_OFF_MC        230 /* [4] IMEX: mass matrix, then the step's matrix */
+#define FIVEBAR_SIM_OFF_RHS       234 /* [2] IMEX: right-hand side, then the change of dq_ind */
+#define FIVEBAR_SIM_OFF_LAG_KEEP  236 /* [2] the lagged input, kept over the last record */
+#define FIVEBAR_SIM_OFF_MARK      238 /* [1] the SIM_MARK value: there is a state to resume from */
+#define FIVEBAR_SIM_OFF_OPTIONS   239 /* [10] the options that state belongs to */
+#define FIVEBAR_SIM_OFF_SN0       249 /* [4] sin of q at the step's start (the stages' base) */
+#define FIVEBAR_SIM_OFF_CS0       253 /* [4] cos of q there */
+#define FIVEBAR_SIM_OFF_Y0        257 /* [4] the q they belong to */
+#define FIVEBAR_SIM_OFF_TRIG_N    261 /* [1] steps the run has taken (libm every TRIG_SYNC-th) */
 /* The pieces fill work from FIVEBAR_WORK_SIZE to FIVEBAR_SIMULATE_WORK_SIZE (else this array's size is -1). */
 typedef char fivebar_sim_work_filled[FIVEBAR_SIM_OFF_Y == FIVEBAR_WORK_SIZE &&
     FIVEBAR_SIM_OFF_TRIG_N + 1 == FIVEBAR_SIMULATE_WORK_SIZE ? 1 : -1];

@@ -30,10 +30,12 @@
  *   c    = 5464000.0 N/m  (lateral stiffness of each upper arm at the elbow)
  *   d    = 50.0 N s/m  (lateral damping of each upper arm at the elbow)
  *   n_ek = 1.0 -  (number of elastic coordinates per arm (cantilever points))
+ *   fv   = 0.0 N m s/rad  (viscous friction on each drive (N s/m on a linear drive))
+ *   fc   = 0.0 N m  (Coulomb friction on each drive (N on a linear drive))
  *
  * Standard parameters, the columns of fivebar_elastic_regressor's Y, with the values the parameters above give
- * (FIVEBAR_ELASTIC_NPI = 65; docs/parameters.md): per frame that carries a body, the mass, the first moment
- * m c and the inertia about the frame's origin, in the frame after the joint, the end-effector point mass, then each elastic chain's stiffness and damping entries.
+ * (FIVEBAR_ELASTIC_NPI = 71; docs/parameters.md): per frame that carries a body, the mass, the first moment
+ * m c and the inertia about the frame's origin, in the frame after the joint, then a drive's rotor inertia Ia, the end-effector point mass, then each elastic chain's stiffness and damping entries.
  *    0 qa_1.m                 = 1.5 kg
  *    1 qa_1.mx                = 0.22499999999999998 kg m
  *    2 qa_1.my                = 0.0 kg m
@@ -43,62 +45,68 @@
  *    6 qa_1.Ixz               = 0.0 kg m^2
  *    7 qa_1.Iyy               = 0.045000000000000005 kg m^2
  *    8 qa_1.Iyz               = 0.0 kg m^2
- *    9 qa_1.Izz               = 0.05500000000000001 kg m^2
- *   10 qe_1.m                 = 0.2 kg
- *   11 qe_1.mx                = 0.0 kg m
- *   12 qe_1.my                = 0.0 kg m
- *   13 qe_1.mz                = 0.0 kg m
- *   14 qe_1.Ixx               = 0.0 kg m^2
- *   15 qe_1.Ixy               = 0.0 kg m^2
- *   16 qe_1.Ixz               = 0.0 kg m^2
- *   17 qe_1.Iyy               = 0.0 kg m^2
- *   18 qe_1.Iyz               = 0.0 kg m^2
- *   19 qe_1.Izz               = 0.0 kg m^2
- *   20 qp_1.m                 = 1.0 kg
- *   21 qp_1.mx                = 0.2 kg m
- *   22 qp_1.my                = 0.0 kg m
- *   23 qp_1.mz                = 0.0 kg m
- *   24 qp_1.Ixx               = 0.0 kg m^2
- *   25 qp_1.Ixy               = 0.0 kg m^2
- *   26 qp_1.Ixz               = 0.0 kg m^2
- *   27 qp_1.Iyy               = 0.053333333333333344 kg m^2
- *   28 qp_1.Iyz               = 0.0 kg m^2
- *   29 qp_1.Izz               = 0.053333333333333344 kg m^2
- *   30 qa_2.m                 = 1.5 kg
- *   31 qa_2.mx                = 0.22499999999999998 kg m
- *   32 qa_2.my                = 0.0 kg m
- *   33 qa_2.mz                = 0.0 kg m
- *   34 qa_2.Ixx               = 0.0 kg m^2
- *   35 qa_2.Ixy               = 0.0 kg m^2
- *   36 qa_2.Ixz               = 0.0 kg m^2
- *   37 qa_2.Iyy               = 0.045000000000000005 kg m^2
- *   38 qa_2.Iyz               = 0.0 kg m^2
- *   39 qa_2.Izz               = 0.05500000000000001 kg m^2
- *   40 qe_2.m                 = 0.2 kg
- *   41 qe_2.mx                = 0.0 kg m
- *   42 qe_2.my                = 0.0 kg m
- *   43 qe_2.mz                = 0.0 kg m
- *   44 qe_2.Ixx               = 0.0 kg m^2
- *   45 qe_2.Ixy               = 0.0 kg m^2
- *   46 qe_2.Ixz               = 0.0 kg m^2
- *   47 qe_2.Iyy               = 0.0 kg m^2
- *   48 qe_2.Iyz               = 0.0 kg m^2
- *   49 qe_2.Izz               = 0.0 kg m^2
- *   50 qp_2.m                 = 1.0 kg
- *   51 qp_2.mx                = 0.2 kg m
- *   52 qp_2.my                = 0.0 kg m
- *   53 qp_2.mz                = 0.0 kg m
- *   54 qp_2.Ixx               = 0.0 kg m^2
- *   55 qp_2.Ixy               = 0.0 kg m^2
- *   56 qp_2.Ixz               = 0.0 kg m^2
- *   57 qp_2.Iyy               = 0.053333333333333344 kg m^2
- *   58 qp_2.Iyz               = 0.0 kg m^2
- *   59 qp_2.Izz               = 0.053333333333333344 kg m^2
- *   60 platform.m             = 0.5 kg
- *   61 K[qe_1,qe_1]           = 5464000.0 N/m
- *   62 D[qe_1,qe_1]           = 50.0 N s/m
- *   63 K[qe_2,qe_2]           = 5464000.0 N/m
- *   64 D[qe_2,qe_2]           = 50.0 N s/m
+ *    9 qa_1.Izz               = 0.045000000000000005 kg m^2
+ *   10 qa_1.Ia                = 0.01 kg m^2
+ *   11 qe_1.m                 = 0.2 kg
+ *   12 qe_1.mx                = 0.0 kg m
+ *   13 qe_1.my                = 0.0 kg m
+ *   14 qe_1.mz                = 0.0 kg m
+ *   15 qe_1.Ixx               = 0.0 kg m^2
+ *   16 qe_1.Ixy               = 0.0 kg m^2
+ *   17 qe_1.Ixz               = 0.0 kg m^2
+ *   18 qe_1.Iyy               = 0.0 kg m^2
+ *   19 qe_1.Iyz               = 0.0 kg m^2
+ *   20 qe_1.Izz               = 0.0 kg m^2
+ *   21 qp_1.m                 = 1.0 kg
+ *   22 qp_1.mx                = 0.2 kg m
+ *   23 qp_1.my                = 0.0 kg m
+ *   24 qp_1.mz                = 0.0 kg m
+ *   25 qp_1.Ixx               = 0.0 kg m^2
+ *   26 qp_1.Ixy               = 0.0 kg m^2
+ *   27 qp_1.Ixz               = 0.0 kg m^2
+ *   28 qp_1.Iyy               = 0.053333333333333344 kg m^2
+ *   29 qp_1.Iyz               = 0.0 kg m^2
+ *   30 qp_1.Izz               = 0.053333333333333344 kg m^2
+ *   31 qa_2.m                 = 1.5 kg
+ *   32 qa_2.mx                = 0.22499999999999998 kg m
+ *   33 qa_2.my                = 0.0 kg m
+ *   34 qa_2.mz                = 0.0 kg m
+ *   35 qa_2.Ixx               = 0.0 kg m^2
+ *   36 qa_2.Ixy               = 0.0 kg m^2
+ *   37 qa_2.Ixz               = 0.0 kg m^2
+ *   38 qa_2.Iyy               = 0.045000000000000005 kg m^2
+ *   39 qa_2.Iyz               = 0.0 kg m^2
+ *   40 qa_2.Izz               = 0.045000000000000005 kg m^2
+ *   41 qa_2.Ia                = 0.01 kg m^2
+ *   42 qe_2.m                 = 0.2 kg
+ *   43 qe_2.mx                = 0.0 kg m
+ *   44 qe_2.my                = 0.0 kg m
+ *   45 qe_2.mz                = 0.0 kg m
+ *   46 qe_2.Ixx               = 0.0 kg m^2
+ *   47 qe_2.Ixy               = 0.0 kg m^2
+ *   48 qe_2.Ixz               = 0.0 kg m^2
+ *   49 qe_2.Iyy               = 0.0 kg m^2
+ *   50 qe_2.Iyz               = 0.0 kg m^2
+ *   51 qe_2.Izz               = 0.0 kg m^2
+ *   52 qp_2.m                 = 1.0 kg
+ *   53 qp_2.mx                = 0.2 kg m
+ *   54 qp_2.my                = 0.0 kg m
+ *   55 qp_2.mz                = 0.0 kg m
+ *   56 qp_2.Ixx               = 0.0 kg m^2
+ *   57 qp_2.Ixy               = 0.0 kg m^2
+ *   58 qp_2.Ixz               = 0.0 kg m^2
+ *   59 qp_2.Iyy               = 0.053333333333333344 kg m^2
+ *   60 qp_2.Iyz               = 0.0 kg m^2
+ *   61 qp_2.Izz               = 0.053333333333333344 kg m^2
+ *   62 platform.m             = 0.5 kg
+ *   63 K[qe_1,qe_1]           = 5464000.0 N/m
+ *   64 D[qe_1,qe_1]           = 50.0 N s/m
+ *   65 K[qe_2,qe_2]           = 5464000.0 N/m
+ *   66 D[qe_2,qe_2]           = 50.0 N s/m
+ *   67 qa_1.fv                = 0.0 N m s/rad
+ *   68 qa_1.fc                = 0.0 N m
+ *   69 qa_2.fv                = 0.0 N m s/rad
+ *   70 qa_2.fc                = 0.0 N m
  *
  * Memory: every function takes `work`, an array of doubles owned by the caller, FIVEBAR_ELASTIC_WORK_SIZE
  * long (FIVEBAR_ELASTIC_SIMULATE_WORK_SIZE for fivebar_elastic_simulate). Nothing is allocated and there is no global state, so
@@ -124,8 +132,9 @@ extern "C" {
 #define FIVEBAR_ELASTIC_NF 2
 #define FIVEBAR_ELASTIC_NE 2
 #define FIVEBAR_ELASTIC_NCUT 4
-#define FIVEBAR_ELASTIC_NPI 65
-#define FIVEBAR_ELASTIC_WORK_SIZE 350
+#define FIVEBAR_ELASTIC_NPI 71
+#define FIVEBAR_ELASTIC_NP 0
+#define FIVEBAR_ELASTIC_WORK_SIZE 375
 
 /* Largest accepted condition estimate of a matrix a function inverts (estimates: ||A||_F ||A^-1||_F
  * for the small geometric blocks, max(D)/min(D) of the LDL^T pivots for mass matrices). A solve's
@@ -153,6 +162,7 @@ extern "C" {
 #define FIVEBAR_ELASTIC_ERR_ARGUMENT 7 /* an argument is out of range (a step that is not positive, a count of zero) */
 #define FIVEBAR_ELASTIC_ERR_DIVERGED 8 /* the run diverged: the state became NaN or infinite, or a step no longer resolved the motion */
 #define FIVEBAR_ELASTIC_ERR_NO_CONVERGENCE 9 /* the lagged loop did not converge within its iteration limit */
+#define FIVEBAR_ELASTIC_ERR_PARAMETER 10 /* a runtime parameter is not physical (a negative mass or length, an inertia that is not physically consistent) */
 
 /* Number of doubles the caller provides as `work` to any function below but fivebar_elastic_simulate. */
 size_t fivebar_elastic_work_size(void);
@@ -163,6 +173,7 @@ typedef struct {
   size_t nq, ni, nu, nf, ne; /* FIVEBAR_ELASTIC_NQ, FIVEBAR_ELASTIC_NI, FIVEBAR_ELASTIC_NU, FIVEBAR_ELASTIC_NF, FIVEBAR_ELASTIC_NE */
   size_t ncut;               /* FIVEBAR_ELASTIC_NCUT */
   size_t npi;                /* FIVEBAR_ELASTIC_NPI */
+  size_t np;                 /* FIVEBAR_ELASTIC_NP, 0 without runtime parameters */
   size_t work_size;          /* FIVEBAR_ELASTIC_WORK_SIZE */
   size_t simulate_work_size; /* FIVEBAR_ELASTIC_SIMULATE_WORK_SIZE, 0 when the simulator is not generated */
 } fivebar_elastic_dims;
@@ -170,6 +181,7 @@ typedef struct {
 int fivebar_elastic_dimensions(fivebar_elastic_dims *out);
 /* A static, human-readable text for a status code. */
 const char *fivebar_elastic_status_string(int status);
+
 
 /* Lagrange-D'Alembert: projection onto the independent coordinates, one solve of size n_c.
  *   q         [FIVEBAR_ELASTIC_NQ] in   tree coordinates
@@ -318,9 +330,9 @@ int fivebar_elastic_energy_batch(size_t n, const double *q, const double *dq, do
 #ifndef FIVEBAR_ELASTIC_STEP_RESOLUTION
 #define FIVEBAR_ELASTIC_STEP_RESOLUTION 0.5
 #endif
-/* Doubles of work fivebar_elastic_simulate takes: the functions' FIVEBAR_ELASTIC_WORK_SIZE = 350, then the simulator's
+/* Doubles of work fivebar_elastic_simulate takes: the functions' FIVEBAR_ELASTIC_WORK_SIZE = 375, then the simulator's
  * own 208 (FIVEBAR_ELASTIC_SIM_OFF_* in fivebar_elastic_simulate.c lay them out). */
-#define FIVEBAR_ELASTIC_SIMULATE_WORK_SIZE 558
+#define FIVEBAR_ELASTIC_SIMULATE_WORK_SIZE 583
 #define FIVEBAR_ELASTIC_METHOD_LDA 0
 #define FIVEBAR_ELASTIC_METHOD_SCDD 1
 #define FIVEBAR_ELASTIC_METHOD_SCDD_LAGGED 2

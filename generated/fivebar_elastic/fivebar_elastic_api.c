@@ -25,6 +25,7 @@ int fivebar_elastic_dimensions(fivebar_elastic_dims *out) {
   out->ne = FIVEBAR_ELASTIC_NE;
   out->ncut = FIVEBAR_ELASTIC_NCUT;
   out->npi = FIVEBAR_ELASTIC_NPI;
+  out->np = FIVEBAR_ELASTIC_NP;
   out->work_size = FIVEBAR_ELASTIC_WORK_SIZE;
   out->simulate_work_size = FIVEBAR_ELASTIC_SIMULATE_WORK_SIZE;
   return FIVEBAR_ELASTIC_OK;
@@ -42,6 +43,7 @@ const char *fivebar_elastic_status_string(int status) {
     case FIVEBAR_ELASTIC_ERR_ARGUMENT: return "an argument is out of range (a step that is not positive, a count of zero)";
     case FIVEBAR_ELASTIC_ERR_DIVERGED: return "the run diverged: the state became NaN or infinite, or a step no longer resolved the motion";
     case FIVEBAR_ELASTIC_ERR_NO_CONVERGENCE: return "the lagged loop did not converge within its iteration limit";
+    case FIVEBAR_ELASTIC_ERR_PARAMETER: return "a runtime parameter is not physical (a negative mass or length, an inertia that is not physically consistent)";
     default: return "unknown status";
   }
 }
@@ -479,9 +481,9 @@ int fivebar_elastic_inverse_batch(size_t n, const double *q, const double *dq, c
 static int fivebar_elastic_regressor_finish(double *const *res, double *Y, double *y0) {
   if (!(res[2][0] <= FIVEBAR_ELASTIC_CLOSURE_TOL * res[2][1])) return FIVEBAR_ELASTIC_ERR_CLOSURE;
   if (!fivebar_elastic_cond_ok(res[3], 5)) return FIVEBAR_ELASTIC_ERR_SINGULAR;
-  if (!fivebar_elastic_finite_here(res[0], 260)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_elastic_finite_here(res[0], 284)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
   if (!fivebar_elastic_finite_here(res[1], 4)) return FIVEBAR_ELASTIC_ERR_NONFINITE_OUTPUT;
-  memcpy(Y, res[0], 260 * sizeof(double));
+  memcpy(Y, res[0], 284 * sizeof(double));
   memcpy(y0, res[1], 4 * sizeof(double));
   return FIVEBAR_ELASTIC_OK;
 }
@@ -495,10 +497,10 @@ int fivebar_elastic_regressor(const double *q, const double *dq, const double *d
   arg[2] = ddq;
   arg[3] = f_ext ? f_ext : fivebar_elastic_zero_f_ext;
   if (!fivebar_elastic_finite_here(arg[0], 6) || !fivebar_elastic_finite_here(arg[1], 6) || !fivebar_elastic_finite_here(arg[2], 6) || !fivebar_elastic_finite_here(arg[3], 2)) return FIVEBAR_ELASTIC_ERR_NONFINITE_INPUT;
-  res[0] = work + 79;
-  res[1] = work + 339;
-  res[2] = work + 343;
-  res[3] = work + 345;
+  res[0] = work + 80;
+  res[1] = work + 364;
+  res[2] = work + 368;
+  res[3] = work + 370;
   fivebar_elastic_kernel_regressor(arg, res, work);
   return fivebar_elastic_regressor_finish(res, Y, y0);
 }
@@ -510,7 +512,7 @@ int fivebar_elastic_regressor_batch(size_t n, const double *q, const double *dq,
     return FIVEBAR_ELASTIC_ERR_NULL;
   }
   for (; k < n; ++k) {
-    int status = fivebar_elastic_regressor(q + k * 6, dq + k * 6, ddq + k * 6, f_ext ? f_ext + k * 2 : NULL, Y + k * 260, y0 + k * 4, work);
+    int status = fivebar_elastic_regressor(q + k * 6, dq + k * 6, ddq + k * 6, f_ext ? f_ext + k * 2 : NULL, Y + k * 284, y0 + k * 4, work);
     if (status != FIVEBAR_ELASTIC_OK) {
       if (failed) *failed = k;
       return status;

@@ -18,31 +18,31 @@
 /* The simulator's pieces of work after the functions' own FIVEBAR_ELASTIC_WORK_SIZE doubles: each one's offset
  * into work, [its size] and what it holds (from dyncodegen.codegen.simulator.work_layout). A piece
  * the size of the state has room for the larger one, the tree's [q, dq]. */
-#define FIVEBAR_ELASTIC_SIM_OFF_Y         350 /* [12] the state: [q_ind, dq_ind] or the tree's [q, dq] */
-#define FIVEBAR_ELASTIC_SIM_OFF_K1        362 /* [12] RK4's stage rates (k1: the IMEX step's too) */
-#define FIVEBAR_ELASTIC_SIM_OFF_K2        374 /* [12] */
-#define FIVEBAR_ELASTIC_SIM_OFF_K3        386 /* [12] */
-#define FIVEBAR_ELASTIC_SIM_OFF_K4        398 /* [12] */
-#define FIVEBAR_ELASTIC_SIM_OFF_YT        410 /* [12] a stage's state; the projection's q_ind, dq_ind */
-#define FIVEBAR_ELASTIC_SIM_OFF_Q         422 /* [6] tree state and accelerations, last evaluation */
-#define FIVEBAR_ELASTIC_SIM_OFF_DQ        428 /* [6] */
-#define FIVEBAR_ELASTIC_SIM_OFF_DDQ       434 /* [6] */
-#define FIVEBAR_ELASTIC_SIM_OFF_LAG       440 /* [4] scdd_lagged: the lagged independent accelerations */
-#define FIVEBAR_ELASTIC_SIM_OFF_LAG_X     444 /* [4] scdd_lagged: a pass's input */
-#define FIVEBAR_ELASTIC_SIM_OFF_LAG_BASE  448 /* [4] scdd_lagged: the last pass's output g(x) */
-#define FIVEBAR_ELASTIC_SIM_OFF_LAG_A     452 /* [16] scdd_lagged, Newton: the matrix I - A */
-#define FIVEBAR_ELASTIC_SIM_OFF_LAG_RHS   468 /* [4] scdd_lagged, Newton: g(lag + e_j); rhs, then x */
-#define FIVEBAR_ELASTIC_SIM_OFF_K         472 /* [16] IMEX: stiffness on the independent coordinates */
-#define FIVEBAR_ELASTIC_SIM_OFF_D         488 /* [16] IMEX: damping on them */
-#define FIVEBAR_ELASTIC_SIM_OFF_MC        504 /* [16] IMEX: mass matrix, then the step's matrix */
-#define FIVEBAR_ELASTIC_SIM_OFF_RHS       520 /* [4] IMEX: right-hand side, then the change of dq_ind */
-#define FIVEBAR_ELASTIC_SIM_OFF_LAG_KEEP  524 /* [4] the lagged input, kept over the last record */
-#define FIVEBAR_ELASTIC_SIM_OFF_MARK      528 /* [1] the SIM_MARK value: there is a state to resume from */
-#define FIVEBAR_ELASTIC_SIM_OFF_OPTIONS   529 /* [10] the options that state belongs to */
-#define FIVEBAR_ELASTIC_SIM_OFF_SN0       539 /* [6] sin of q at the step's start (the stages' base) */
-#define FIVEBAR_ELASTIC_SIM_OFF_CS0       545 /* [6] cos of q there */
-#define FIVEBAR_ELASTIC_SIM_OFF_Y0        551 /* [6] the q they belong to */
-#define FIVEBAR_ELASTIC_SIM_OFF_TRIG_N    557 /* [1] steps the run has taken (libm every TRIG_SYNC-th) */
+#define FIVEBAR_ELASTIC_SIM_OFF_Y         375 /* [12] the state: [q_ind, dq_ind] or the tree's [q, dq] */
+#define FIVEBAR_ELASTIC_SIM_OFF_K1        387 /* [12] RK4's stage rates (k1: the IMEX step's too) */
+#define FIVEBAR_ELASTIC_SIM_OFF_K2        399 /* [12] */
+#define FIVEBAR_ELASTIC_SIM_OFF_K3        411 /* [12] */
+#define FIVEBAR_ELASTIC_SIM_OFF_K4        423 /* [12] */
+#define FIVEBAR_ELASTIC_SIM_OFF_YT        435 /* [12] a stage's state; the projection's q_ind, dq_ind */
+#define FIVEBAR_ELASTIC_SIM_OFF_Q         447 /* [6] tree state and accelerations, last evaluation */
+#define FIVEBAR_ELASTIC_SIM_OFF_DQ        453 /* [6] */
+#define FIVEBAR_ELASTIC_SIM_OFF_DDQ       459 /* [6] */
+#define FIVEBAR_ELASTIC_SIM_OFF_LAG       465 /* [4] scdd_lagged: the lagged independent accelerations */
+#define FIVEBAR_ELASTIC_SIM_OFF_LAG_X     469 /* [4] scdd_lagged: a pass's input */
+#define FIVEBAR_ELASTIC_SIM_OFF_LAG_BASE  473 /* [4] scdd_lagged: the last pass's output g(x) */
+#define FIVEBAR_ELASTIC_SIM_OFF_LAG_A     477 /* [16] scdd_lagged, Newton: the matrix I - A */
+#define FIVEBAR_ELASTIC_SIM_OFF_LAG_RHS   493 /* [4] scdd_lagged, Newton: g(lag + e_j); rhs, then x */
+#define FIVEBAR_ELASTIC_SIM_OFF_K         497 /* [16] IMEX: stiffness on the independent coordinates */
+#define FIVEBAR_ELASTIC_SIM_OFF_D         513 /* [16] IMEX: damping on them */
+#define FIVEBAR_ELASTIC_SIM_OFF_MC        529 /* [16] IMEX: mass matrix, then the step's matrix */
+#define FIVEBAR_ELASTIC_SIM_OFF_RHS       545 /* [4] IMEX: right-hand side, then the change of dq_ind */
+#define FIVEBAR_ELASTIC_SIM_OFF_LAG_KEEP  549 /* [4] the lagged input, kept over the last record */
+#define FIVEBAR_ELASTIC_SIM_OFF_MARK      553 /* [1] the SIM_MARK value: there is a state to resume from */
+#define FIVEBAR_ELASTIC_SIM_OFF_OPTIONS   554 /* [10] the options that state belongs to */
+#define FIVEBAR_ELASTIC_SIM_OFF_SN0       564 /* [6] sin of q at the step's start (the stages' base) */
+#define FIVEBAR_ELASTIC_SIM_OFF_CS0       570 /* [6] cos of q there */
+#define FIVEBAR_ELASTIC_SIM_OFF_Y0        576 /* [6] the q they belong to */
+#define FIVEBAR_ELASTIC_SIM_OFF_TRIG_N    582 /* [1] steps the run has taken (libm every TRIG_SYNC-th) */
 /* The pieces fill work from FIVEBAR_ELASTIC_WORK_SIZE to FIVEBAR_ELASTIC_SIMULATE_WORK_SIZE (else this array's size is -1). */
 typedef char fivebar_elastic_sim_work_filled[FIVEBAR_ELASTIC_SIM_OFF_Y == FIVEBAR_ELASTIC_WORK_SIZE &&
     FIVEBAR_ELASTIC_SIM_OFF_TRIG_N + 1 == FIVEBAR_ELASTIC_SIMULATE_WORK_SIZE ? 1 : -1];

@@ -33,10 +33,12 @@
  *   Jm   = 0.005 kg m^2  (rotor inertia on each drive, about its axis)
  *   mj   = 0.1 kg  (elbow point mass (at the upper arm's end))
  *   g    = 9.81 m/s^2  (gravity, along -z)
+ *   fv   = 0.0 N m s/rad  (viscous friction on each drive (N s/m on a linear drive))
+ *   fc   = 0.0 N m  (Coulomb friction on each drive (N on a linear drive))
  *
  * Standard parameters, the columns of hexa_regressor's Y, with the values the parameters above give
- * (HEXA_NPI = 130; docs/parameters.md): per frame that carries a body, the mass, the first moment
- * m c and the inertia about the frame's origin, in the frame after the joint.
+ * (HEXA_NPI = 148; docs/parameters.md): per frame that carries a body, the mass, the first moment
+ * m c and the inertia about the frame's origin, in the frame after the joint, then a drive's rotor inertia Ia.
  *    0 qa_1.m                 = 0.9 kg
  *    1 qa_1.mx                = 0.15 kg m
  *    2 qa_1.my                = 0.0 kg m
@@ -46,127 +48,145 @@
  *    6 qa_1.Ixz               = 0.0 kg m^2
  *    7 qa_1.Iyy               = 0.032999999999999995 kg m^2
  *    8 qa_1.Iyz               = 0.0 kg m^2
- *    9 qa_1.Izz               = 0.038 kg m^2
- *   10 qp_1_2.m               = 0.2 kg
- *   11 qp_1_2.mx              = 0.0 kg m
- *   12 qp_1_2.my              = 0.04000000000000001 kg m
- *   13 qp_1_2.mz              = 0.0 kg m
- *   14 qp_1_2.Ixx             = 0.01066666666666667 kg m^2
- *   15 qp_1_2.Ixy             = 0.0 kg m^2
- *   16 qp_1_2.Ixz             = 0.0 kg m^2
- *   17 qp_1_2.Iyy             = 0.0 kg m^2
- *   18 qp_1_2.Iyz             = 0.0 kg m^2
- *   19 qp_1_2.Izz             = 0.01066666666666667 kg m^2
- *   20 qa_2.m                 = 0.9 kg
- *   21 qa_2.mx                = 0.15 kg m
- *   22 qa_2.my                = 0.0 kg m
- *   23 qa_2.mz                = 0.0 kg m
- *   24 qa_2.Ixx               = 0.0 kg m^2
- *   25 qa_2.Ixy               = 0.0 kg m^2
- *   26 qa_2.Ixz               = 0.0 kg m^2
- *   27 qa_2.Iyy               = 0.032999999999999995 kg m^2
- *   28 qa_2.Iyz               = 0.0 kg m^2
- *   29 qa_2.Izz               = 0.038 kg m^2
- *   30 qp_2_2.m               = 0.2 kg
- *   31 qp_2_2.mx              = 0.0 kg m
- *   32 qp_2_2.my              = 0.04000000000000001 kg m
- *   33 qp_2_2.mz              = 0.0 kg m
- *   34 qp_2_2.Ixx             = 0.01066666666666667 kg m^2
- *   35 qp_2_2.Ixy             = 0.0 kg m^2
- *   36 qp_2_2.Ixz             = 0.0 kg m^2
- *   37 qp_2_2.Iyy             = 0.0 kg m^2
- *   38 qp_2_2.Iyz             = 0.0 kg m^2
- *   39 qp_2_2.Izz             = 0.01066666666666667 kg m^2
- *   40 qa_3.m                 = 0.9 kg
- *   41 qa_3.mx                = 0.15 kg m
- *   42 qa_3.my                = 0.0 kg m
- *   43 qa_3.mz                = 0.0 kg m
- *   44 qa_3.Ixx               = 0.0 kg m^2
- *   45 qa_3.Ixy               = 0.0 kg m^2
- *   46 qa_3.Ixz               = 0.0 kg m^2
- *   47 qa_3.Iyy               = 0.032999999999999995 kg m^2
- *   48 qa_3.Iyz               = 0.0 kg m^2
- *   49 qa_3.Izz               = 0.038 kg m^2
- *   50 qp_3_2.m               = 0.2 kg
- *   51 qp_3_2.mx              = 0.0 kg m
- *   52 qp_3_2.my              = 0.04000000000000001 kg m
- *   53 qp_3_2.mz              = 0.0 kg m
- *   54 qp_3_2.Ixx             = 0.01066666666666667 kg m^2
- *   55 qp_3_2.Ixy             = 0.0 kg m^2
- *   56 qp_3_2.Ixz             = 0.0 kg m^2
- *   57 qp_3_2.Iyy             = 0.0 kg m^2
- *   58 qp_3_2.Iyz             = 0.0 kg m^2
- *   59 qp_3_2.Izz             = 0.01066666666666667 kg m^2
- *   60 qa_4.m                 = 0.9 kg
- *   61 qa_4.mx                = 0.15 kg m
- *   62 qa_4.my                = 0.0 kg m
- *   63 qa_4.mz                = 0.0 kg m
- *   64 qa_4.Ixx               = 0.0 kg m^2
- *   65 qa_4.Ixy               = 0.0 kg m^2
- *   66 qa_4.Ixz               = 0.0 kg m^2
- *   67 qa_4.Iyy               = 0.032999999999999995 kg m^2
- *   68 qa_4.Iyz               = 0.0 kg m^2
- *   69 qa_4.Izz               = 0.038 kg m^2
- *   70 qp_4_2.m               = 0.2 kg
- *   71 qp_4_2.mx              = 0.0 kg m
- *   72 qp_4_2.my              = 0.04000000000000001 kg m
- *   73 qp_4_2.mz              = 0.0 kg m
- *   74 qp_4_2.Ixx             = 0.01066666666666667 kg m^2
- *   75 qp_4_2.Ixy             = 0.0 kg m^2
- *   76 qp_4_2.Ixz             = 0.0 kg m^2
- *   77 qp_4_2.Iyy             = 0.0 kg m^2
- *   78 qp_4_2.Iyz             = 0.0 kg m^2
- *   79 qp_4_2.Izz             = 0.01066666666666667 kg m^2
- *   80 qa_5.m                 = 0.9 kg
- *   81 qa_5.mx                = 0.15 kg m
- *   82 qa_5.my                = 0.0 kg m
- *   83 qa_5.mz                = 0.0 kg m
- *   84 qa_5.Ixx               = 0.0 kg m^2
- *   85 qa_5.Ixy               = 0.0 kg m^2
- *   86 qa_5.Ixz               = 0.0 kg m^2
- *   87 qa_5.Iyy               = 0.032999999999999995 kg m^2
- *   88 qa_5.Iyz               = 0.0 kg m^2
- *   89 qa_5.Izz               = 0.038 kg m^2
- *   90 qp_5_2.m               = 0.2 kg
- *   91 qp_5_2.mx              = 0.0 kg m
- *   92 qp_5_2.my              = 0.04000000000000001 kg m
- *   93 qp_5_2.mz              = 0.0 kg m
- *   94 qp_5_2.Ixx             = 0.01066666666666667 kg m^2
- *   95 qp_5_2.Ixy             = 0.0 kg m^2
- *   96 qp_5_2.Ixz             = 0.0 kg m^2
- *   97 qp_5_2.Iyy             = 0.0 kg m^2
- *   98 qp_5_2.Iyz             = 0.0 kg m^2
- *   99 qp_5_2.Izz             = 0.01066666666666667 kg m^2
- *   100 qa_6.m                 = 0.9 kg
- *   101 qa_6.mx                = 0.15 kg m
- *   102 qa_6.my                = 0.0 kg m
- *   103 qa_6.mz                = 0.0 kg m
- *   104 qa_6.Ixx               = 0.0 kg m^2
- *   105 qa_6.Ixy               = 0.0 kg m^2
- *   106 qa_6.Ixz               = 0.0 kg m^2
- *   107 qa_6.Iyy               = 0.032999999999999995 kg m^2
- *   108 qa_6.Iyz               = 0.0 kg m^2
- *   109 qa_6.Izz               = 0.038 kg m^2
- *   110 qp_6_2.m               = 0.2 kg
- *   111 qp_6_2.mx              = 0.0 kg m
- *   112 qp_6_2.my              = 0.04000000000000001 kg m
- *   113 qp_6_2.mz              = 0.0 kg m
- *   114 qp_6_2.Ixx             = 0.01066666666666667 kg m^2
- *   115 qp_6_2.Ixy             = 0.0 kg m^2
- *   116 qp_6_2.Ixz             = 0.0 kg m^2
- *   117 qp_6_2.Iyy             = 0.0 kg m^2
- *   118 qp_6_2.Iyz             = 0.0 kg m^2
- *   119 qp_6_2.Izz             = 0.01066666666666667 kg m^2
- *   120 platform.m             = 0.5 kg
- *   121 platform.mx            = 0.0 kg m
- *   122 platform.my            = 0.0 kg m
- *   123 platform.mz            = 0.0 kg m
- *   124 platform.Ixx           = 0.0012500000000000002 kg m^2
- *   125 platform.Ixy           = 0.0 kg m^2
- *   126 platform.Ixz           = 0.0 kg m^2
- *   127 platform.Iyy           = 0.0012500000000000002 kg m^2
- *   128 platform.Iyz           = 0.0 kg m^2
- *   129 platform.Izz           = 0.0025000000000000005 kg m^2
+ *    9 qa_1.Izz               = 0.032999999999999995 kg m^2
+ *   10 qa_1.Ia                = 0.005 kg m^2
+ *   11 qp_1_2.m               = 0.2 kg
+ *   12 qp_1_2.mx              = 0.0 kg m
+ *   13 qp_1_2.my              = 0.04000000000000001 kg m
+ *   14 qp_1_2.mz              = 0.0 kg m
+ *   15 qp_1_2.Ixx             = 0.01066666666666667 kg m^2
+ *   16 qp_1_2.Ixy             = 0.0 kg m^2
+ *   17 qp_1_2.Ixz             = 0.0 kg m^2
+ *   18 qp_1_2.Iyy             = 0.0 kg m^2
+ *   19 qp_1_2.Iyz             = 0.0 kg m^2
+ *   20 qp_1_2.Izz             = 0.01066666666666667 kg m^2
+ *   21 qa_2.m                 = 0.9 kg
+ *   22 qa_2.mx                = 0.15 kg m
+ *   23 qa_2.my                = 0.0 kg m
+ *   24 qa_2.mz                = 0.0 kg m
+ *   25 qa_2.Ixx               = 0.0 kg m^2
+ *   26 qa_2.Ixy               = 0.0 kg m^2
+ *   27 qa_2.Ixz               = 0.0 kg m^2
+ *   28 qa_2.Iyy               = 0.032999999999999995 kg m^2
+ *   29 qa_2.Iyz               = 0.0 kg m^2
+ *   30 qa_2.Izz               = 0.032999999999999995 kg m^2
+ *   31 qa_2.Ia                = 0.005 kg m^2
+ *   32 qp_2_2.m               = 0.2 kg
+ *   33 qp_2_2.mx              = 0.0 kg m
+ *   34 qp_2_2.my              = 0.04000000000000001 kg m
+ *   35 qp_2_2.mz              = 0.0 kg m
+ *   36 qp_2_2.Ixx             = 0.01066666666666667 kg m^2
+ *   37 qp_2_2.Ixy             = 0.0 kg m^2
+ *   38 qp_2_2.Ixz             = 0.0 kg m^2
+ *   39 qp_2_2.Iyy             = 0.0 kg m^2
+ *   40 qp_2_2.Iyz             = 0.0 kg m^2
+ *   41 qp_2_2.Izz             = 0.01066666666666667 kg m^2
+ *   42 qa_3.m                 = 0.9 kg
+ *   43 qa_3.mx                = 0.15 kg m
+ *   44 qa_3.my                = 0.0 kg m
+ *   45 qa_3.mz                = 0.0 kg m
+ *   46 qa_3.Ixx               = 0.0 kg m^2
+ *   47 qa_3.Ixy               = 0.0 kg m^2
+ *   48 qa_3.Ixz               = 0.0 kg m^2
+ *   49 qa_3.Iyy               = 0.032999999999999995 kg m^2
+ *   50 qa_3.Iyz               = 0.0 kg m^2
+ *   51 qa_3.Izz               = 0.032999999999999995 kg m^2
+ *   52 qa_3.Ia                = 0.005 kg m^2
+ *   53 qp_3_2.m               = 0.2 kg
+ *   54 qp_3_2.mx              = 0.0 kg m
+ *   55 qp_3_2.my              = 0.04000000000000001 kg m
+ *   56 qp_3_2.mz              = 0.0 kg m
+ *   57 qp_3_2.Ixx             = 0.01066666666666667 kg m^2
+ *   58 qp_3_2.Ixy             = 0.0 kg m^2
+ *   59 qp_3_2.Ixz             = 0.0 kg m^2
+ *   60 qp_3_2.Iyy             = 0.0 kg m^2
+ *   61 qp_3_2.Iyz             = 0.0 kg m^2
+ *   62 qp_3_2.Izz             = 0.01066666666666667 kg m^2
+ *   63 qa_4.m                 = 0.9 kg
+ *   64 qa_4.mx                = 0.15 kg m
+ *   65 qa_4.my                = 0.0 kg m
+ *   66 qa_4.mz                = 0.0 kg m
+ *   67 qa_4.Ixx               = 0.0 kg m^2
+ *   68 qa_4.Ixy               = 0.0 kg m^2
+ *   69 qa_4.Ixz               = 0.0 kg m^2
+ *   70 qa_4.Iyy               = 0.032999999999999995 kg m^2
+ *   71 qa_4.Iyz               = 0.0 kg m^2
+ *   72 qa_4.Izz               = 0.032999999999999995 kg m^2
+ *   73 qa_4.Ia                = 0.005 kg m^2
+ *   74 qp_4_2.m               = 0.2 kg
+ *   75 qp_4_2.mx              = 0.0 kg m
+ *   76 qp_4_2.my              = 0.04000000000000001 kg m
+ *   77 qp_4_2.mz              = 0.0 kg m
+ *   78 qp_4_2.Ixx             = 0.01066666666666667 kg m^2
+ *   79 qp_4_2.Ixy             = 0.0 kg m^2
+ *   80 qp_4_2.Ixz             = 0.0 kg m^2
+ *   81 qp_4_2.Iyy             = 0.0 kg m^2
+ *   82 qp_4_2.Iyz             = 0.0 kg m^2
+ *   83 qp_4_2.Izz             = 0.01066666666666667 kg m^2
+ *   84 qa_5.m                 = 0.9 kg
+ *   85 qa_5.mx                = 0.15 kg m
+ *   86 qa_5.my                = 0.0 kg m
+ *   87 qa_5.mz                = 0.0 kg m
+ *   88 qa_5.Ixx               = 0.0 kg m^2
+ *   89 qa_5.Ixy               = 0.0 kg m^2
+ *   90 qa_5.Ixz               = 0.0 kg m^2
+ *   91 qa_5.Iyy               = 0.032999999999999995 kg m^2
+ *   92 qa_5.Iyz               = 0.0 kg m^2
+ *   93 qa_5.Izz               = 0.032999999999999995 kg m^2
+ *   94 qa_5.Ia                = 0.005 kg m^2
+ *   95 qp_5_2.m               = 0.2 kg
+ *   96 qp_5_2.mx              = 0.0 kg m
+ *   97 qp_5_2.my              = 0.04000000000000001 kg m
+ *   98 qp_5_2.mz              = 0.0 kg m
+ *   99 qp_5_2.Ixx             = 0.01066666666666667 kg m^2
+ *   100 qp_5_2.Ixy             = 0.0 kg m^2
+ *   101 qp_5_2.Ixz             = 0.0 kg m^2
+ *   102 qp_5_2.Iyy             = 0.0 kg m^2
+ *   103 qp_5_2.Iyz             = 0.0 kg m^2
+ *   104 qp_5_2.Izz             = 0.01066666666666667 kg m^2
+ *   105 qa_6.m                 = 0.9 kg
+ *   106 qa_6.mx                = 0.15 kg m
+ *   107 qa_6.my                = 0.0 kg m
+ *   108 qa_6.mz                = 0.0 kg m
+ *   109 qa_6.Ixx               = 0.0 kg m^2
+ *   110 qa_6.Ixy               = 0.0 kg m^2
+ *   111 qa_6.Ixz               = 0.0 kg m^2
+ *   112 qa_6.Iyy               = 0.032999999999999995 kg m^2
+ *   113 qa_6.Iyz               = 0.0 kg m^2
+ *   114 qa_6.Izz               = 0.032999999999999995 kg m^2
+ *   115 qa_6.Ia                = 0.005 kg m^2
+ *   116 qp_6_2.m               = 0.2 kg
+ *   117 qp_6_2.mx              = 0.0 kg m
+ *   118 qp_6_2.my              = 0.04000000000000001 kg m
+ *   119 qp_6_2.mz              = 0.0 kg m
+ *   120 qp_6_2.Ixx             = 0.01066666666666667 kg m^2
+ *   121 qp_6_2.Ixy             = 0.0 kg m^2
+ *   122 qp_6_2.Ixz             = 0.0 kg m^2
+ *   123 qp_6_2.Iyy             = 0.0 kg m^2
+ *   124 qp_6_2.Iyz             = 0.0 kg m^2
+ *   125 qp_6_2.Izz             = 0.01066666666666667 kg m^2
+ *   126 platform.m             = 0.5 kg
+ *   127 platform.mx            = 0.0 kg m
+ *   128 platform.my            = 0.0 kg m
+ *   129 platform.mz            = 0.0 kg m
+ *   130 platform.Ixx           = 0.0012500000000000002 kg m^2
+ *   131 platform.Ixy           = 0.0 kg m^2
+ *   132 platform.Ixz           = 0.0 kg m^2
+ *   133 platform.Iyy           = 0.0012500000000000002 kg m^2
+ *   134 platform.Iyz           = 0.0 kg m^2
+ *   135 platform.Izz           = 0.0025000000000000005 kg m^2
+ *   136 qa_1.fv                = 0.0 N m s/rad
+ *   137 qa_1.fc                = 0.0 N m
+ *   138 qa_2.fv                = 0.0 N m s/rad
+ *   139 qa_2.fc                = 0.0 N m
+ *   140 qa_3.fv                = 0.0 N m s/rad
+ *   141 qa_3.fc                = 0.0 N m
+ *   142 qa_4.fv                = 0.0 N m s/rad
+ *   143 qa_4.fc                = 0.0 N m
+ *   144 qa_5.fv                = 0.0 N m s/rad
+ *   145 qa_5.fc                = 0.0 N m
+ *   146 qa_6.fv                = 0.0 N m s/rad
+ *   147 qa_6.fc                = 0.0 N m
  *
  * Memory: every function takes `work`, an array of doubles owned by the caller, HEXA_WORK_SIZE
  * long (HEXA_SIMULATE_WORK_SIZE for hexa_simulate). Nothing is allocated and there is no global state, so
@@ -192,8 +212,9 @@ extern "C" {
 #define HEXA_NF 6
 #define HEXA_NE 0
 #define HEXA_NCUT 18
-#define HEXA_NPI 130
-#define HEXA_WORK_SIZE 1544
+#define HEXA_NPI 148
+#define HEXA_NP 0
+#define HEXA_WORK_SIZE 1667
 
 /* Largest accepted condition estimate of a matrix a function inverts (estimates: ||A||_F ||A^-1||_F
  * for the small geometric blocks, max(D)/min(D) of the LDL^T pivots for mass matrices). A solve's
@@ -221,6 +242,7 @@ extern "C" {
 #define HEXA_ERR_ARGUMENT 7 /* an argument is out of range (a step that is not positive, a count of zero) */
 #define HEXA_ERR_DIVERGED 8 /* the run diverged: the state became NaN or infinite, or a step no longer resolved the motion */
 #define HEXA_ERR_NO_CONVERGENCE 9 /* the lagged loop did not converge within its iteration limit */
+#define HEXA_ERR_PARAMETER 10 /* a runtime parameter is not physical (a negative mass or length, an inertia that is not physically consistent) */
 
 /* Number of doubles the caller provides as `work` to any function below but hexa_simulate. */
 size_t hexa_work_size(void);
@@ -231,6 +253,7 @@ typedef struct {
   size_t nq, ni, nu, nf, ne; /* HEXA_NQ, HEXA_NI, HEXA_NU, HEXA_NF, HEXA_NE */
   size_t ncut;               /* HEXA_NCUT */
   size_t npi;                /* HEXA_NPI */
+  size_t np;                 /* HEXA_NP, 0 without runtime parameters */
   size_t work_size;          /* HEXA_WORK_SIZE */
   size_t simulate_work_size; /* HEXA_SIMULATE_WORK_SIZE, 0 when the simulator is not generated */
 } hexa_dims;
@@ -238,6 +261,7 @@ typedef struct {
 int hexa_dimensions(hexa_dims *out);
 /* A static, human-readable text for a status code. */
 const char *hexa_status_string(int status);
+
 
 /* Lagrange-D'Alembert: projection onto the independent coordinates, one solve of size n_c.
  *   q         [HEXA_NQ] in   tree coordinates
@@ -385,9 +409,9 @@ int hexa_energy_batch(size_t n, const double *q, const double *dq, double *energ
 #ifndef HEXA_STEP_RESOLUTION
 #define HEXA_STEP_RESOLUTION 0.5
 #endif
-/* Doubles of work hexa_simulate takes: the functions' HEXA_WORK_SIZE = 1544, then the simulator's
+/* Doubles of work hexa_simulate takes: the functions' HEXA_WORK_SIZE = 1667, then the simulator's
  * own 624 (HEXA_SIM_OFF_* in hexa_simulate.c lay them out). */
-#define HEXA_SIMULATE_WORK_SIZE 2168
+#define HEXA_SIMULATE_WORK_SIZE 2291
 #define HEXA_METHOD_LDA 0
 #define HEXA_METHOD_SCDD 1
 #define HEXA_METHOD_SCDD_LAGGED 2

@@ -25,6 +25,7 @@ int hexa_dimensions(hexa_dims *out) {
   out->ne = HEXA_NE;
   out->ncut = HEXA_NCUT;
   out->npi = HEXA_NPI;
+  out->np = HEXA_NP;
   out->work_size = HEXA_WORK_SIZE;
   out->simulate_work_size = HEXA_SIMULATE_WORK_SIZE;
   return HEXA_OK;
@@ -42,6 +43,7 @@ const char *hexa_status_string(int status) {
     case HEXA_ERR_ARGUMENT: return "an argument is out of range (a step that is not positive, a count of zero)";
     case HEXA_ERR_DIVERGED: return "the run diverged: the state became NaN or infinite, or a step no longer resolved the motion";
     case HEXA_ERR_NO_CONVERGENCE: return "the lagged loop did not converge within its iteration limit";
+    case HEXA_ERR_PARAMETER: return "a runtime parameter is not physical (a negative mass or length, an inertia that is not physically consistent)";
     default: return "unknown status";
   }
 }
@@ -469,9 +471,9 @@ int hexa_inverse_batch(size_t n, const double *q, const double *dq, const double
 static int hexa_regressor_finish(double *const *res, double *Y, double *y0) {
   if (!(res[2][0] <= HEXA_CLOSURE_TOL * res[2][1])) return HEXA_ERR_CLOSURE;
   if (!hexa_cond_ok(res[3], 7)) return HEXA_ERR_SINGULAR;
-  if (!hexa_finite_here(res[0], 780)) return HEXA_ERR_NONFINITE_OUTPUT;
+  if (!hexa_finite_here(res[0], 888)) return HEXA_ERR_NONFINITE_OUTPUT;
   if (!hexa_finite_here(res[1], 6)) return HEXA_ERR_NONFINITE_OUTPUT;
-  memcpy(Y, res[0], 780 * sizeof(double));
+  memcpy(Y, res[0], 888 * sizeof(double));
   memcpy(y0, res[1], 6 * sizeof(double));
   return HEXA_OK;
 }
@@ -485,10 +487,10 @@ int hexa_regressor(const double *q, const double *dq, const double *ddq, const d
   arg[2] = ddq;
   arg[3] = f_ext ? f_ext : hexa_zero_f_ext;
   if (!hexa_finite_here(arg[0], 24) || !hexa_finite_here(arg[1], 24) || !hexa_finite_here(arg[2], 24) || !hexa_finite_here(arg[3], 6)) return HEXA_ERR_NONFINITE_INPUT;
-  res[0] = work + 749;
-  res[1] = work + 1529;
-  res[2] = work + 1535;
-  res[3] = work + 1537;
+  res[0] = work + 764;
+  res[1] = work + 1652;
+  res[2] = work + 1658;
+  res[3] = work + 1660;
   hexa_kernel_regressor(arg, res, work);
   return hexa_regressor_finish(res, Y, y0);
 }
@@ -500,7 +502,7 @@ int hexa_regressor_batch(size_t n, const double *q, const double *dq, const doub
     return HEXA_ERR_NULL;
   }
   for (; k < n; ++k) {
-    int status = hexa_regressor(q + k * 24, dq + k * 24, ddq + k * 24, f_ext ? f_ext + k * 6 : NULL, Y + k * 780, y0 + k * 6, work);
+    int status = hexa_regressor(q + k * 24, dq + k * 24, ddq + k * 24, f_ext ? f_ext + k * 6 : NULL, Y + k * 888, y0 + k * 6, work);
     if (status != HEXA_OK) {
       if (failed) *failed = k;
       return status;

@@ -18,31 +18,31 @@
 /* The simulator's pieces of work after the functions' own HEXA_WORK_SIZE doubles: each one's offset
  * into work, [its size] and what it holds (from dyncodegen.codegen.simulator.work_layout). A piece
  * the size of the state has room for the larger one, the tree's [q, dq]. */
-#define HEXA_SIM_OFF_Y        1544 /* [48] the state: [q_ind, dq_ind] or the tree's [q, dq] */
-#define HEXA_SIM_OFF_K1       1592 /* [48] RK4's stage rates (k1: the IMEX step's too) */
-#define HEXA_SIM_OFF_K2       1640 /* [48] */
-#define HEXA_SIM_OFF_K3       1688 /* [48] */
-#define HEXA_SIM_OFF_K4       1736 /* [48] */
-#define HEXA_SIM_OFF_YT       1784 /* [48] a stage's state; the projection's q_ind, dq_ind */
-#define HEXA_SIM_OFF_Q        1832 /* [24] tree state and accelerations, last evaluation */
-#define HEXA_SIM_OFF_DQ       1856 /* [24] */
-#define HEXA_SIM_OFF_DDQ      1880 /* [24] */
-#define HEXA_SIM_OFF_LAG      1904 /* [6] scdd_lagged: the lagged independent accelerations */
-#define HEXA_SIM_OFF_LAG_X    1910 /* [6] scdd_lagged: a pass's input */
-#define HEXA_SIM_OFF_LAG_BASE 1916 /* [6] scdd_lagged: the last pass's output g(x) */
-#define HEXA_SIM_OFF_LAG_A    1922 /* [36] scdd_lagged, Newton: the matrix I - A */
-#define HEXA_SIM_OFF_LAG_RHS  1958 /* [6] scdd_lagged, Newton: g(lag + e_j); rhs, then x */
-#define HEXA_SIM_OFF_K        1964 /* [36] IMEX: stiffness on the independent coordinates */
-#define HEXA_SIM_OFF_D        2000 /* [36] IMEX: damping on them */
-#define HEXA_SIM_OFF_MC       2036 /* [36] IMEX: mass matrix, then the step's matrix */
-#define HEXA_SIM_OFF_RHS      2072 /* [6] IMEX: right-hand side, then the change of dq_ind */
-#define HEXA_SIM_OFF_LAG_KEEP 2078 /* [6] the lagged input, kept over the last record */
-#define HEXA_SIM_OFF_MARK     2084 /* [1] the SIM_MARK value: there is a state to resume from */
-#define HEXA_SIM_OFF_OPTIONS  2085 /* [10] the options that state belongs to */
-#define HEXA_SIM_OFF_SN0      2095 /* [24] sin of q at the step's start (the stages' base) */
-#define HEXA_SIM_OFF_CS0      2119 /* [24] cos of q there */
-#define HEXA_SIM_OFF_Y0       2143 /* [24] the q they belong to */
-#define HEXA_SIM_OFF_TRIG_N   2167 /* [1] steps the run has taken (libm every TRIG_SYNC-th) */
+#define HEXA_SIM_OFF_Y        1667 /* [48] the state: [q_ind, dq_ind] or the tree's [q, dq] */
+#define HEXA_SIM_OFF_K1       1715 /* [48] RK4's stage rates (k1: the IMEX step's too) */
+#define HEXA_SIM_OFF_K2       1763 /* [48] */
+#define HEXA_SIM_OFF_K3       1811 /* [48] */
+#define HEXA_SIM_OFF_K4       1859 /* [48] */
+#define HEXA_SIM_OFF_YT       1907 /* [48] a stage's state; the projection's q_ind, dq_ind */
+#define HEXA_SIM_OFF_Q        1955 /* [24] tree state and accelerations, last evaluation */
+#define HEXA_SIM_OFF_DQ       1979 /* [24] */
+#define HEXA_SIM_OFF_DDQ      2003 /* [24] */
+#define HEXA_SIM_OFF_LAG      2027 /* [6] scdd_lagged: the lagged independent accelerations */
+#define HEXA_SIM_OFF_LAG_X    2033 /* [6] scdd_lagged: a pass's input */
+#define HEXA_SIM_OFF_LAG_BASE 2039 /* [6] scdd_lagged: the last pass's output g(x) */
+#define HEXA_SIM_OFF_LAG_A    2045 /* [36] scdd_lagged, Newton: the matrix I - A */
+#define HEXA_SIM_OFF_LAG_RHS  2081 /* [6] scdd_lagged, Newton: g(lag + e_j); rhs, then x */
+#define HEXA_SIM_OFF_K        2087 /* [36] IMEX: stiffness on the independent coordinates */
+#define HEXA_SIM_OFF_D        2123 /* [36] IMEX: damping on them */
+#define HEXA_SIM_OFF_MC       2159 /* [36] IMEX: mass matrix, then the step's matrix */
+#define HEXA_SIM_OFF_RHS      2195 /* [6] IMEX: right-hand side, then the change of dq_ind */
+#define HEXA_SIM_OFF_LAG_KEEP 2201 /* [6] the lagged input, kept over the last record */
+#define HEXA_SIM_OFF_MARK     2207 /* [1] the SIM_MARK value: there is a state to resume from */
+#define HEXA_SIM_OFF_OPTIONS  2208 /* [10] the options that state belongs to */
+#define HEXA_SIM_OFF_SN0      2218 /* [24] sin of q at the step's start (the stages' base) */
+#define HEXA_SIM_OFF_CS0      2242 /* [24] cos of q there */
+#define HEXA_SIM_OFF_Y0       2266 /* [24] the q they belong to */
+#define HEXA_SIM_OFF_TRIG_N   2290 /* [1] steps the run has taken (libm every TRIG_SYNC-th) */
 /* The pieces fill work from HEXA_WORK_SIZE to HEXA_SIMULATE_WORK_SIZE (else this array's size is -1). */
 typedef char hexa_sim_work_filled[HEXA_SIM_OFF_Y == HEXA_WORK_SIZE &&
     HEXA_SIM_OFF_TRIG_N + 1 == HEXA_SIMULATE_WORK_SIZE ? 1 : -1];

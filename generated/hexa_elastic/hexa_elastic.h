@@ -36,10 +36,12 @@
  *   c    = 2000000.0 N/m  (stiffness of each upper arm's end in its swing plane)
  *   d    = 50.0 N s/m  (damping of each upper arm's end in its swing plane)
  *   n_ek = 1.0 -  (number of elastic coordinates per arm (cantilever points))
+ *   fv   = 0.0 N m s/rad  (viscous friction on each drive (N s/m on a linear drive))
+ *   fc   = 0.0 N m  (Coulomb friction on each drive (N on a linear drive))
  *
  * Standard parameters, the columns of hexa_elastic_regressor's Y, with the values the parameters above give
- * (HEXA_ELASTIC_NPI = 202; docs/parameters.md): per frame that carries a body, the mass, the first moment
- * m c and the inertia about the frame's origin, in the frame after the joint, then each elastic chain's stiffness and damping entries.
+ * (HEXA_ELASTIC_NPI = 220; docs/parameters.md): per frame that carries a body, the mass, the first moment
+ * m c and the inertia about the frame's origin, in the frame after the joint, then a drive's rotor inertia Ia, then each elastic chain's stiffness and damping entries.
  *    0 qa_1.m                 = 0.8 kg
  *    1 qa_1.mx                = 0.12 kg m
  *    2 qa_1.my                = 0.0 kg m
@@ -49,199 +51,217 @@
  *    6 qa_1.Ixz               = 0.0 kg m^2
  *    7 qa_1.Iyy               = 0.023999999999999997 kg m^2
  *    8 qa_1.Iyz               = 0.0 kg m^2
- *    9 qa_1.Izz               = 0.028999999999999998 kg m^2
- *   10 qe_1.m                 = 0.1 kg
- *   11 qe_1.mx                = 0.0 kg m
- *   12 qe_1.my                = 0.0 kg m
- *   13 qe_1.mz                = 0.0 kg m
- *   14 qe_1.Ixx               = 0.0 kg m^2
- *   15 qe_1.Ixy               = 0.0 kg m^2
- *   16 qe_1.Ixz               = 0.0 kg m^2
- *   17 qe_1.Iyy               = 0.0 kg m^2
- *   18 qe_1.Iyz               = 0.0 kg m^2
- *   19 qe_1.Izz               = 0.0 kg m^2
- *   20 qp_1_2.m               = 0.2 kg
- *   21 qp_1_2.mx              = 0.0 kg m
- *   22 qp_1_2.my              = 0.04000000000000001 kg m
- *   23 qp_1_2.mz              = 0.0 kg m
- *   24 qp_1_2.Ixx             = 0.01066666666666667 kg m^2
- *   25 qp_1_2.Ixy             = 0.0 kg m^2
- *   26 qp_1_2.Ixz             = 0.0 kg m^2
- *   27 qp_1_2.Iyy             = 0.0 kg m^2
- *   28 qp_1_2.Iyz             = 0.0 kg m^2
- *   29 qp_1_2.Izz             = 0.01066666666666667 kg m^2
- *   30 qa_2.m                 = 0.8 kg
- *   31 qa_2.mx                = 0.12 kg m
- *   32 qa_2.my                = 0.0 kg m
- *   33 qa_2.mz                = 0.0 kg m
- *   34 qa_2.Ixx               = 0.0 kg m^2
- *   35 qa_2.Ixy               = 0.0 kg m^2
- *   36 qa_2.Ixz               = 0.0 kg m^2
- *   37 qa_2.Iyy               = 0.023999999999999997 kg m^2
- *   38 qa_2.Iyz               = 0.0 kg m^2
- *   39 qa_2.Izz               = 0.028999999999999998 kg m^2
- *   40 qe_2.m                 = 0.1 kg
- *   41 qe_2.mx                = 0.0 kg m
- *   42 qe_2.my                = 0.0 kg m
- *   43 qe_2.mz                = 0.0 kg m
- *   44 qe_2.Ixx               = 0.0 kg m^2
- *   45 qe_2.Ixy               = 0.0 kg m^2
- *   46 qe_2.Ixz               = 0.0 kg m^2
- *   47 qe_2.Iyy               = 0.0 kg m^2
- *   48 qe_2.Iyz               = 0.0 kg m^2
- *   49 qe_2.Izz               = 0.0 kg m^2
- *   50 qp_2_2.m               = 0.2 kg
- *   51 qp_2_2.mx              = 0.0 kg m
- *   52 qp_2_2.my              = 0.04000000000000001 kg m
- *   53 qp_2_2.mz              = 0.0 kg m
- *   54 qp_2_2.Ixx             = 0.01066666666666667 kg m^2
- *   55 qp_2_2.Ixy             = 0.0 kg m^2
- *   56 qp_2_2.Ixz             = 0.0 kg m^2
- *   57 qp_2_2.Iyy             = 0.0 kg m^2
- *   58 qp_2_2.Iyz             = 0.0 kg m^2
- *   59 qp_2_2.Izz             = 0.01066666666666667 kg m^2
- *   60 qa_3.m                 = 0.8 kg
- *   61 qa_3.mx                = 0.12 kg m
- *   62 qa_3.my                = 0.0 kg m
- *   63 qa_3.mz                = 0.0 kg m
- *   64 qa_3.Ixx               = 0.0 kg m^2
- *   65 qa_3.Ixy               = 0.0 kg m^2
- *   66 qa_3.Ixz               = 0.0 kg m^2
- *   67 qa_3.Iyy               = 0.023999999999999997 kg m^2
- *   68 qa_3.Iyz               = 0.0 kg m^2
- *   69 qa_3.Izz               = 0.028999999999999998 kg m^2
- *   70 qe_3.m                 = 0.1 kg
- *   71 qe_3.mx                = 0.0 kg m
- *   72 qe_3.my                = 0.0 kg m
- *   73 qe_3.mz                = 0.0 kg m
- *   74 qe_3.Ixx               = 0.0 kg m^2
- *   75 qe_3.Ixy               = 0.0 kg m^2
- *   76 qe_3.Ixz               = 0.0 kg m^2
- *   77 qe_3.Iyy               = 0.0 kg m^2
- *   78 qe_3.Iyz               = 0.0 kg m^2
- *   79 qe_3.Izz               = 0.0 kg m^2
- *   80 qp_3_2.m               = 0.2 kg
- *   81 qp_3_2.mx              = 0.0 kg m
- *   82 qp_3_2.my              = 0.04000000000000001 kg m
- *   83 qp_3_2.mz              = 0.0 kg m
- *   84 qp_3_2.Ixx             = 0.01066666666666667 kg m^2
- *   85 qp_3_2.Ixy             = 0.0 kg m^2
- *   86 qp_3_2.Ixz             = 0.0 kg m^2
- *   87 qp_3_2.Iyy             = 0.0 kg m^2
- *   88 qp_3_2.Iyz             = 0.0 kg m^2
- *   89 qp_3_2.Izz             = 0.01066666666666667 kg m^2
- *   90 qa_4.m                 = 0.8 kg
- *   91 qa_4.mx                = 0.12 kg m
- *   92 qa_4.my                = 0.0 kg m
- *   93 qa_4.mz                = 0.0 kg m
- *   94 qa_4.Ixx               = 0.0 kg m^2
- *   95 qa_4.Ixy               = 0.0 kg m^2
- *   96 qa_4.Ixz               = 0.0 kg m^2
- *   97 qa_4.Iyy               = 0.023999999999999997 kg m^2
- *   98 qa_4.Iyz               = 0.0 kg m^2
- *   99 qa_4.Izz               = 0.028999999999999998 kg m^2
- *   100 qe_4.m                 = 0.1 kg
- *   101 qe_4.mx                = 0.0 kg m
- *   102 qe_4.my                = 0.0 kg m
- *   103 qe_4.mz                = 0.0 kg m
- *   104 qe_4.Ixx               = 0.0 kg m^2
- *   105 qe_4.Ixy               = 0.0 kg m^2
- *   106 qe_4.Ixz               = 0.0 kg m^2
- *   107 qe_4.Iyy               = 0.0 kg m^2
- *   108 qe_4.Iyz               = 0.0 kg m^2
- *   109 qe_4.Izz               = 0.0 kg m^2
- *   110 qp_4_2.m               = 0.2 kg
- *   111 qp_4_2.mx              = 0.0 kg m
- *   112 qp_4_2.my              = 0.04000000000000001 kg m
- *   113 qp_4_2.mz              = 0.0 kg m
- *   114 qp_4_2.Ixx             = 0.01066666666666667 kg m^2
- *   115 qp_4_2.Ixy             = 0.0 kg m^2
- *   116 qp_4_2.Ixz             = 0.0 kg m^2
- *   117 qp_4_2.Iyy             = 0.0 kg m^2
- *   118 qp_4_2.Iyz             = 0.0 kg m^2
- *   119 qp_4_2.Izz             = 0.01066666666666667 kg m^2
- *   120 qa_5.m                 = 0.8 kg
- *   121 qa_5.mx                = 0.12 kg m
- *   122 qa_5.my                = 0.0 kg m
- *   123 qa_5.mz                = 0.0 kg m
- *   124 qa_5.Ixx               = 0.0 kg m^2
- *   125 qa_5.Ixy               = 0.0 kg m^2
- *   126 qa_5.Ixz               = 0.0 kg m^2
- *   127 qa_5.Iyy               = 0.023999999999999997 kg m^2
- *   128 qa_5.Iyz               = 0.0 kg m^2
- *   129 qa_5.Izz               = 0.028999999999999998 kg m^2
- *   130 qe_5.m                 = 0.1 kg
- *   131 qe_5.mx                = 0.0 kg m
- *   132 qe_5.my                = 0.0 kg m
- *   133 qe_5.mz                = 0.0 kg m
- *   134 qe_5.Ixx               = 0.0 kg m^2
- *   135 qe_5.Ixy               = 0.0 kg m^2
- *   136 qe_5.Ixz               = 0.0 kg m^2
- *   137 qe_5.Iyy               = 0.0 kg m^2
- *   138 qe_5.Iyz               = 0.0 kg m^2
- *   139 qe_5.Izz               = 0.0 kg m^2
- *   140 qp_5_2.m               = 0.2 kg
- *   141 qp_5_2.mx              = 0.0 kg m
- *   142 qp_5_2.my              = 0.04000000000000001 kg m
- *   143 qp_5_2.mz              = 0.0 kg m
- *   144 qp_5_2.Ixx             = 0.01066666666666667 kg m^2
- *   145 qp_5_2.Ixy             = 0.0 kg m^2
- *   146 qp_5_2.Ixz             = 0.0 kg m^2
- *   147 qp_5_2.Iyy             = 0.0 kg m^2
- *   148 qp_5_2.Iyz             = 0.0 kg m^2
- *   149 qp_5_2.Izz             = 0.01066666666666667 kg m^2
- *   150 qa_6.m                 = 0.8 kg
- *   151 qa_6.mx                = 0.12 kg m
- *   152 qa_6.my                = 0.0 kg m
- *   153 qa_6.mz                = 0.0 kg m
- *   154 qa_6.Ixx               = 0.0 kg m^2
- *   155 qa_6.Ixy               = 0.0 kg m^2
- *   156 qa_6.Ixz               = 0.0 kg m^2
- *   157 qa_6.Iyy               = 0.023999999999999997 kg m^2
- *   158 qa_6.Iyz               = 0.0 kg m^2
- *   159 qa_6.Izz               = 0.028999999999999998 kg m^2
- *   160 qe_6.m                 = 0.1 kg
- *   161 qe_6.mx                = 0.0 kg m
- *   162 qe_6.my                = 0.0 kg m
- *   163 qe_6.mz                = 0.0 kg m
- *   164 qe_6.Ixx               = 0.0 kg m^2
- *   165 qe_6.Ixy               = 0.0 kg m^2
- *   166 qe_6.Ixz               = 0.0 kg m^2
- *   167 qe_6.Iyy               = 0.0 kg m^2
- *   168 qe_6.Iyz               = 0.0 kg m^2
- *   169 qe_6.Izz               = 0.0 kg m^2
- *   170 qp_6_2.m               = 0.2 kg
- *   171 qp_6_2.mx              = 0.0 kg m
- *   172 qp_6_2.my              = 0.04000000000000001 kg m
- *   173 qp_6_2.mz              = 0.0 kg m
- *   174 qp_6_2.Ixx             = 0.01066666666666667 kg m^2
- *   175 qp_6_2.Ixy             = 0.0 kg m^2
- *   176 qp_6_2.Ixz             = 0.0 kg m^2
- *   177 qp_6_2.Iyy             = 0.0 kg m^2
- *   178 qp_6_2.Iyz             = 0.0 kg m^2
- *   179 qp_6_2.Izz             = 0.01066666666666667 kg m^2
- *   180 platform.m             = 0.5 kg
- *   181 platform.mx            = 0.0 kg m
- *   182 platform.my            = 0.0 kg m
- *   183 platform.mz            = 0.0 kg m
- *   184 platform.Ixx           = 0.0012500000000000002 kg m^2
- *   185 platform.Ixy           = 0.0 kg m^2
- *   186 platform.Ixz           = 0.0 kg m^2
- *   187 platform.Iyy           = 0.0012500000000000002 kg m^2
- *   188 platform.Iyz           = 0.0 kg m^2
- *   189 platform.Izz           = 0.0025000000000000005 kg m^2
- *   190 K[qe_1,qe_1]           = 2000000.0 N/m
- *   191 D[qe_1,qe_1]           = 50.0 N s/m
- *   192 K[qe_2,qe_2]           = 2000000.0 N/m
- *   193 D[qe_2,qe_2]           = 50.0 N s/m
- *   194 K[qe_3,qe_3]           = 2000000.0 N/m
- *   195 D[qe_3,qe_3]           = 50.0 N s/m
- *   196 K[qe_4,qe_4]           = 2000000.0 N/m
- *   197 D[qe_4,qe_4]           = 50.0 N s/m
- *   198 K[qe_5,qe_5]           = 2000000.0 N/m
- *   199 D[qe_5,qe_5]           = 50.0 N s/m
- *   200 K[qe_6,qe_6]           = 2000000.0 N/m
- *   201 D[qe_6,qe_6]           = 50.0 N s/m
+ *    9 qa_1.Izz               = 0.023999999999999997 kg m^2
+ *   10 qa_1.Ia                = 0.005 kg m^2
+ *   11 qe_1.m                 = 0.1 kg
+ *   12 qe_1.mx                = 0.0 kg m
+ *   13 qe_1.my                = 0.0 kg m
+ *   14 qe_1.mz                = 0.0 kg m
+ *   15 qe_1.Ixx               = 0.0 kg m^2
+ *   16 qe_1.Ixy               = 0.0 kg m^2
+ *   17 qe_1.Ixz               = 0.0 kg m^2
+ *   18 qe_1.Iyy               = 0.0 kg m^2
+ *   19 qe_1.Iyz               = 0.0 kg m^2
+ *   20 qe_1.Izz               = 0.0 kg m^2
+ *   21 qp_1_2.m               = 0.2 kg
+ *   22 qp_1_2.mx              = 0.0 kg m
+ *   23 qp_1_2.my              = 0.04000000000000001 kg m
+ *   24 qp_1_2.mz              = 0.0 kg m
+ *   25 qp_1_2.Ixx             = 0.01066666666666667 kg m^2
+ *   26 qp_1_2.Ixy             = 0.0 kg m^2
+ *   27 qp_1_2.Ixz             = 0.0 kg m^2
+ *   28 qp_1_2.Iyy             = 0.0 kg m^2
+ *   29 qp_1_2.Iyz             = 0.0 kg m^2
+ *   30 qp_1_2.Izz             = 0.01066666666666667 kg m^2
+ *   31 qa_2.m                 = 0.8 kg
+ *   32 qa_2.mx                = 0.12 kg m
+ *   33 qa_2.my                = 0.0 kg m
+ *   34 qa_2.mz                = 0.0 kg m
+ *   35 qa_2.Ixx               = 0.0 kg m^2
+ *   36 qa_2.Ixy               = 0.0 kg m^2
+ *   37 qa_2.Ixz               = 0.0 kg m^2
+ *   38 qa_2.Iyy               = 0.023999999999999997 kg m^2
+ *   39 qa_2.Iyz               = 0.0 kg m^2
+ *   40 qa_2.Izz               = 0.023999999999999997 kg m^2
+ *   41 qa_2.Ia                = 0.005 kg m^2
+ *   42 qe_2.m                 = 0.1 kg
+ *   43 qe_2.mx                = 0.0 kg m
+ *   44 qe_2.my                = 0.0 kg m
+ *   45 qe_2.mz                = 0.0 kg m
+ *   46 qe_2.Ixx               = 0.0 kg m^2
+ *   47 qe_2.Ixy               = 0.0 kg m^2
+ *   48 qe_2.Ixz               = 0.0 kg m^2
+ *   49 qe_2.Iyy               = 0.0 kg m^2
+ *   50 qe_2.Iyz               = 0.0 kg m^2
+ *   51 qe_2.Izz               = 0.0 kg m^2
+ *   52 qp_2_2.m               = 0.2 kg
+ *   53 qp_2_2.mx              = 0.0 kg m
+ *   54 qp_2_2.my              = 0.04000000000000001 kg m
+ *   55 qp_2_2.mz              = 0.0 kg m
+ *   56 qp_2_2.Ixx             = 0.01066666666666667 kg m^2
+ *   57 qp_2_2.Ixy             = 0.0 kg m^2
+ *   58 qp_2_2.Ixz             = 0.0 kg m^2
+ *   59 qp_2_2.Iyy             = 0.0 kg m^2
+ *   60 qp_2_2.Iyz             = 0.0 kg m^2
+ *   61 qp_2_2.Izz             = 0.01066666666666667 kg m^2
+ *   62 qa_3.m                 = 0.8 kg
+ *   63 qa_3.mx                = 0.12 kg m
+ *   64 qa_3.my                = 0.0 kg m
+ *   65 qa_3.mz                = 0.0 kg m
+ *   66 qa_3.Ixx               = 0.0 kg m^2
+ *   67 qa_3.Ixy               = 0.0 kg m^2
+ *   68 qa_3.Ixz               = 0.0 kg m^2
+ *   69 qa_3.Iyy               = 0.023999999999999997 kg m^2
+ *   70 qa_3.Iyz               = 0.0 kg m^2
+ *   71 qa_3.Izz               = 0.023999999999999997 kg m^2
+ *   72 qa_3.Ia                = 0.005 kg m^2
+ *   73 qe_3.m                 = 0.1 kg
+ *   74 qe_3.mx                = 0.0 kg m
+ *   75 qe_3.my                = 0.0 kg m
+ *   76 qe_3.mz                = 0.0 kg m
+ *   77 qe_3.Ixx               = 0.0 kg m^2
+ *   78 qe_3.Ixy               = 0.0 kg m^2
+ *   79 qe_3.Ixz               = 0.0 kg m^2
+ *   80 qe_3.Iyy               = 0.0 kg m^2
+ *   81 qe_3.Iyz               = 0.0 kg m^2
+ *   82 qe_3.Izz               = 0.0 kg m^2
+ *   83 qp_3_2.m               = 0.2 kg
+ *   84 qp_3_2.mx              = 0.0 kg m
+ *   85 qp_3_2.my              = 0.04000000000000001 kg m
+ *   86 qp_3_2.mz              = 0.0 kg m
+ *   87 qp_3_2.Ixx             = 0.01066666666666667 kg m^2
+ *   88 qp_3_2.Ixy             = 0.0 kg m^2
+ *   89 qp_3_2.Ixz             = 0.0 kg m^2
+ *   90 qp_3_2.Iyy             = 0.0 kg m^2
+ *   91 qp_3_2.Iyz             = 0.0 kg m^2
+ *   92 qp_3_2.Izz             = 0.01066666666666667 kg m^2
+ *   93 qa_4.m                 = 0.8 kg
+ *   94 qa_4.mx                = 0.12 kg m
+ *   95 qa_4.my                = 0.0 kg m
+ *   96 qa_4.mz                = 0.0 kg m
+ *   97 qa_4.Ixx               = 0.0 kg m^2
+ *   98 qa_4.Ixy               = 0.0 kg m^2
+ *   99 qa_4.Ixz               = 0.0 kg m^2
+ *   100 qa_4.Iyy               = 0.023999999999999997 kg m^2
+ *   101 qa_4.Iyz               = 0.0 kg m^2
+ *   102 qa_4.Izz               = 0.023999999999999997 kg m^2
+ *   103 qa_4.Ia                = 0.005 kg m^2
+ *   104 qe_4.m                 = 0.1 kg
+ *   105 qe_4.mx                = 0.0 kg m
+ *   106 qe_4.my                = 0.0 kg m
+ *   107 qe_4.mz                = 0.0 kg m
+ *   108 qe_4.Ixx               = 0.0 kg m^2
+ *   109 qe_4.Ixy               = 0.0 kg m^2
+ *   110 qe_4.Ixz               = 0.0 kg m^2
+ *   111 qe_4.Iyy               = 0.0 kg m^2
+ *   112 qe_4.Iyz               = 0.0 kg m^2
+ *   113 qe_4.Izz               = 0.0 kg m^2
+ *   114 qp_4_2.m               = 0.2 kg
+ *   115 qp_4_2.mx              = 0.0 kg m
+ *   116 qp_4_2.my              = 0.04000000000000001 kg m
+ *   117 qp_4_2.mz              = 0.0 kg m
+ *   118 qp_4_2.Ixx             = 0.01066666666666667 kg m^2
+ *   119 qp_4_2.Ixy             = 0.0 kg m^2
+ *   120 qp_4_2.Ixz             = 0.0 kg m^2
+ *   121 qp_4_2.Iyy             = 0.0 kg m^2
+ *   122 qp_4_2.Iyz             = 0.0 kg m^2
+ *   123 qp_4_2.Izz             = 0.01066666666666667 kg m^2
+ *   124 qa_5.m                 = 0.8 kg
+ *   125 qa_5.mx                = 0.12 kg m
+ *   126 qa_5.my                = 0.0 kg m
+ *   127 qa_5.mz                = 0.0 kg m
+ *   128 qa_5.Ixx               = 0.0 kg m^2
+ *   129 qa_5.Ixy               = 0.0 kg m^2
+ *   130 qa_5.Ixz               = 0.0 kg m^2
+ *   131 qa_5.Iyy               = 0.023999999999999997 kg m^2
+ *   132 qa_5.Iyz               = 0.0 kg m^2
+ *   133 qa_5.Izz               = 0.023999999999999997 kg m^2
+ *   134 qa_5.Ia                = 0.005 kg m^2
+ *   135 qe_5.m                 = 0.1 kg
+ *   136 qe_5.mx                = 0.0 kg m
+ *   137 qe_5.my                = 0.0 kg m
+ *   138 qe_5.mz                = 0.0 kg m
+ *   139 qe_5.Ixx               = 0.0 kg m^2
+ *   140 qe_5.Ixy               = 0.0 kg m^2
+ *   141 qe_5.Ixz               = 0.0 kg m^2
+ *   142 qe_5.Iyy               = 0.0 kg m^2
+ *   143 qe_5.Iyz               = 0.0 kg m^2
+ *   144 qe_5.Izz               = 0.0 kg m^2
+ *   145 qp_5_2.m               = 0.2 kg
+ *   146 qp_5_2.mx              = 0.0 kg m
+ *   147 qp_5_2.my              = 0.04000000000000001 kg m
+ *   148 qp_5_2.mz              = 0.0 kg m
+ *   149 qp_5_2.Ixx             = 0.01066666666666667 kg m^2
+ *   150 qp_5_2.Ixy             = 0.0 kg m^2
+ *   151 qp_5_2.Ixz             = 0.0 kg m^2
+ *   152 qp_5_2.Iyy             = 0.0 kg m^2
+ *   153 qp_5_2.Iyz             = 0.0 kg m^2
+ *   154 qp_5_2.Izz             = 0.01066666666666667 kg m^2
+ *   155 qa_6.m                 = 0.8 kg
+ *   156 qa_6.mx                = 0.12 kg m
+ *   157 qa_6.my                = 0.0 kg m
+ *   158 qa_6.mz                = 0.0 kg m
+ *   159 qa_6.Ixx               = 0.0 kg m^2
+ *   160 qa_6.Ixy               = 0.0 kg m^2
+ *   161 qa_6.Ixz               = 0.0 kg m^2
+ *   162 qa_6.Iyy               = 0.023999999999999997 kg m^2
+ *   163 qa_6.Iyz               = 0.0 kg m^2
+ *   164 qa_6.Izz               = 0.023999999999999997 kg m^2
+ *   165 qa_6.Ia                = 0.005 kg m^2
+ *   166 qe_6.m                 = 0.1 kg
+ *   167 qe_6.mx                = 0.0 kg m
+ *   168 qe_6.my                = 0.0 kg m
+ *   169 qe_6.mz                = 0.0 kg m
+ *   170 qe_6.Ixx               = 0.0 kg m^2
+ *   171 qe_6.Ixy               = 0.0 kg m^2
+ *   172 qe_6.Ixz               = 0.0 kg m^2
+ *   173 qe_6.Iyy               = 0.0 kg m^2
+ *   174 qe_6.Iyz               = 0.0 kg m^2
+ *   175 qe_6.Izz               = 0.0 kg m^2
+ *   176 qp_6_2.m               = 0.2 kg
+ *   177 qp_6_2.mx              = 0.0 kg m
+ *   178 qp_6_2.my              = 0.04000000000000001 kg m
+ *   179 qp_6_2.mz              = 0.0 kg m
+ *   180 qp_6_2.Ixx             = 0.01066666666666667 kg m^2
+ *   181 qp_6_2.Ixy             = 0.0 kg m^2
+ *   182 qp_6_2.Ixz             = 0.0 kg m^2
+ *   183 qp_6_2.Iyy             = 0.0 kg m^2
+ *   184 qp_6_2.Iyz             = 0.0 kg m^2
+ *   185 qp_6_2.Izz             = 0.01066666666666667 kg m^2
+ *   186 platform.m             = 0.5 kg
+ *   187 platform.mx            = 0.0 kg m
+ *   188 platform.my            = 0.0 kg m
+ *   189 platform.mz            = 0.0 kg m
+ *   190 platform.Ixx           = 0.0012500000000000002 kg m^2
+ *   191 platform.Ixy           = 0.0 kg m^2
+ *   192 platform.Ixz           = 0.0 kg m^2
+ *   193 platform.Iyy           = 0.0012500000000000002 kg m^2
+ *   194 platform.Iyz           = 0.0 kg m^2
+ *   195 platform.Izz           = 0.0025000000000000005 kg m^2
+ *   196 K[qe_1,qe_1]           = 2000000.0 N/m
+ *   197 D[qe_1,qe_1]           = 50.0 N s/m
+ *   198 K[qe_2,qe_2]           = 2000000.0 N/m
+ *   199 D[qe_2,qe_2]           = 50.0 N s/m
+ *   200 K[qe_3,qe_3]           = 2000000.0 N/m
+ *   201 D[qe_3,qe_3]           = 50.0 N s/m
+ *   202 K[qe_4,qe_4]           = 2000000.0 N/m
+ *   203 D[qe_4,qe_4]           = 50.0 N s/m
+ *   204 K[qe_5,qe_5]           = 2000000.0 N/m
+ *   205 D[qe_5,qe_5]           = 50.0 N s/m
+ *   206 K[qe_6,qe_6]           = 2000000.0 N/m
+ *   207 D[qe_6,qe_6]           = 50.0 N s/m
+ *   208 qa_1.fv                = 0.0 N m s/rad
+ *   209 qa_1.fc                = 0.0 N m
+ *   210 qa_2.fv                = 0.0 N m s/rad
+ *   211 qa_2.fc                = 0.0 N m
+ *   212 qa_3.fv                = 0.0 N m s/rad
+ *   213 qa_3.fc                = 0.0 N m
+ *   214 qa_4.fv                = 0.0 N m s/rad
+ *   215 qa_4.fc                = 0.0 N m
+ *   216 qa_5.fv                = 0.0 N m s/rad
+ *   217 qa_5.fc                = 0.0 N m
+ *   218 qa_6.fv                = 0.0 N m s/rad
+ *   219 qa_6.fc                = 0.0 N m
  *
  * Memory: every function takes `work`, an array of doubles owned by the caller, HEXA_ELASTIC_WORK_SIZE
  * long (HEXA_ELASTIC_SIMULATE_WORK_SIZE for hexa_elastic_simulate). Nothing is allocated and there is no global state, so
@@ -267,8 +287,9 @@ extern "C" {
 #define HEXA_ELASTIC_NF 6
 #define HEXA_ELASTIC_NE 6
 #define HEXA_ELASTIC_NCUT 18
-#define HEXA_ELASTIC_NPI 202
-#define HEXA_ELASTIC_WORK_SIZE 3574
+#define HEXA_ELASTIC_NPI 220
+#define HEXA_ELASTIC_NP 0
+#define HEXA_ELASTIC_WORK_SIZE 3808
 
 /* Largest accepted condition estimate of a matrix a function inverts (estimates: ||A||_F ||A^-1||_F
  * for the small geometric blocks, max(D)/min(D) of the LDL^T pivots for mass matrices). A solve's
@@ -296,6 +317,7 @@ extern "C" {
 #define HEXA_ELASTIC_ERR_ARGUMENT 7 /* an argument is out of range (a step that is not positive, a count of zero) */
 #define HEXA_ELASTIC_ERR_DIVERGED 8 /* the run diverged: the state became NaN or infinite, or a step no longer resolved the motion */
 #define HEXA_ELASTIC_ERR_NO_CONVERGENCE 9 /* the lagged loop did not converge within its iteration limit */
+#define HEXA_ELASTIC_ERR_PARAMETER 10 /* a runtime parameter is not physical (a negative mass or length, an inertia that is not physically consistent) */
 
 /* Number of doubles the caller provides as `work` to any function below but hexa_elastic_simulate. */
 size_t hexa_elastic_work_size(void);
@@ -306,6 +328,7 @@ typedef struct {
   size_t nq, ni, nu, nf, ne; /* HEXA_ELASTIC_NQ, HEXA_ELASTIC_NI, HEXA_ELASTIC_NU, HEXA_ELASTIC_NF, HEXA_ELASTIC_NE */
   size_t ncut;               /* HEXA_ELASTIC_NCUT */
   size_t npi;                /* HEXA_ELASTIC_NPI */
+  size_t np;                 /* HEXA_ELASTIC_NP, 0 without runtime parameters */
   size_t work_size;          /* HEXA_ELASTIC_WORK_SIZE */
   size_t simulate_work_size; /* HEXA_ELASTIC_SIMULATE_WORK_SIZE, 0 when the simulator is not generated */
 } hexa_elastic_dims;
@@ -313,6 +336,7 @@ typedef struct {
 int hexa_elastic_dimensions(hexa_elastic_dims *out);
 /* A static, human-readable text for a status code. */
 const char *hexa_elastic_status_string(int status);
+
 
 /* Lagrange-D'Alembert: projection onto the independent coordinates, one solve of size n_c.
  *   q         [HEXA_ELASTIC_NQ] in   tree coordinates
@@ -461,9 +485,9 @@ int hexa_elastic_energy_batch(size_t n, const double *q, const double *dq, doubl
 #ifndef HEXA_ELASTIC_STEP_RESOLUTION
 #define HEXA_ELASTIC_STEP_RESOLUTION 0.5
 #endif
-/* Doubles of work hexa_elastic_simulate takes: the functions' HEXA_ELASTIC_WORK_SIZE = 3574, then the simulator's
+/* Doubles of work hexa_elastic_simulate takes: the functions' HEXA_ELASTIC_WORK_SIZE = 3808, then the simulator's
  * own 1200 (HEXA_ELASTIC_SIM_OFF_* in hexa_elastic_simulate.c lay them out). */
-#define HEXA_ELASTIC_SIMULATE_WORK_SIZE 4774
+#define HEXA_ELASTIC_SIMULATE_WORK_SIZE 5008
 #define HEXA_ELASTIC_METHOD_LDA 0
 #define HEXA_ELASTIC_METHOD_SCDD 1
 #define HEXA_ELASTIC_METHOD_SCDD_LAGGED 2

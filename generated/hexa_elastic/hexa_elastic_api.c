@@ -25,6 +25,7 @@ int hexa_elastic_dimensions(hexa_elastic_dims *out) {
   out->ne = HEXA_ELASTIC_NE;
   out->ncut = HEXA_ELASTIC_NCUT;
   out->npi = HEXA_ELASTIC_NPI;
+  out->np = HEXA_ELASTIC_NP;
   out->work_size = HEXA_ELASTIC_WORK_SIZE;
   out->simulate_work_size = HEXA_ELASTIC_SIMULATE_WORK_SIZE;
   return HEXA_ELASTIC_OK;
@@ -42,6 +43,7 @@ const char *hexa_elastic_status_string(int status) {
     case HEXA_ELASTIC_ERR_ARGUMENT: return "an argument is out of range (a step that is not positive, a count of zero)";
     case HEXA_ELASTIC_ERR_DIVERGED: return "the run diverged: the state became NaN or infinite, or a step no longer resolved the motion";
     case HEXA_ELASTIC_ERR_NO_CONVERGENCE: return "the lagged loop did not converge within its iteration limit";
+    case HEXA_ELASTIC_ERR_PARAMETER: return "a runtime parameter is not physical (a negative mass or length, an inertia that is not physically consistent)";
     default: return "unknown status";
   }
 }
@@ -471,9 +473,9 @@ int hexa_elastic_inverse_batch(size_t n, const double *q, const double *dq, cons
 static int hexa_elastic_regressor_finish(double *const *res, double *Y, double *y0) {
   if (!(res[2][0] <= HEXA_ELASTIC_CLOSURE_TOL * res[2][1])) return HEXA_ELASTIC_ERR_CLOSURE;
   if (!hexa_elastic_cond_ok(res[3], 7)) return HEXA_ELASTIC_ERR_SINGULAR;
-  if (!hexa_elastic_finite_here(res[0], 2424)) return HEXA_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!hexa_elastic_finite_here(res[0], 2640)) return HEXA_ELASTIC_ERR_NONFINITE_OUTPUT;
   if (!hexa_elastic_finite_here(res[1], 12)) return HEXA_ELASTIC_ERR_NONFINITE_OUTPUT;
-  memcpy(Y, res[0], 2424 * sizeof(double));
+  memcpy(Y, res[0], 2640 * sizeof(double));
   memcpy(y0, res[1], 12 * sizeof(double));
   return HEXA_ELASTIC_OK;
 }
@@ -487,10 +489,10 @@ int hexa_elastic_regressor(const double *q, const double *dq, const double *ddq,
   arg[2] = ddq;
   arg[3] = f_ext ? f_ext : hexa_elastic_zero_f_ext;
   if (!hexa_elastic_finite_here(arg[0], 30) || !hexa_elastic_finite_here(arg[1], 30) || !hexa_elastic_finite_here(arg[2], 30) || !hexa_elastic_finite_here(arg[3], 6)) return HEXA_ELASTIC_ERR_NONFINITE_INPUT;
-  res[0] = work + 1129;
-  res[1] = work + 3553;
-  res[2] = work + 3565;
-  res[3] = work + 3567;
+  res[0] = work + 1147;
+  res[1] = work + 3787;
+  res[2] = work + 3799;
+  res[3] = work + 3801;
   hexa_elastic_kernel_regressor(arg, res, work);
   return hexa_elastic_regressor_finish(res, Y, y0);
 }
@@ -502,7 +504,7 @@ int hexa_elastic_regressor_batch(size_t n, const double *q, const double *dq, co
     return HEXA_ELASTIC_ERR_NULL;
   }
   for (; k < n; ++k) {
-    int status = hexa_elastic_regressor(q + k * 30, dq + k * 30, ddq + k * 30, f_ext ? f_ext + k * 6 : NULL, Y + k * 2424, y0 + k * 12, work);
+    int status = hexa_elastic_regressor(q + k * 30, dq + k * 30, ddq + k * 30, f_ext ? f_ext + k * 6 : NULL, Y + k * 2640, y0 + k * 12, work);
     if (status != HEXA_ELASTIC_OK) {
       if (failed) *failed = k;
       return status;

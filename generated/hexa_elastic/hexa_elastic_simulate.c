@@ -18,31 +18,31 @@
 /* The simulator's pieces of work after the functions' own HEXA_ELASTIC_WORK_SIZE doubles: each one's offset
  * into work, [its size] and what it holds (from dyncodegen.codegen.simulator.work_layout). A piece
  * the size of the state has room for the larger one, the tree's [q, dq]. */
-#define HEXA_ELASTIC_SIM_OFF_Y        3574 /* [60] the state: [q_ind, dq_ind] or the tree's [q, dq] */
-#define HEXA_ELASTIC_SIM_OFF_K1       3634 /* [60] RK4's stage rates (k1: the IMEX step's too) */
-#define HEXA_ELASTIC_SIM_OFF_K2       3694 /* [60] */
-#define HEXA_ELASTIC_SIM_OFF_K3       3754 /* [60] */
-#define HEXA_ELASTIC_SIM_OFF_K4       3814 /* [60] */
-#define HEXA_ELASTIC_SIM_OFF_YT       3874 /* [60] a stage's state; the projection's q_ind, dq_ind */
-#define HEXA_ELASTIC_SIM_OFF_Q        3934 /* [30] tree state and accelerations, last evaluation */
-#define HEXA_ELASTIC_SIM_OFF_DQ       3964 /* [30] */
-#define HEXA_ELASTIC_SIM_OFF_DDQ      3994 /* [30] */
-#define HEXA_ELASTIC_SIM_OFF_LAG      4024 /* [12] scdd_lagged: the lagged independent accelerations */
-#define HEXA_ELASTIC_SIM_OFF_LAG_X    4036 /* [12] scdd_lagged: a pass's input */
-#define HEXA_ELASTIC_SIM_OFF_LAG_BASE 4048 /* [12] scdd_lagged: the last pass's output g(x) */
-#define HEXA_ELASTIC_SIM_OFF_LAG_A    4060 /* [144] scdd_lagged, Newton: the matrix I - A */
-#define HEXA_ELASTIC_SIM_OFF_LAG_RHS  4204 /* [12] scdd_lagged, Newton: g(lag + e_j); rhs, then x */
-#define HEXA_ELASTIC_SIM_OFF_K        4216 /* [144] IMEX: stiffness on the independent coordinates */
-#define HEXA_ELASTIC_SIM_OFF_D        4360 /* [144] IMEX: damping on them */
-#define HEXA_ELASTIC_SIM_OFF_MC       4504 /* [144] IMEX: mass matrix, then the step's matrix */
-#define HEXA_ELASTIC_SIM_OFF_RHS      4648 /* [12] IMEX: right-hand side, then the change of dq_ind */
-#define HEXA_ELASTIC_SIM_OFF_LAG_KEEP 4660 /* [12] the lagged input, kept over the last record */
-#define HEXA_ELASTIC_SIM_OFF_MARK     4672 /* [1] the SIM_MARK value: there is a state to resume from */
-#define HEXA_ELASTIC_SIM_OFF_OPTIONS  4673 /* [10] the options that state belongs to */
-#define HEXA_ELASTIC_SIM_OFF_SN0      4683 /* [30] sin of q at the step's start (the stages' base) */
-#define HEXA_ELASTIC_SIM_OFF_CS0      4713 /* [30] cos of q there */
-#define HEXA_ELASTIC_SIM_OFF_Y0       4743 /* [30] the q they belong to */
-#define HEXA_ELASTIC_SIM_OFF_TRIG_N   4773 /* [1] steps the run has taken (libm every TRIG_SYNC-th) */
+#define HEXA_ELASTIC_SIM_OFF_Y        3808 /* [60] the state: [q_ind, dq_ind] or the tree's [q, dq] */
+#define HEXA_ELASTIC_SIM_OFF_K1       3868 /* [60] RK4's stage rates (k1: the IMEX step's too) */
+#define HEXA_ELASTIC_SIM_OFF_K2       3928 /* [60] */
+#define HEXA_ELASTIC_SIM_OFF_K3       3988 /* [60] */
+#define HEXA_ELASTIC_SIM_OFF_K4       4048 /* [60] */
+#define HEXA_ELASTIC_SIM_OFF_YT       4108 /* [60] a stage's state; the projection's q_ind, dq_ind */
+#define HEXA_ELASTIC_SIM_OFF_Q        4168 /* [30] tree state and accelerations, last evaluation */
+#define HEXA_ELASTIC_SIM_OFF_DQ       4198 /* [30] */
+#define HEXA_ELASTIC_SIM_OFF_DDQ      4228 /* [30] */
+#define HEXA_ELASTIC_SIM_OFF_LAG      4258 /* [12] scdd_lagged: the lagged independent accelerations */
+#define HEXA_ELASTIC_SIM_OFF_LAG_X    4270 /* [12] scdd_lagged: a pass's input */
+#define HEXA_ELASTIC_SIM_OFF_LAG_BASE 4282 /* [12] scdd_lagged: the last pass's output g(x) */
+#define HEXA_ELASTIC_SIM_OFF_LAG_A    4294 /* [144] scdd_lagged, Newton: the matrix I - A */
+#define HEXA_ELASTIC_SIM_OFF_LAG_RHS  4438 /* [12] scdd_lagged, Newton: g(lag + e_j); rhs, then x */
+#define HEXA_ELASTIC_SIM_OFF_K        4450 /* [144] IMEX: stiffness on the independent coordinates */
+#define HEXA_ELASTIC_SIM_OFF_D        4594 /* [144] IMEX: damping on them */
+#define HEXA_ELASTIC_SIM_OFF_MC       4738 /* [144] IMEX: mass matrix, then the step's matrix */
+#define HEXA_ELASTIC_SIM_OFF_RHS      4882 /* [12] IMEX: right-hand side, then the change of dq_ind */
+#define HEXA_ELASTIC_SIM_OFF_LAG_KEEP 4894 /* [12] the lagged input, kept over the last record */
+#define HEXA_ELASTIC_SIM_OFF_MARK     4906 /* [1] the SIM_MARK value: there is a state to resume from */
+#define HEXA_ELASTIC_SIM_OFF_OPTIONS  4907 /* [10] the options that state belongs to */
+#define HEXA_ELASTIC_SIM_OFF_SN0      4917 /* [30] sin of q at the step's start (the stages' base) */
+#define HEXA_ELASTIC_SIM_OFF_CS0      4947 /* [30] cos of q there */
+#define HEXA_ELASTIC_SIM_OFF_Y0       4977 /* [30] the q they belong to */
+#define HEXA_ELASTIC_SIM_OFF_TRIG_N   5007 /* [1] steps the run has taken (libm every TRIG_SYNC-th) */
 /* The pieces fill work from HEXA_ELASTIC_WORK_SIZE to HEXA_ELASTIC_SIMULATE_WORK_SIZE (else this array's size is -1). */
 typedef char hexa_elastic_sim_work_filled[HEXA_ELASTIC_SIM_OFF_Y == HEXA_ELASTIC_WORK_SIZE &&
     HEXA_ELASTIC_SIM_OFF_TRIG_N + 1 == HEXA_ELASTIC_SIMULATE_WORK_SIZE ? 1 : -1];

@@ -29,10 +29,12 @@
  *   Jm   = 0.005 kg m^2  (rotor inertia on each drive)
  *   mj   = 0.0 kg  (elbow point mass)
  *   g    = 9.81 m/s^2  (gravity, along -y)
+ *   fv   = 0.0 N m s/rad  (viscous friction on each drive (N s/m on a linear drive))
+ *   fc   = 0.0 N m  (Coulomb friction on each drive (N on a linear drive))
  *
  * Standard parameters, the columns of rrr3_regressor's Y, with the values the parameters above give
- * (RRR3_NPI = 70; docs/parameters.md): per frame that carries a body, the mass, the first moment
- * m c and the inertia about the frame's origin, in the frame after the joint.
+ * (RRR3_NPI = 79; docs/parameters.md): per frame that carries a body, the mass, the first moment
+ * m c and the inertia about the frame's origin, in the frame after the joint, then a drive's rotor inertia Ia.
  *    0 qa_1.m                 = 0.8 kg
  *    1 qa_1.mx                = 0.08000000000000002 kg m
  *    2 qa_1.my                = 0.0 kg m
@@ -42,67 +44,76 @@
  *    6 qa_1.Ixz               = 0.0 kg m^2
  *    7 qa_1.Iyy               = 0.01066666666666667 kg m^2
  *    8 qa_1.Iyz               = 0.0 kg m^2
- *    9 qa_1.Izz               = 0.01566666666666667 kg m^2
- *   10 qp_1.m                 = 0.5 kg
- *   11 qp_1.mx                = 0.05 kg m
- *   12 qp_1.my                = 0.0 kg m
- *   13 qp_1.mz                = 0.0 kg m
- *   14 qp_1.Ixx               = 0.0 kg m^2
- *   15 qp_1.Ixy               = 0.0 kg m^2
- *   16 qp_1.Ixz               = 0.0 kg m^2
- *   17 qp_1.Iyy               = 0.006666666666666668 kg m^2
- *   18 qp_1.Iyz               = 0.0 kg m^2
- *   19 qp_1.Izz               = 0.006666666666666668 kg m^2
- *   20 qa_2.m                 = 0.8 kg
- *   21 qa_2.mx                = 0.08000000000000002 kg m
- *   22 qa_2.my                = 0.0 kg m
- *   23 qa_2.mz                = 0.0 kg m
- *   24 qa_2.Ixx               = 0.0 kg m^2
- *   25 qa_2.Ixy               = 0.0 kg m^2
- *   26 qa_2.Ixz               = 0.0 kg m^2
- *   27 qa_2.Iyy               = 0.01066666666666667 kg m^2
- *   28 qa_2.Iyz               = 0.0 kg m^2
- *   29 qa_2.Izz               = 0.01566666666666667 kg m^2
- *   30 qp_2.m                 = 0.5 kg
- *   31 qp_2.mx                = 0.05 kg m
- *   32 qp_2.my                = 0.0 kg m
- *   33 qp_2.mz                = 0.0 kg m
- *   34 qp_2.Ixx               = 0.0 kg m^2
- *   35 qp_2.Ixy               = 0.0 kg m^2
- *   36 qp_2.Ixz               = 0.0 kg m^2
- *   37 qp_2.Iyy               = 0.006666666666666668 kg m^2
- *   38 qp_2.Iyz               = 0.0 kg m^2
- *   39 qp_2.Izz               = 0.006666666666666668 kg m^2
- *   40 qa_3.m                 = 0.8 kg
- *   41 qa_3.mx                = 0.08000000000000002 kg m
- *   42 qa_3.my                = 0.0 kg m
- *   43 qa_3.mz                = 0.0 kg m
- *   44 qa_3.Ixx               = 0.0 kg m^2
- *   45 qa_3.Ixy               = 0.0 kg m^2
- *   46 qa_3.Ixz               = 0.0 kg m^2
- *   47 qa_3.Iyy               = 0.01066666666666667 kg m^2
- *   48 qa_3.Iyz               = 0.0 kg m^2
- *   49 qa_3.Izz               = 0.01566666666666667 kg m^2
- *   50 qp_3.m                 = 0.5 kg
- *   51 qp_3.mx                = 0.05 kg m
- *   52 qp_3.my                = 0.0 kg m
- *   53 qp_3.mz                = 0.0 kg m
- *   54 qp_3.Ixx               = 0.0 kg m^2
- *   55 qp_3.Ixy               = 0.0 kg m^2
- *   56 qp_3.Ixz               = 0.0 kg m^2
- *   57 qp_3.Iyy               = 0.006666666666666668 kg m^2
- *   58 qp_3.Iyz               = 0.0 kg m^2
- *   59 qp_3.Izz               = 0.006666666666666668 kg m^2
- *   60 platform.m             = 0.5 kg
- *   61 platform.mx            = 0.0 kg m
- *   62 platform.my            = 0.0 kg m
- *   63 platform.mz            = 0.0 kg m
- *   64 platform.Ixx           = 0.0008 kg m^2
- *   65 platform.Ixy           = 0.0 kg m^2
- *   66 platform.Ixz           = 0.0 kg m^2
- *   67 platform.Iyy           = 0.0008 kg m^2
- *   68 platform.Iyz           = 0.0 kg m^2
- *   69 platform.Izz           = 0.0016 kg m^2
+ *    9 qa_1.Izz               = 0.01066666666666667 kg m^2
+ *   10 qa_1.Ia                = 0.005 kg m^2
+ *   11 qp_1.m                 = 0.5 kg
+ *   12 qp_1.mx                = 0.05 kg m
+ *   13 qp_1.my                = 0.0 kg m
+ *   14 qp_1.mz                = 0.0 kg m
+ *   15 qp_1.Ixx               = 0.0 kg m^2
+ *   16 qp_1.Ixy               = 0.0 kg m^2
+ *   17 qp_1.Ixz               = 0.0 kg m^2
+ *   18 qp_1.Iyy               = 0.006666666666666668 kg m^2
+ *   19 qp_1.Iyz               = 0.0 kg m^2
+ *   20 qp_1.Izz               = 0.006666666666666668 kg m^2
+ *   21 qa_2.m                 = 0.8 kg
+ *   22 qa_2.mx                = 0.08000000000000002 kg m
+ *   23 qa_2.my                = 0.0 kg m
+ *   24 qa_2.mz                = 0.0 kg m
+ *   25 qa_2.Ixx               = 0.0 kg m^2
+ *   26 qa_2.Ixy               = 0.0 kg m^2
+ *   27 qa_2.Ixz               = 0.0 kg m^2
+ *   28 qa_2.Iyy               = 0.01066666666666667 kg m^2
+ *   29 qa_2.Iyz               = 0.0 kg m^2
+ *   30 qa_2.Izz               = 0.01066666666666667 kg m^2
+ *   31 qa_2.Ia                = 0.005 kg m^2
+ *   32 qp_2.m                 = 0.5 kg
+ *   33 qp_2.mx                = 0.05 kg m
+ *   34 qp_2.my                = 0.0 kg m
+ *   35 qp_2.mz                = 0.0 kg m
+ *   36 qp_2.Ixx               = 0.0 kg m^2
+ *   37 qp_2.Ixy               = 0.0 kg m^2
+ *   38 qp_2.Ixz               = 0.0 kg m^2
+ *   39 qp_2.Iyy               = 0.006666666666666668 kg m^2
+ *   40 qp_2.Iyz               = 0.0 kg m^2
+ *   41 qp_2.Izz               = 0.006666666666666668 kg m^2
+ *   42 qa_3.m                 = 0.8 kg
+ *   43 qa_3.mx                = 0.08000000000000002 kg m
+ *   44 qa_3.my                = 0.0 kg m
+ *   45 qa_3.mz                = 0.0 kg m
+ *   46 qa_3.Ixx               = 0.0 kg m^2
+ *   47 qa_3.Ixy               = 0.0 kg m^2
+ *   48 qa_3.Ixz               = 0.0 kg m^2
+ *   49 qa_3.Iyy               = 0.01066666666666667 kg m^2
+ *   50 qa_3.Iyz               = 0.0 kg m^2
+ *   51 qa_3.Izz               = 0.01066666666666667 kg m^2
+ *   52 qa_3.Ia                = 0.005 kg m^2
+ *   53 qp_3.m                 = 0.5 kg
+ *   54 qp_3.mx                = 0.05 kg m
+ *   55 qp_3.my                = 0.0 kg m
+ *   56 qp_3.mz                = 0.0 kg m
+ *   57 qp_3.Ixx               = 0.0 kg m^2
+ *   58 qp_3.Ixy               = 0.0 kg m^2
+ *   59 qp_3.Ixz               = 0.0 kg m^2
+ *   60 qp_3.Iyy               = 0.006666666666666668 kg m^2
+ *   61 qp_3.Iyz               = 0.0 kg m^2
+ *   62 qp_3.Izz               = 0.006666666666666668 kg m^2
+ *   63 platform.m             = 0.5 kg
+ *   64 platform.mx            = 0.0 kg m
+ *   65 platform.my            = 0.0 kg m
+ *   66 platform.mz            = 0.0 kg m
+ *   67 platform.Ixx           = 0.0008 kg m^2
+ *   68 platform.Ixy           = 0.0 kg m^2
+ *   69 platform.Ixz           = 0.0 kg m^2
+ *   70 platform.Iyy           = 0.0008 kg m^2
+ *   71 platform.Iyz           = 0.0 kg m^2
+ *   72 platform.Izz           = 0.0016 kg m^2
+ *   73 qa_1.fv                = 0.0 N m s/rad
+ *   74 qa_1.fc                = 0.0 N m
+ *   75 qa_2.fv                = 0.0 N m s/rad
+ *   76 qa_2.fc                = 0.0 N m
+ *   77 qa_3.fv                = 0.0 N m s/rad
+ *   78 qa_3.fc                = 0.0 N m
  *
  * Memory: every function takes `work`, an array of doubles owned by the caller, RRR3_WORK_SIZE
  * long (RRR3_SIMULATE_WORK_SIZE for rrr3_simulate). Nothing is allocated and there is no global state, so
@@ -128,8 +139,9 @@ extern "C" {
 #define RRR3_NF 3
 #define RRR3_NE 0
 #define RRR3_NCUT 6
-#define RRR3_NPI 70
-#define RRR3_WORK_SIZE 330
+#define RRR3_NPI 79
+#define RRR3_NP 0
+#define RRR3_WORK_SIZE 363
 
 /* Largest accepted condition estimate of a matrix a function inverts (estimates: ||A||_F ||A^-1||_F
  * for the small geometric blocks, max(D)/min(D) of the LDL^T pivots for mass matrices). A solve's
@@ -157,6 +169,7 @@ extern "C" {
 #define RRR3_ERR_ARGUMENT 7 /* an argument is out of range (a step that is not positive, a count of zero) */
 #define RRR3_ERR_DIVERGED 8 /* the run diverged: the state became NaN or infinite, or a step no longer resolved the motion */
 #define RRR3_ERR_NO_CONVERGENCE 9 /* the lagged loop did not converge within its iteration limit */
+#define RRR3_ERR_PARAMETER 10 /* a runtime parameter is not physical (a negative mass or length, an inertia that is not physically consistent) */
 
 /* Number of doubles the caller provides as `work` to any function below but rrr3_simulate. */
 size_t rrr3_work_size(void);
@@ -167,6 +180,7 @@ typedef struct {
   size_t nq, ni, nu, nf, ne; /* RRR3_NQ, RRR3_NI, RRR3_NU, RRR3_NF, RRR3_NE */
   size_t ncut;               /* RRR3_NCUT */
   size_t npi;                /* RRR3_NPI */
+  size_t np;                 /* RRR3_NP, 0 without runtime parameters */
   size_t work_size;          /* RRR3_WORK_SIZE */
   size_t simulate_work_size; /* RRR3_SIMULATE_WORK_SIZE, 0 when the simulator is not generated */
 } rrr3_dims;
@@ -174,6 +188,7 @@ typedef struct {
 int rrr3_dimensions(rrr3_dims *out);
 /* A static, human-readable text for a status code. */
 const char *rrr3_status_string(int status);
+
 
 /* Lagrange-D'Alembert: projection onto the independent coordinates, one solve of size n_c.
  *   q         [RRR3_NQ] in   tree coordinates
@@ -321,9 +336,9 @@ int rrr3_energy_batch(size_t n, const double *q, const double *dq, double *energ
 #ifndef RRR3_STEP_RESOLUTION
 #define RRR3_STEP_RESOLUTION 0.5
 #endif
-/* Doubles of work rrr3_simulate takes: the functions' RRR3_WORK_SIZE = 330, then the simulator's
+/* Doubles of work rrr3_simulate takes: the functions' RRR3_WORK_SIZE = 363, then the simulator's
  * own 228 (RRR3_SIM_OFF_* in rrr3_simulate.c lay them out). */
-#define RRR3_SIMULATE_WORK_SIZE 558
+#define RRR3_SIMULATE_WORK_SIZE 591
 #define RRR3_METHOD_LDA 0
 #define RRR3_METHOD_SCDD 1
 #define RRR3_METHOD_SCDD_LAGGED 2

@@ -25,6 +25,7 @@ int rrr3_dimensions(rrr3_dims *out) {
   out->ne = RRR3_NE;
   out->ncut = RRR3_NCUT;
   out->npi = RRR3_NPI;
+  out->np = RRR3_NP;
   out->work_size = RRR3_WORK_SIZE;
   out->simulate_work_size = RRR3_SIMULATE_WORK_SIZE;
   return RRR3_OK;
@@ -42,6 +43,7 @@ const char *rrr3_status_string(int status) {
     case RRR3_ERR_ARGUMENT: return "an argument is out of range (a step that is not positive, a count of zero)";
     case RRR3_ERR_DIVERGED: return "the run diverged: the state became NaN or infinite, or a step no longer resolved the motion";
     case RRR3_ERR_NO_CONVERGENCE: return "the lagged loop did not converge within its iteration limit";
+    case RRR3_ERR_PARAMETER: return "a runtime parameter is not physical (a negative mass or length, an inertia that is not physically consistent)";
     default: return "unknown status";
   }
 }
@@ -477,9 +479,9 @@ int rrr3_inverse_batch(size_t n, const double *q, const double *dq, const double
 static int rrr3_regressor_finish(double *const *res, double *Y, double *y0) {
   if (!(res[2][0] <= RRR3_CLOSURE_TOL * res[2][1])) return RRR3_ERR_CLOSURE;
   if (!rrr3_cond_ok(res[3], 4)) return RRR3_ERR_SINGULAR;
-  if (!rrr3_finite_here(res[0], 210)) return RRR3_ERR_NONFINITE_OUTPUT;
+  if (!rrr3_finite_here(res[0], 237)) return RRR3_ERR_NONFINITE_OUTPUT;
   if (!rrr3_finite_here(res[1], 3)) return RRR3_ERR_NONFINITE_OUTPUT;
-  memcpy(Y, res[0], 210 * sizeof(double));
+  memcpy(Y, res[0], 237 * sizeof(double));
   memcpy(y0, res[1], 3 * sizeof(double));
   return RRR3_OK;
 }
@@ -493,10 +495,10 @@ int rrr3_regressor(const double *q, const double *dq, const double *ddq, const d
   arg[2] = ddq;
   arg[3] = f_ext ? f_ext : rrr3_zero_f_ext;
   if (!rrr3_finite_here(arg[0], 9) || !rrr3_finite_here(arg[1], 9) || !rrr3_finite_here(arg[2], 9) || !rrr3_finite_here(arg[3], 3)) return RRR3_ERR_NONFINITE_INPUT;
-  res[0] = work + 111;
-  res[1] = work + 321;
-  res[2] = work + 324;
-  res[3] = work + 326;
+  res[0] = work + 117;
+  res[1] = work + 354;
+  res[2] = work + 357;
+  res[3] = work + 359;
   rrr3_kernel_regressor(arg, res, work);
   return rrr3_regressor_finish(res, Y, y0);
 }
@@ -508,7 +510,7 @@ int rrr3_regressor_batch(size_t n, const double *q, const double *dq, const doub
     return RRR3_ERR_NULL;
   }
   for (; k < n; ++k) {
-    int status = rrr3_regressor(q + k * 9, dq + k * 9, ddq + k * 9, f_ext ? f_ext + k * 3 : NULL, Y + k * 210, y0 + k * 3, work);
+    int status = rrr3_regressor(q + k * 9, dq + k * 9, ddq + k * 9, f_ext ? f_ext + k * 3 : NULL, Y + k * 237, y0 + k * 3, work);
     if (status != RRR3_OK) {
       if (failed) *failed = k;
       return status;

@@ -18,31 +18,31 @@
 /* The simulator's pieces of work after the functions' own RRR3_WORK_SIZE doubles: each one's offset
  * into work, [its size] and what it holds (from dyncodegen.codegen.simulator.work_layout). A piece
  * the size of the state has room for the larger one, the tree's [q, dq]. */
-#define RRR3_SIM_OFF_Y         330 /* [18] the state: [q_ind, dq_ind] or the tree's [q, dq] */
-#define RRR3_SIM_OFF_K1        348 /* [18] RK4's stage rates (k1: the IMEX step's too) */
-#define RRR3_SIM_OFF_K2        366 /* [18] */
-#define RRR3_SIM_OFF_K3        384 /* [18] */
-#define RRR3_SIM_OFF_K4        402 /* [18] */
-#define RRR3_SIM_OFF_YT        420 /* [18] a stage's state; the projection's q_ind, dq_ind */
-#define RRR3_SIM_OFF_Q         438 /* [9] tree state and accelerations, last evaluation */
-#define RRR3_SIM_OFF_DQ        447 /* [9] */
-#define RRR3_SIM_OFF_DDQ       456 /* [9] */
-#define RRR3_SIM_OFF_LAG       465 /* [3] scdd_lagged: the lagged independent accelerations */
-#define RRR3_SIM_OFF_LAG_X     468 /* [3] scdd_lagged: a pass's input */
-#define RRR3_SIM_OFF_LAG_BASE  471 /* [3] scdd_lagged: the last pass's output g(x) */
-#define RRR3_SIM_OFF_LAG_A     474 /* [9] scdd_lagged, Newton: the matrix I - A */
-#define RRR3_SIM_OFF_LAG_RHS   483 /* [3] scdd_lagged, Newton: g(lag + e_j); rhs, then x */
-#define RRR3_SIM_OFF_K         486 /* [9] IMEX: stiffness on the independent coordinates */
-#define RRR3_SIM_OFF_D         495 /* [9] IMEX: damping on them */
-#define RRR3_SIM_OFF_MC        504 /* [9] IMEX: mass matrix, then the step's matrix */
-#define RRR3_SIM_OFF_RHS       513 /* [3] IMEX: right-hand side, then the change of dq_ind */
-#define RRR3_SIM_OFF_LAG_KEEP  516 /* [3] the lagged input, kept over the last record */
-#define RRR3_SIM_OFF_MARK      519 /* [1] the SIM_MARK value: there is a state to resume from */
-#define RRR3_SIM_OFF_OPTIONS   520 /* [10] the options that state belongs to */
-#define RRR3_SIM_OFF_SN0       530 /* [9] sin of q at the step's start (the stages' base) */
-#define RRR3_SIM_OFF_CS0       539 /* [9] cos of q there */
-#define RRR3_SIM_OFF_Y0        548 /* [9] the q they belong to */
-#define RRR3_SIM_OFF_TRIG_N    557 /* [1] steps the run has taken (libm every TRIG_SYNC-th) */
+#define RRR3_SIM_OFF_Y         363 /* [18] the state: [q_ind, dq_ind] or the tree's [q, dq] */
+#define RRR3_SIM_OFF_K1        381 /* [18] RK4's stage rates (k1: the IMEX step's too) */
+#define RRR3_SIM_OFF_K2        399 /* [18] */
+#define RRR3_SIM_OFF_K3        417 /* [18] */
+#define RRR3_SIM_OFF_K4        435 /* [18] */
+#define RRR3_SIM_OFF_YT        453 /* [18] a stage's state; the projection's q_ind, dq_ind */
+#define RRR3_SIM_OFF_Q         471 /* [9] tree state and accelerations, last evaluation */
+#define RRR3_SIM_OFF_DQ        480 /* [9] */
+#define RRR3_SIM_OFF_DDQ       489 /* [9] */
+#define RRR3_SIM_OFF_LAG       498 /* [3] scdd_lagged: the lagged independent accelerations */
+#define RRR3_SIM_OFF_LAG_X     501 /* [3] scdd_lagged: a pass's input */
+#define RRR3_SIM_OFF_LAG_BASE  504 /* [3] scdd_lagged: the last pass's output g(x) */
+#define RRR3_SIM_OFF_LAG_A     507 /* [9] scdd_lagged, Newton: the matrix I - A */
+#define RRR3_SIM_OFF_LAG_RHS   516 /* [3] scdd_lagged, Newton: g(lag + e_j); rhs, then x */
+#define RRR3_SIM_OFF_K         519 /* [9] IMEX: stiffness on the independent coordinates */
+#define RRR3_SIM_OFF_D         528 /* [9] IMEX: damping on them */
+#define RRR3_SIM_OFF_MC        537 /* [9] IMEX: mass matrix, then the step's matrix */
+#define RRR3_SIM_OFF_RHS       546 /* [3] IMEX: right-hand side, then the change of dq_ind */
+#define RRR3_SIM_OFF_LAG_KEEP  549 /* [3] the lagged input, kept over the last record */
+#define RRR3_SIM_OFF_MARK      552 /* [1] the SIM_MARK value: there is a state to resume from */
+#define RRR3_SIM_OFF_OPTIONS   553 /* [10] the options that state belongs to */
+#define RRR3_SIM_OFF_SN0       563 /* [9] sin of q at the step's start (the stages' base) */
+#define RRR3_SIM_OFF_CS0       572 /* [9] cos of q there */
+#define RRR3_SIM_OFF_Y0        581 /* [9] the q they belong to */
+#define RRR3_SIM_OFF_TRIG_N    590 /* [1] steps the run has taken (libm every TRIG_SYNC-th) */
 /* The pieces fill work from RRR3_WORK_SIZE to RRR3_SIMULATE_WORK_SIZE (else this array's size is -1). */
 typedef char rrr3_sim_work_filled[RRR3_SIM_OFF_Y == RRR3_WORK_SIZE &&
     RRR3_SIM_OFF_TRIG_N + 1 == RRR3_SIMULATE_WORK_SIZE ? 1 : -1];

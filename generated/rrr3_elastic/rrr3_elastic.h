@@ -31,10 +31,12 @@
  *   g    = 9.81 m/s^2  (gravity, along -y)
  *   c    = 2000000.0 N/m  (lateral stiffness of each upper arm at the elbow)
  *   d    = 50.0 N s/m  (lateral damping of each upper arm at the elbow)
+ *   fv   = 0.0 N m s/rad  (viscous friction on each drive (N s/m on a linear drive))
+ *   fc   = 0.0 N m  (Coulomb friction on each drive (N on a linear drive))
  *
  * Standard parameters, the columns of rrr3_elastic_regressor's Y, with the values the parameters above give
- * (RRR3_ELASTIC_NPI = 106; docs/parameters.md): per frame that carries a body, the mass, the first moment
- * m c and the inertia about the frame's origin, in the frame after the joint, then each elastic chain's stiffness and damping entries.
+ * (RRR3_ELASTIC_NPI = 115; docs/parameters.md): per frame that carries a body, the mass, the first moment
+ * m c and the inertia about the frame's origin, in the frame after the joint, then a drive's rotor inertia Ia, then each elastic chain's stiffness and damping entries.
  *    0 qa_1.m                 = 0.8 kg
  *    1 qa_1.mx                = 0.08000000000000002 kg m
  *    2 qa_1.my                = 0.0 kg m
@@ -44,103 +46,112 @@
  *    6 qa_1.Ixz               = 0.0 kg m^2
  *    7 qa_1.Iyy               = 0.01066666666666667 kg m^2
  *    8 qa_1.Iyz               = 0.0 kg m^2
- *    9 qa_1.Izz               = 0.01566666666666667 kg m^2
- *   10 qe_1.m                 = 0.1 kg
- *   11 qe_1.mx                = 0.0 kg m
- *   12 qe_1.my                = 0.0 kg m
- *   13 qe_1.mz                = 0.0 kg m
- *   14 qe_1.Ixx               = 0.0 kg m^2
- *   15 qe_1.Ixy               = 0.0 kg m^2
- *   16 qe_1.Ixz               = 0.0 kg m^2
- *   17 qe_1.Iyy               = 0.0 kg m^2
- *   18 qe_1.Iyz               = 0.0 kg m^2
- *   19 qe_1.Izz               = 0.0 kg m^2
- *   20 qp_1.m                 = 0.5 kg
- *   21 qp_1.mx                = 0.05 kg m
- *   22 qp_1.my                = 0.0 kg m
- *   23 qp_1.mz                = 0.0 kg m
- *   24 qp_1.Ixx               = 0.0 kg m^2
- *   25 qp_1.Ixy               = 0.0 kg m^2
- *   26 qp_1.Ixz               = 0.0 kg m^2
- *   27 qp_1.Iyy               = 0.006666666666666668 kg m^2
- *   28 qp_1.Iyz               = 0.0 kg m^2
- *   29 qp_1.Izz               = 0.006666666666666668 kg m^2
- *   30 qa_2.m                 = 0.8 kg
- *   31 qa_2.mx                = 0.08000000000000002 kg m
- *   32 qa_2.my                = 0.0 kg m
- *   33 qa_2.mz                = 0.0 kg m
- *   34 qa_2.Ixx               = 0.0 kg m^2
- *   35 qa_2.Ixy               = 0.0 kg m^2
- *   36 qa_2.Ixz               = 0.0 kg m^2
- *   37 qa_2.Iyy               = 0.01066666666666667 kg m^2
- *   38 qa_2.Iyz               = 0.0 kg m^2
- *   39 qa_2.Izz               = 0.01566666666666667 kg m^2
- *   40 qe_2.m                 = 0.1 kg
- *   41 qe_2.mx                = 0.0 kg m
- *   42 qe_2.my                = 0.0 kg m
- *   43 qe_2.mz                = 0.0 kg m
- *   44 qe_2.Ixx               = 0.0 kg m^2
- *   45 qe_2.Ixy               = 0.0 kg m^2
- *   46 qe_2.Ixz               = 0.0 kg m^2
- *   47 qe_2.Iyy               = 0.0 kg m^2
- *   48 qe_2.Iyz               = 0.0 kg m^2
- *   49 qe_2.Izz               = 0.0 kg m^2
- *   50 qp_2.m                 = 0.5 kg
- *   51 qp_2.mx                = 0.05 kg m
- *   52 qp_2.my                = 0.0 kg m
- *   53 qp_2.mz                = 0.0 kg m
- *   54 qp_2.Ixx               = 0.0 kg m^2
- *   55 qp_2.Ixy               = 0.0 kg m^2
- *   56 qp_2.Ixz               = 0.0 kg m^2
- *   57 qp_2.Iyy               = 0.006666666666666668 kg m^2
- *   58 qp_2.Iyz               = 0.0 kg m^2
- *   59 qp_2.Izz               = 0.006666666666666668 kg m^2
- *   60 qa_3.m                 = 0.8 kg
- *   61 qa_3.mx                = 0.08000000000000002 kg m
- *   62 qa_3.my                = 0.0 kg m
- *   63 qa_3.mz                = 0.0 kg m
- *   64 qa_3.Ixx               = 0.0 kg m^2
- *   65 qa_3.Ixy               = 0.0 kg m^2
- *   66 qa_3.Ixz               = 0.0 kg m^2
- *   67 qa_3.Iyy               = 0.01066666666666667 kg m^2
- *   68 qa_3.Iyz               = 0.0 kg m^2
- *   69 qa_3.Izz               = 0.01566666666666667 kg m^2
- *   70 qe_3.m                 = 0.1 kg
- *   71 qe_3.mx                = 0.0 kg m
- *   72 qe_3.my                = 0.0 kg m
- *   73 qe_3.mz                = 0.0 kg m
- *   74 qe_3.Ixx               = 0.0 kg m^2
- *   75 qe_3.Ixy               = 0.0 kg m^2
- *   76 qe_3.Ixz               = 0.0 kg m^2
- *   77 qe_3.Iyy               = 0.0 kg m^2
- *   78 qe_3.Iyz               = 0.0 kg m^2
- *   79 qe_3.Izz               = 0.0 kg m^2
- *   80 qp_3.m                 = 0.5 kg
- *   81 qp_3.mx                = 0.05 kg m
- *   82 qp_3.my                = 0.0 kg m
- *   83 qp_3.mz                = 0.0 kg m
- *   84 qp_3.Ixx               = 0.0 kg m^2
- *   85 qp_3.Ixy               = 0.0 kg m^2
- *   86 qp_3.Ixz               = 0.0 kg m^2
- *   87 qp_3.Iyy               = 0.006666666666666668 kg m^2
- *   88 qp_3.Iyz               = 0.0 kg m^2
- *   89 qp_3.Izz               = 0.006666666666666668 kg m^2
- *   90 platform.m             = 0.5 kg
- *   91 platform.mx            = 0.0 kg m
- *   92 platform.my            = 0.0 kg m
- *   93 platform.mz            = 0.0 kg m
- *   94 platform.Ixx           = 0.0008 kg m^2
- *   95 platform.Ixy           = 0.0 kg m^2
- *   96 platform.Ixz           = 0.0 kg m^2
- *   97 platform.Iyy           = 0.0008 kg m^2
- *   98 platform.Iyz           = 0.0 kg m^2
- *   99 platform.Izz           = 0.0016 kg m^2
- *   100 K[qe_1,qe_1]           = 2000000.0 N/m
- *   101 D[qe_1,qe_1]           = 50.0 N s/m
- *   102 K[qe_2,qe_2]           = 2000000.0 N/m
- *   103 D[qe_2,qe_2]           = 50.0 N s/m
- *   104 K[qe_3,qe_3]           = 2000000.0 N/m
- *   105 D[qe_3,qe_3]           = 50.0 N s/m
+ *    9 qa_1.Izz               = 0.01066666666666667 kg m^2
+ *   10 qa_1.Ia                = 0.005 kg m^2
+ *   11 qe_1.m                 = 0.1 kg
+ *   12 qe_1.mx                = 0.0 kg m
+ *   13 qe_1.my                = 0.0 kg m
+ *   14 qe_1.mz                = 0.0 kg m
+ *   15 qe_1.Ixx               = 0.0 kg m^2
+ *   16 qe_1.Ixy               = 0.0 kg m^2
+ *   17 qe_1.Ixz               = 0.0 kg m^2
+ *   18 qe_1.Iyy               = 0.0 kg m^2
+ *   19 qe_1.Iyz               = 0.0 kg m^2
+ *   20 qe_1.Izz               = 0.0 kg m^2
+ *   21 qp_1.m                 = 0.5 kg
+ *   22 qp_1.mx                = 0.05 kg m
+ *   23 qp_1.my                = 0.0 kg m
+ *   24 qp_1.mz                = 0.0 kg m
+ *   25 qp_1.Ixx               = 0.0 kg m^2
+ *   26 qp_1.Ixy               = 0.0 kg m^2
+ *   27 qp_1.Ixz               = 0.0 kg m^2
+ *   28 qp_1.Iyy               = 0.006666666666666668 kg m^2
+ *   29 qp_1.Iyz               = 0.0 kg m^2
+ *   30 qp_1.Izz               = 0.006666666666666668 kg m^2
+ *   31 qa_2.m                 = 0.8 kg
+ *   32 qa_2.mx                = 0.08000000000000002 kg m
+ *   33 qa_2.my                = 0.0 kg m
+ *   34 qa_2.mz                = 0.0 kg m
+ *   35 qa_2.Ixx               = 0.0 kg m^2
+ *   36 qa_2.Ixy               = 0.0 kg m^2
+ *   37 qa_2.Ixz               = 0.0 kg m^2
+ *   38 qa_2.Iyy               = 0.01066666666666667 kg m^2
+ *   39 qa_2.Iyz               = 0.0 kg m^2
+ *   40 qa_2.Izz               = 0.01066666666666667 kg m^2
+ *   41 qa_2.Ia                = 0.005 kg m^2
+ *   42 qe_2.m                 = 0.1 kg
+ *   43 qe_2.mx                = 0.0 kg m
+ *   44 qe_2.my                = 0.0 kg m
+ *   45 qe_2.mz                = 0.0 kg m
+ *   46 qe_2.Ixx               = 0.0 kg m^2
+ *   47 qe_2.Ixy               = 0.0 kg m^2
+ *   48 qe_2.Ixz               = 0.0 kg m^2
+ *   49 qe_2.Iyy               = 0.0 kg m^2
+ *   50 qe_2.Iyz               = 0.0 kg m^2
+ *   51 qe_2.Izz               = 0.0 kg m^2
+ *   52 qp_2.m                 = 0.5 kg
+ *   53 qp_2.mx                = 0.05 kg m
+ *   54 qp_2.my                = 0.0 kg m
+ *   55 qp_2.mz                = 0.0 kg m
+ *   56 qp_2.Ixx               = 0.0 kg m^2
+ *   57 qp_2.Ixy               = 0.0 kg m^2
+ *   58 qp_2.Ixz               = 0.0 kg m^2
+ *   59 qp_2.Iyy               = 0.006666666666666668 kg m^2
+ *   60 qp_2.Iyz               = 0.0 kg m^2
+ *   61 qp_2.Izz               = 0.006666666666666668 kg m^2
+ *   62 qa_3.m                 = 0.8 kg
+ *   63 qa_3.mx                = 0.08000000000000002 kg m
+ *   64 qa_3.my                = 0.0 kg m
+ *   65 qa_3.mz                = 0.0 kg m
+ *   66 qa_3.Ixx               = 0.0 kg m^2
+ *   67 qa_3.Ixy               = 0.0 kg m^2
+ *   68 qa_3.Ixz               = 0.0 kg m^2
+ *   69 qa_3.Iyy               = 0.01066666666666667 kg m^2
+ *   70 qa_3.Iyz               = 0.0 kg m^2
+ *   71 qa_3.Izz               = 0.01066666666666667 kg m^2
+ *   72 qa_3.Ia                = 0.005 kg m^2
+ *   73 qe_3.m                 = 0.1 kg
+ *   74 qe_3.mx                = 0.0 kg m
+ *   75 qe_3.my                = 0.0 kg m
+ *   76 qe_3.mz                = 0.0 kg m
+ *   77 qe_3.Ixx               = 0.0 kg m^2
+ *   78 qe_3.Ixy               = 0.0 kg m^2
+ *   79 qe_3.Ixz               = 0.0 kg m^2
+ *   80 qe_3.Iyy               = 0.0 kg m^2
+ *   81 qe_3.Iyz               = 0.0 kg m^2
+ *   82 qe_3.Izz               = 0.0 kg m^2
+ *   83 qp_3.m                 = 0.5 kg
+ *   84 qp_3.mx                = 0.05 kg m
+ *   85 qp_3.my                = 0.0 kg m
+ *   86 qp_3.mz                = 0.0 kg m
+ *   87 qp_3.Ixx               = 0.0 kg m^2
+ *   88 qp_3.Ixy               = 0.0 kg m^2
+ *   89 qp_3.Ixz               = 0.0 kg m^2
+ *   90 qp_3.Iyy               = 0.006666666666666668 kg m^2
+ *   91 qp_3.Iyz               = 0.0 kg m^2
+ *   92 qp_3.Izz               = 0.006666666666666668 kg m^2
+ *   93 platform.m             = 0.5 kg
+ *   94 platform.mx            = 0.0 kg m
+ *   95 platform.my            = 0.0 kg m
+ *   96 platform.mz            = 0.0 kg m
+ *   97 platform.Ixx           = 0.0008 kg m^2
+ *   98 platform.Ixy           = 0.0 kg m^2
+ *   99 platform.Ixz           = 0.0 kg m^2
+ *   100 platform.Iyy           = 0.0008 kg m^2
+ *   101 platform.Iyz           = 0.0 kg m^2
+ *   102 platform.Izz           = 0.0016 kg m^2
+ *   103 K[qe_1,qe_1]           = 2000000.0 N/m
+ *   104 D[qe_1,qe_1]           = 50.0 N s/m
+ *   105 K[qe_2,qe_2]           = 2000000.0 N/m
+ *   106 D[qe_2,qe_2]           = 50.0 N s/m
+ *   107 K[qe_3,qe_3]           = 2000000.0 N/m
+ *   108 D[qe_3,qe_3]           = 50.0 N s/m
+ *   109 qa_1.fv                = 0.0 N m s/rad
+ *   110 qa_1.fc                = 0.0 N m
+ *   111 qa_2.fv                = 0.0 N m s/rad
+ *   112 qa_2.fc                = 0.0 N m
+ *   113 qa_3.fv                = 0.0 N m s/rad
+ *   114 qa_3.fc                = 0.0 N m
  *
  * Memory: every function takes `work`, an array of doubles owned by the caller, RRR3_ELASTIC_WORK_SIZE
  * long (RRR3_ELASTIC_SIMULATE_WORK_SIZE for rrr3_elastic_simulate). Nothing is allocated and there is no global state, so
@@ -166,8 +177,9 @@ extern "C" {
 #define RRR3_ELASTIC_NF 3
 #define RRR3_ELASTIC_NE 3
 #define RRR3_ELASTIC_NCUT 6
-#define RRR3_ELASTIC_NPI 106
-#define RRR3_ELASTIC_WORK_SIZE 871
+#define RRR3_ELASTIC_NPI 115
+#define RRR3_ELASTIC_NP 0
+#define RRR3_ELASTIC_WORK_SIZE 930
 
 /* Largest accepted condition estimate of a matrix a function inverts (estimates: ||A||_F ||A^-1||_F
  * for the small geometric blocks, max(D)/min(D) of the LDL^T pivots for mass matrices). A solve's
@@ -195,6 +207,7 @@ extern "C" {
 #define RRR3_ELASTIC_ERR_ARGUMENT 7 /* an argument is out of range (a step that is not positive, a count of zero) */
 #define RRR3_ELASTIC_ERR_DIVERGED 8 /* the run diverged: the state became NaN or infinite, or a step no longer resolved the motion */
 #define RRR3_ELASTIC_ERR_NO_CONVERGENCE 9 /* the lagged loop did not converge within its iteration limit */
+#define RRR3_ELASTIC_ERR_PARAMETER 10 /* a runtime parameter is not physical (a negative mass or length, an inertia that is not physically consistent) */
 
 /* Number of doubles the caller provides as `work` to any function below but rrr3_elastic_simulate. */
 size_t rrr3_elastic_work_size(void);
@@ -205,6 +218,7 @@ typedef struct {
   size_t nq, ni, nu, nf, ne; /* RRR3_ELASTIC_NQ, RRR3_ELASTIC_NI, RRR3_ELASTIC_NU, RRR3_ELASTIC_NF, RRR3_ELASTIC_NE */
   size_t ncut;               /* RRR3_ELASTIC_NCUT */
   size_t npi;                /* RRR3_ELASTIC_NPI */
+  size_t np;                 /* RRR3_ELASTIC_NP, 0 without runtime parameters */
   size_t work_size;          /* RRR3_ELASTIC_WORK_SIZE */
   size_t simulate_work_size; /* RRR3_ELASTIC_SIMULATE_WORK_SIZE, 0 when the simulator is not generated */
 } rrr3_elastic_dims;
@@ -212,6 +226,7 @@ typedef struct {
 int rrr3_elastic_dimensions(rrr3_elastic_dims *out);
 /* A static, human-readable text for a status code. */
 const char *rrr3_elastic_status_string(int status);
+
 
 /* Lagrange-D'Alembert: projection onto the independent coordinates, one solve of size n_c.
  *   q         [RRR3_ELASTIC_NQ] in   tree coordinates
@@ -360,9 +375,9 @@ int rrr3_elastic_energy_batch(size_t n, const double *q, const double *dq, doubl
 #ifndef RRR3_ELASTIC_STEP_RESOLUTION
 #define RRR3_ELASTIC_STEP_RESOLUTION 0.5
 #endif
-/* Doubles of work rrr3_elastic_simulate takes: the functions' RRR3_ELASTIC_WORK_SIZE = 871, then the simulator's
+/* Doubles of work rrr3_elastic_simulate takes: the functions' RRR3_ELASTIC_WORK_SIZE = 930, then the simulator's
  * own 408 (RRR3_ELASTIC_SIM_OFF_* in rrr3_elastic_simulate.c lay them out). */
-#define RRR3_ELASTIC_SIMULATE_WORK_SIZE 1279
+#define RRR3_ELASTIC_SIMULATE_WORK_SIZE 1338
 #define RRR3_ELASTIC_METHOD_LDA 0
 #define RRR3_ELASTIC_METHOD_SCDD 1
 #define RRR3_ELASTIC_METHOD_SCDD_LAGGED 2

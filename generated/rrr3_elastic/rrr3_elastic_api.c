@@ -25,6 +25,7 @@ int rrr3_elastic_dimensions(rrr3_elastic_dims *out) {
   out->ne = RRR3_ELASTIC_NE;
   out->ncut = RRR3_ELASTIC_NCUT;
   out->npi = RRR3_ELASTIC_NPI;
+  out->np = RRR3_ELASTIC_NP;
   out->work_size = RRR3_ELASTIC_WORK_SIZE;
   out->simulate_work_size = RRR3_ELASTIC_SIMULATE_WORK_SIZE;
   return RRR3_ELASTIC_OK;
@@ -42,6 +43,7 @@ const char *rrr3_elastic_status_string(int status) {
     case RRR3_ELASTIC_ERR_ARGUMENT: return "an argument is out of range (a step that is not positive, a count of zero)";
     case RRR3_ELASTIC_ERR_DIVERGED: return "the run diverged: the state became NaN or infinite, or a step no longer resolved the motion";
     case RRR3_ELASTIC_ERR_NO_CONVERGENCE: return "the lagged loop did not converge within its iteration limit";
+    case RRR3_ELASTIC_ERR_PARAMETER: return "a runtime parameter is not physical (a negative mass or length, an inertia that is not physically consistent)";
     default: return "unknown status";
   }
 }
@@ -479,9 +481,9 @@ int rrr3_elastic_inverse_batch(size_t n, const double *q, const double *dq, cons
 static int rrr3_elastic_regressor_finish(double *const *res, double *Y, double *y0) {
   if (!(res[2][0] <= RRR3_ELASTIC_CLOSURE_TOL * res[2][1])) return RRR3_ELASTIC_ERR_CLOSURE;
   if (!rrr3_elastic_cond_ok(res[3], 4)) return RRR3_ELASTIC_ERR_SINGULAR;
-  if (!rrr3_elastic_finite_here(res[0], 636)) return RRR3_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!rrr3_elastic_finite_here(res[0], 690)) return RRR3_ELASTIC_ERR_NONFINITE_OUTPUT;
   if (!rrr3_elastic_finite_here(res[1], 6)) return RRR3_ELASTIC_ERR_NONFINITE_OUTPUT;
-  memcpy(Y, res[0], 636 * sizeof(double));
+  memcpy(Y, res[0], 690 * sizeof(double));
   memcpy(y0, res[1], 6 * sizeof(double));
   return RRR3_ELASTIC_OK;
 }
@@ -495,10 +497,10 @@ int rrr3_elastic_regressor(const double *q, const double *dq, const double *ddq,
   arg[2] = ddq;
   arg[3] = f_ext ? f_ext : rrr3_elastic_zero_f_ext;
   if (!rrr3_elastic_finite_here(arg[0], 12) || !rrr3_elastic_finite_here(arg[1], 12) || !rrr3_elastic_finite_here(arg[2], 12) || !rrr3_elastic_finite_here(arg[3], 3)) return RRR3_ELASTIC_ERR_NONFINITE_INPUT;
-  res[0] = work + 223;
-  res[1] = work + 859;
-  res[2] = work + 865;
-  res[3] = work + 867;
+  res[0] = work + 228;
+  res[1] = work + 918;
+  res[2] = work + 924;
+  res[3] = work + 926;
   rrr3_elastic_kernel_regressor(arg, res, work);
   return rrr3_elastic_regressor_finish(res, Y, y0);
 }
@@ -510,7 +512,7 @@ int rrr3_elastic_regressor_batch(size_t n, const double *q, const double *dq, co
     return RRR3_ELASTIC_ERR_NULL;
   }
   for (; k < n; ++k) {
-    int status = rrr3_elastic_regressor(q + k * 12, dq + k * 12, ddq + k * 12, f_ext ? f_ext + k * 3 : NULL, Y + k * 636, y0 + k * 6, work);
+    int status = rrr3_elastic_regressor(q + k * 12, dq + k * 12, ddq + k * 12, f_ext ? f_ext + k * 3 : NULL, Y + k * 690, y0 + k * 6, work);
     if (status != RRR3_ELASTIC_OK) {
       if (failed) *failed = k;
       return status;

@@ -18,31 +18,31 @@
 /* The simulator's pieces of work after the functions' own RRR3_ELASTIC_WORK_SIZE doubles: each one's offset
  * into work, [its size] and what it holds (from dyncodegen.codegen.simulator.work_layout). A piece
  * the size of the state has room for the larger one, the tree's [q, dq]. */
-#define RRR3_ELASTIC_SIM_OFF_Y         871 /* [24] the state: [q_ind, dq_ind] or the tree's [q, dq] */
-#define RRR3_ELASTIC_SIM_OFF_K1        895 /* [24] RK4's stage rates (k1: the IMEX step's too) */
-#define RRR3_ELASTIC_SIM_OFF_K2        919 /* [24] */
-#define RRR3_ELASTIC_SIM_OFF_K3        943 /* [24] */
-#define RRR3_ELASTIC_SIM_OFF_K4        967 /* [24] */
-#define RRR3_ELASTIC_SIM_OFF_YT        991 /* [24] a stage's state; the projection's q_ind, dq_ind */
-#define RRR3_ELASTIC_SIM_OFF_Q        1015 /* [12] tree state and accelerations, last evaluation */
-#define RRR3_ELASTIC_SIM_OFF_DQ       1027 /* [12] */
-#define RRR3_ELASTIC_SIM_OFF_DDQ      1039 /* [12] */
-#define RRR3_ELASTIC_SIM_OFF_LAG      1051 /* [6] scdd_lagged: the lagged independent accelerations */
-#define RRR3_ELASTIC_SIM_OFF_LAG_X    1057 /* [6] scdd_lagged: a pass's input */
-#define RRR3_ELASTIC_SIM_OFF_LAG_BASE 1063 /* [6] scdd_lagged: the last pass's output g(x) */
-#define RRR3_ELASTIC_SIM_OFF_LAG_A    1069 /* [36] scdd_lagged, Newton: the matrix I - A */
-#define RRR3_ELASTIC_SIM_OFF_LAG_RHS  1105 /* [6] scdd_lagged, Newton: g(lag + e_j); rhs, then x */
-#define RRR3_ELASTIC_SIM_OFF_K        1111 /* [36] IMEX: stiffness on the independent coordinates */
-#define RRR3_ELASTIC_SIM_OFF_D        1147 /* [36] IMEX: damping on them */
-#define RRR3_ELASTIC_SIM_OFF_MC       1183 /* [36] IMEX: mass matrix, then the step's matrix */
-#define RRR3_ELASTIC_SIM_OFF_RHS      1219 /* [6] IMEX: right-hand side, then the change of dq_ind */
-#define RRR3_ELASTIC_SIM_OFF_LAG_KEEP 1225 /* [6] the lagged input, kept over the last record */
-#define RRR3_ELASTIC_SIM_OFF_MARK     1231 /* [1] the SIM_MARK value: there is a state to resume from */
-#define RRR3_ELASTIC_SIM_OFF_OPTIONS  1232 /* [10] the options that state belongs to */
-#define RRR3_ELASTIC_SIM_OFF_SN0      1242 /* [12] sin of q at the step's start (the stages' base) */
-#define RRR3_ELASTIC_SIM_OFF_CS0      1254 /* [12] cos of q there */
-#define RRR3_ELASTIC_SIM_OFF_Y0       1266 /* [12] the q they belong to */
-#define RRR3_ELASTIC_SIM_OFF_TRIG_N   1278 /* [1] steps the run has taken (libm every TRIG_SYNC-th) */
+#define RRR3_ELASTIC_SIM_OFF_Y         930 /* [24] the state: [q_ind, dq_ind] or the tree's [q, dq] */
+#define RRR3_ELASTIC_SIM_OFF_K1        954 /* [24] RK4's stage rates (k1: the IMEX step's too) */
+#define RRR3_ELASTIC_SIM_OFF_K2        978 /* [24] */
+#define RRR3_ELASTIC_SIM_OFF_K3       1002 /* [24] */
+#define RRR3_ELASTIC_SIM_OFF_K4       1026 /* [24] */
+#define RRR3_ELASTIC_SIM_OFF_YT       1050 /* [24] a stage's state; the projection's q_ind, dq_ind */
+#define RRR3_ELASTIC_SIM_OFF_Q        1074 /* [12] tree state and accelerations, last evaluation */
+#define RRR3_ELASTIC_SIM_OFF_DQ       1086 /* [12] */
+#define RRR3_ELASTIC_SIM_OFF_DDQ      1098 /* [12] */
+#define RRR3_ELASTIC_SIM_OFF_LAG      1110 /* [6] scdd_lagged: the lagged independent accelerations */
+#define RRR3_ELASTIC_SIM_OFF_LAG_X    1116 /* [6] scdd_lagged: a pass's input */
+#define RRR3_ELASTIC_SIM_OFF_LAG_BASE 1122 /* [6] scdd_lagged: the last pass's output g(x) */
+#define RRR3_ELASTIC_SIM_OFF_LAG_A    1128 /* [36] scdd_lagged, Newton: the matrix I - A */
+#define RRR3_ELASTIC_SIM_OFF_LAG_RHS  1164 /* [6] scdd_lagged, Newton: g(lag + e_j); rhs, then x */
+#define RRR3_ELASTIC_SIM_OFF_K        1170 /* [36] IMEX: stiffness on the independent coordinates */
+#define RRR3_ELASTIC_SIM_OFF_D        1206 /* [36] IMEX: damping on them */
+#define RRR3_ELASTIC_SIM_OFF_MC       1242 /* [36] IMEX: mass matrix, then the step's matrix */
+#define RRR3_ELASTIC_SIM_OFF_RHS      1278 /* [6] IMEX: right-hand side, then the change of dq_ind */
+#define RRR3_ELASTIC_SIM_OFF_LAG_KEEP 1284 /* [6] the lagged input, kept over the last record */
+#define RRR3_ELASTIC_SIM_OFF_MARK     1290 /* [1] the SIM_MARK value: there is a state to resume from */
+#define RRR3_ELASTIC_SIM_OFF_OPTIONS  1291 /* [10] the options that state belongs to */
+#define RRR3_ELASTIC_SIM_OFF_SN0      1301 /* [12] sin of q at the step's start (the stages' base) */
+#define RRR3_ELASTIC_SIM_OFF_CS0      1313 /* [12] cos of q there */
+#define RRR3_ELASTIC_SIM_OFF_Y0       1325 /* [12] the q they belong to */
+#define RRR3_ELASTIC_SIM_OFF_TRIG_N   1337 /* [1] steps the run has taken (libm every TRIG_SYNC-th) */
 /* The pieces fill work from RRR3_ELASTIC_WORK_SIZE to RRR3_ELASTIC_SIMULATE_WORK_SIZE (else this array's size is -1). */
 typedef char rrr3_elastic_sim_work_filled[RRR3_ELASTIC_SIM_OFF_Y == RRR3_ELASTIC_WORK_SIZE &&
     RRR3_ELASTIC_SIM_OFF_TRIG_N + 1 == RRR3_ELASTIC_SIMULATE_WORK_SIZE ? 1 : -1];

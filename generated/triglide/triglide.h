@@ -28,10 +28,12 @@
  *   mp   = 0.5 kg  (platform mass)
  *   Rdisc = 0.08 m  (radius of the disc the platform's inertia is modelled as)
  *   g    = 9.81 m/s^2  (gravity, along -z)
+ *   fv   = 0.0 N m s/rad  (viscous friction on each drive (N s/m on a linear drive))
+ *   fc   = 0.0 N m  (Coulomb friction on each drive (N on a linear drive))
  *
  * Standard parameters, the columns of triglide_regressor's Y, with the values the parameters above give
- * (TRIGLIDE_NPI = 70; docs/parameters.md): per frame that carries a body, the mass, the first moment
- * m c and the inertia about the frame's origin, in the frame after the joint.
+ * (TRIGLIDE_NPI = 76; docs/parameters.md): per frame that carries a body, the mass, the first moment
+ * m c and the inertia about the frame's origin, in the frame after the joint, then a drive's rotor inertia Ia.
  *    0 qa_1.m                 = 3.0 kg
  *    1 qa_1.mx                = 0.0 kg m
  *    2 qa_1.my                = 0.0 kg m
@@ -102,6 +104,12 @@
  *   67 platform.Iyy           = 0.0008 kg m^2
  *   68 platform.Iyz           = 0.0 kg m^2
  *   69 platform.Izz           = 0.0016 kg m^2
+ *   70 qa_1.fv                = 0.0 N s/m
+ *   71 qa_1.fc                = 0.0 N
+ *   72 qa_2.fv                = 0.0 N s/m
+ *   73 qa_2.fc                = 0.0 N
+ *   74 qa_3.fv                = 0.0 N s/m
+ *   75 qa_3.fc                = 0.0 N
  *
  * Memory: every function takes `work`, an array of doubles owned by the caller, TRIGLIDE_WORK_SIZE
  * long (TRIGLIDE_SIMULATE_WORK_SIZE for triglide_simulate). Nothing is allocated and there is no global state, so
@@ -127,8 +135,9 @@ extern "C" {
 #define TRIGLIDE_NF 3
 #define TRIGLIDE_NE 0
 #define TRIGLIDE_NCUT 9
-#define TRIGLIDE_NPI 70
-#define TRIGLIDE_WORK_SIZE 434
+#define TRIGLIDE_NPI 76
+#define TRIGLIDE_NP 0
+#define TRIGLIDE_WORK_SIZE 437
 
 /* Largest accepted condition estimate of a matrix a function inverts (estimates: ||A||_F ||A^-1||_F
  * for the small geometric blocks, max(D)/min(D) of the LDL^T pivots for mass matrices). A solve's
@@ -156,6 +165,7 @@ extern "C" {
 #define TRIGLIDE_ERR_ARGUMENT 7 /* an argument is out of range (a step that is not positive, a count of zero) */
 #define TRIGLIDE_ERR_DIVERGED 8 /* the run diverged: the state became NaN or infinite, or a step no longer resolved the motion */
 #define TRIGLIDE_ERR_NO_CONVERGENCE 9 /* the lagged loop did not converge within its iteration limit */
+#define TRIGLIDE_ERR_PARAMETER 10 /* a runtime parameter is not physical (a negative mass or length, an inertia that is not physically consistent) */
 
 /* Number of doubles the caller provides as `work` to any function below but triglide_simulate. */
 size_t triglide_work_size(void);
@@ -166,6 +176,7 @@ typedef struct {
   size_t nq, ni, nu, nf, ne; /* TRIGLIDE_NQ, TRIGLIDE_NI, TRIGLIDE_NU, TRIGLIDE_NF, TRIGLIDE_NE */
   size_t ncut;               /* TRIGLIDE_NCUT */
   size_t npi;                /* TRIGLIDE_NPI */
+  size_t np;                 /* TRIGLIDE_NP, 0 without runtime parameters */
   size_t work_size;          /* TRIGLIDE_WORK_SIZE */
   size_t simulate_work_size; /* TRIGLIDE_SIMULATE_WORK_SIZE, 0 when the simulator is not generated */
 } triglide_dims;
@@ -173,6 +184,7 @@ typedef struct {
 int triglide_dimensions(triglide_dims *out);
 /* A static, human-readable text for a status code. */
 const char *triglide_status_string(int status);
+
 
 /* Lagrange-D'Alembert: projection onto the independent coordinates, one solve of size n_c.
  *   q         [TRIGLIDE_NQ] in   tree coordinates
@@ -320,9 +332,9 @@ int triglide_energy_batch(size_t n, const double *q, const double *dq, double *e
 #ifndef TRIGLIDE_STEP_RESOLUTION
 #define TRIGLIDE_STEP_RESOLUTION 0.5
 #endif
-/* Doubles of work triglide_simulate takes: the functions' TRIGLIDE_WORK_SIZE = 434, then the simulator's
+/* Doubles of work triglide_simulate takes: the functions' TRIGLIDE_WORK_SIZE = 437, then the simulator's
  * own 282 (TRIGLIDE_SIM_OFF_* in triglide_simulate.c lay them out). */
-#define TRIGLIDE_SIMULATE_WORK_SIZE 716
+#define TRIGLIDE_SIMULATE_WORK_SIZE 719
 #define TRIGLIDE_METHOD_LDA 0
 #define TRIGLIDE_METHOD_SCDD 1
 #define TRIGLIDE_METHOD_SCDD_LAGGED 2

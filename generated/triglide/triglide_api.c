@@ -25,6 +25,7 @@ int triglide_dimensions(triglide_dims *out) {
   out->ne = TRIGLIDE_NE;
   out->ncut = TRIGLIDE_NCUT;
   out->npi = TRIGLIDE_NPI;
+  out->np = TRIGLIDE_NP;
   out->work_size = TRIGLIDE_WORK_SIZE;
   out->simulate_work_size = TRIGLIDE_SIMULATE_WORK_SIZE;
   return TRIGLIDE_OK;
@@ -42,6 +43,7 @@ const char *triglide_status_string(int status) {
     case TRIGLIDE_ERR_ARGUMENT: return "an argument is out of range (a step that is not positive, a count of zero)";
     case TRIGLIDE_ERR_DIVERGED: return "the run diverged: the state became NaN or infinite, or a step no longer resolved the motion";
     case TRIGLIDE_ERR_NO_CONVERGENCE: return "the lagged loop did not converge within its iteration limit";
+    case TRIGLIDE_ERR_PARAMETER: return "a runtime parameter is not physical (a negative mass or length, an inertia that is not physically consistent)";
     default: return "unknown status";
   }
 }
@@ -477,9 +479,9 @@ int triglide_inverse_batch(size_t n, const double *q, const double *dq, const do
 static int triglide_regressor_finish(double *const *res, double *Y, double *y0) {
   if (!(res[2][0] <= TRIGLIDE_CLOSURE_TOL * res[2][1])) return TRIGLIDE_ERR_CLOSURE;
   if (!triglide_cond_ok(res[3], 4)) return TRIGLIDE_ERR_SINGULAR;
-  if (!triglide_finite_here(res[0], 210)) return TRIGLIDE_ERR_NONFINITE_OUTPUT;
+  if (!triglide_finite_here(res[0], 228)) return TRIGLIDE_ERR_NONFINITE_OUTPUT;
   if (!triglide_finite_here(res[1], 3)) return TRIGLIDE_ERR_NONFINITE_OUTPUT;
-  memcpy(Y, res[0], 210 * sizeof(double));
+  memcpy(Y, res[0], 228 * sizeof(double));
   memcpy(y0, res[1], 3 * sizeof(double));
   return TRIGLIDE_OK;
 }
@@ -493,10 +495,10 @@ int triglide_regressor(const double *q, const double *dq, const double *ddq, con
   arg[2] = ddq;
   arg[3] = f_ext ? f_ext : triglide_zero_f_ext;
   if (!triglide_finite_here(arg[0], 12) || !triglide_finite_here(arg[1], 12) || !triglide_finite_here(arg[2], 12) || !triglide_finite_here(arg[3], 3)) return TRIGLIDE_ERR_NONFINITE_INPUT;
-  res[0] = work + 197;
-  res[1] = work + 407;
-  res[2] = work + 410;
-  res[3] = work + 412;
+  res[0] = work + 200;
+  res[1] = work + 428;
+  res[2] = work + 431;
+  res[3] = work + 433;
   triglide_kernel_regressor(arg, res, work);
   return triglide_regressor_finish(res, Y, y0);
 }
@@ -508,7 +510,7 @@ int triglide_regressor_batch(size_t n, const double *q, const double *dq, const 
     return TRIGLIDE_ERR_NULL;
   }
   for (; k < n; ++k) {
-    int status = triglide_regressor(q + k * 12, dq + k * 12, ddq + k * 12, f_ext ? f_ext + k * 3 : NULL, Y + k * 210, y0 + k * 3, work);
+    int status = triglide_regressor(q + k * 12, dq + k * 12, ddq + k * 12, f_ext ? f_ext + k * 3 : NULL, Y + k * 228, y0 + k * 3, work);
     if (status != TRIGLIDE_OK) {
       if (failed) *failed = k;
       return status;

@@ -18,31 +18,31 @@
 /* The simulator's pieces of work after the functions' own TRIGLIDE_WORK_SIZE doubles: each one's offset
  * into work, [its size] and what it holds (from dyncodegen.codegen.simulator.work_layout). A piece
  * the size of the state has room for the larger one, the tree's [q, dq]. */
-#define TRIGLIDE_SIM_OFF_Y         434 /* [24] the state: [q_ind, dq_ind] or the tree's [q, dq] */
-#define TRIGLIDE_SIM_OFF_K1        458 /* [24] RK4's stage rates (k1: the IMEX step's too) */
-#define TRIGLIDE_SIM_OFF_K2        482 /* [24] */
-#define TRIGLIDE_SIM_OFF_K3        506 /* [24] */
-#define TRIGLIDE_SIM_OFF_K4        530 /* [24] */
-#define TRIGLIDE_SIM_OFF_YT        554 /* [24] a stage's state; the projection's q_ind, dq_ind */
-#define TRIGLIDE_SIM_OFF_Q         578 /* [12] tree state and accelerations, last evaluation */
-#define TRIGLIDE_SIM_OFF_DQ        590 /* [12] */
-#define TRIGLIDE_SIM_OFF_DDQ       602 /* [12] */
-#define TRIGLIDE_SIM_OFF_LAG       614 /* [3] scdd_lagged: the lagged independent accelerations */
-#define TRIGLIDE_SIM_OFF_LAG_X     617 /* [3] scdd_lagged: a pass's input */
-#define TRIGLIDE_SIM_OFF_LAG_BASE  620 /* [3] scdd_lagged: the last pass's output g(x) */
-#define TRIGLIDE_SIM_OFF_LAG_A     623 /* [9] scdd_lagged, Newton: the matrix I - A */
-#define TRIGLIDE_SIM_OFF_LAG_RHS   632 /* [3] scdd_lagged, Newton: g(lag + e_j); rhs, then x */
-#define TRIGLIDE_SIM_OFF_K         635 /* [9] IMEX: stiffness on the independent coordinates */
-#define TRIGLIDE_SIM_OFF_D         644 /* [9] IMEX: damping on them */
-#define TRIGLIDE_SIM_OFF_MC        653 /* [9] IMEX: mass matrix, then the step's matrix */
-#define TRIGLIDE_SIM_OFF_RHS       662 /* [3] IMEX: right-hand side, then the change of dq_ind */
-#define TRIGLIDE_SIM_OFF_LAG_KEEP  665 /* [3] the lagged input, kept over the last record */
-#define TRIGLIDE_SIM_OFF_MARK      668 /* [1] the SIM_MARK value: there is a state to resume from */
-#define TRIGLIDE_SIM_OFF_OPTIONS   669 /* [10] the options that state belongs to */
-#define TRIGLIDE_SIM_OFF_SN0       679 /* [12] sin of q at the step's start (the stages' base) */
-#define TRIGLIDE_SIM_OFF_CS0       691 /* [12] cos of q there */
-#define TRIGLIDE_SIM_OFF_Y0        703 /* [12] the q they belong to */
-#define TRIGLIDE_SIM_OFF_TRIG_N    715 /* [1] steps the run has taken (libm every TRIG_SYNC-th) */
+#define TRIGLIDE_SIM_OFF_Y         437 /* [24] the state: [q_ind, dq_ind] or the tree's [q, dq] */
+#define TRIGLIDE_SIM_OFF_K1        461 /* [24] RK4's stage rates (k1: the IMEX step's too) */
+#define TRIGLIDE_SIM_OFF_K2        485 /* [24] */
+#define TRIGLIDE_SIM_OFF_K3        509 /* [24] */
+#define TRIGLIDE_SIM_OFF_K4        533 /* [24] */
+#define TRIGLIDE_SIM_OFF_YT        557 /* [24] a stage's state; the projection's q_ind, dq_ind */
+#define TRIGLIDE_SIM_OFF_Q         581 /* [12] tree state and accelerations, last evaluation */
+#define TRIGLIDE_SIM_OFF_DQ        593 /* [12] */
+#define TRIGLIDE_SIM_OFF_DDQ       605 /* [12] */
+#define TRIGLIDE_SIM_OFF_LAG       617 /* [3] scdd_lagged: the lagged independent accelerations */
+#define TRIGLIDE_SIM_OFF_LAG_X     620 /* [3] scdd_lagged: a pass's input */
+#define TRIGLIDE_SIM_OFF_LAG_BASE  623 /* [3] scdd_lagged: the last pass's output g(x) */
+#define TRIGLIDE_SIM_OFF_LAG_A     626 /* [9] scdd_lagged, Newton: the matrix I - A */
+#define TRIGLIDE_SIM_OFF_LAG_RHS   635 /* [3] scdd_lagged, Newton: g(lag + e_j); rhs, then x */
+#define TRIGLIDE_SIM_OFF_K         638 /* [9] IMEX: stiffness on the independent coordinates */
+#define TRIGLIDE_SIM_OFF_D         647 /* [9] IMEX: damping on them */
+#define TRIGLIDE_SIM_OFF_MC        656 /* [9] IMEX: mass matrix, then the step's matrix */
+#define TRIGLIDE_SIM_OFF_RHS       665 /* [3] IMEX: right-hand side, then the change of dq_ind */
+#define TRIGLIDE_SIM_OFF_LAG_KEEP  668 /* [3] the lagged input, kept over the last record */
+#define TRIGLIDE_SIM_OFF_MARK      671 /* [1] the SIM_MARK value: there is a state to resume from */
+#define TRIGLIDE_SIM_OFF_OPTIONS   672 /* [10] the options that state belongs to */
+#define TRIGLIDE_SIM_OFF_SN0       682 /* [12] sin of q at the step's start (the stages' base) */
+#define TRIGLIDE_SIM_OFF_CS0       694 /* [12] cos of q there */
+#define TRIGLIDE_SIM_OFF_Y0        706 /* [12] the q they belong to */
+#define TRIGLIDE_SIM_OFF_TRIG_N    718 /* [1] steps the run has taken (libm every TRIG_SYNC-th) */
 /* The pieces fill work from TRIGLIDE_WORK_SIZE to TRIGLIDE_SIMULATE_WORK_SIZE (else this array's size is -1). */
 typedef char triglide_sim_work_filled[TRIGLIDE_SIM_OFF_Y == TRIGLIDE_WORK_SIZE &&
     TRIGLIDE_SIM_OFF_TRIG_N + 1 == TRIGLIDE_SIMULATE_WORK_SIZE ? 1 : -1];

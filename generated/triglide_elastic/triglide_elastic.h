@@ -30,10 +30,12 @@
  *   g    = 9.81 m/s^2  (gravity, along -z)
  *   c    = 2000000.0 N/m  (stiffness of each drive along its axis)
  *   d    = 50.0 N s/m  (damping of each drive along its axis)
+ *   fv   = 0.0 N m s/rad  (viscous friction on each drive (N s/m on a linear drive))
+ *   fc   = 0.0 N m  (Coulomb friction on each drive (N on a linear drive))
  *
  * Standard parameters, the columns of triglide_elastic_regressor's Y, with the values the parameters above give
- * (TRIGLIDE_ELASTIC_NPI = 106; docs/parameters.md): per frame that carries a body, the mass, the first moment
- * m c and the inertia about the frame's origin, in the frame after the joint, then each elastic chain's stiffness and damping entries.
+ * (TRIGLIDE_ELASTIC_NPI = 112; docs/parameters.md): per frame that carries a body, the mass, the first moment
+ * m c and the inertia about the frame's origin, in the frame after the joint, then a drive's rotor inertia Ia, then each elastic chain's stiffness and damping entries.
  *    0 qa_1.m                 = 2.0 kg
  *    1 qa_1.mx                = 0.0 kg m
  *    2 qa_1.my                = 0.0 kg m
@@ -140,6 +142,12 @@
  *   103 D[qe_2,qe_2]           = 50.0 N s/m
  *   104 K[qe_3,qe_3]           = 2000000.0 N/m
  *   105 D[qe_3,qe_3]           = 50.0 N s/m
+ *   106 qa_1.fv                = 0.0 N s/m
+ *   107 qa_1.fc                = 0.0 N
+ *   108 qa_2.fv                = 0.0 N s/m
+ *   109 qa_2.fc                = 0.0 N
+ *   110 qa_3.fv                = 0.0 N s/m
+ *   111 qa_3.fc                = 0.0 N
  *
  * Memory: every function takes `work`, an array of doubles owned by the caller, TRIGLIDE_ELASTIC_WORK_SIZE
  * long (TRIGLIDE_ELASTIC_SIMULATE_WORK_SIZE for triglide_elastic_simulate). Nothing is allocated and there is no global state, so
@@ -165,8 +173,9 @@ extern "C" {
 #define TRIGLIDE_ELASTIC_NF 3
 #define TRIGLIDE_ELASTIC_NE 3
 #define TRIGLIDE_ELASTIC_NCUT 9
-#define TRIGLIDE_ELASTIC_NPI 106
-#define TRIGLIDE_ELASTIC_WORK_SIZE 949
+#define TRIGLIDE_ELASTIC_NPI 112
+#define TRIGLIDE_ELASTIC_NP 0
+#define TRIGLIDE_ELASTIC_WORK_SIZE 988
 
 /* Largest accepted condition estimate of a matrix a function inverts (estimates: ||A||_F ||A^-1||_F
  * for the small geometric blocks, max(D)/min(D) of the LDL^T pivots for mass matrices). A solve's
@@ -194,6 +203,7 @@ extern "C" {
 #define TRIGLIDE_ELASTIC_ERR_ARGUMENT 7 /* an argument is out of range (a step that is not positive, a count of zero) */
 #define TRIGLIDE_ELASTIC_ERR_DIVERGED 8 /* the run diverged: the state became NaN or infinite, or a step no longer resolved the motion */
 #define TRIGLIDE_ELASTIC_ERR_NO_CONVERGENCE 9 /* the lagged loop did not converge within its iteration limit */
+#define TRIGLIDE_ELASTIC_ERR_PARAMETER 10 /* a runtime parameter is not physical (a negative mass or length, an inertia that is not physically consistent) */
 
 /* Number of doubles the caller provides as `work` to any function below but triglide_elastic_simulate. */
 size_t triglide_elastic_work_size(void);
@@ -204,6 +214,7 @@ typedef struct {
   size_t nq, ni, nu, nf, ne; /* TRIGLIDE_ELASTIC_NQ, TRIGLIDE_ELASTIC_NI, TRIGLIDE_ELASTIC_NU, TRIGLIDE_ELASTIC_NF, TRIGLIDE_ELASTIC_NE */
   size_t ncut;               /* TRIGLIDE_ELASTIC_NCUT */
   size_t npi;                /* TRIGLIDE_ELASTIC_NPI */
+  size_t np;                 /* TRIGLIDE_ELASTIC_NP, 0 without runtime parameters */
   size_t work_size;          /* TRIGLIDE_ELASTIC_WORK_SIZE */
   size_t simulate_work_size; /* TRIGLIDE_ELASTIC_SIMULATE_WORK_SIZE, 0 when the simulator is not generated */
 } triglide_elastic_dims;
@@ -211,6 +222,7 @@ typedef struct {
 int triglide_elastic_dimensions(triglide_elastic_dims *out);
 /* A static, human-readable text for a status code. */
 const char *triglide_elastic_status_string(int status);
+
 
 /* Lagrange-D'Alembert: projection onto the independent coordinates, one solve of size n_c.
  *   q         [TRIGLIDE_ELASTIC_NQ] in   tree coordinates
@@ -359,9 +371,9 @@ int triglide_elastic_energy_batch(size_t n, const double *q, const double *dq, d
 #ifndef TRIGLIDE_ELASTIC_STEP_RESOLUTION
 #define TRIGLIDE_ELASTIC_STEP_RESOLUTION 0.5
 #endif
-/* Doubles of work triglide_elastic_simulate takes: the functions' TRIGLIDE_ELASTIC_WORK_SIZE = 949, then the simulator's
+/* Doubles of work triglide_elastic_simulate takes: the functions' TRIGLIDE_ELASTIC_WORK_SIZE = 988, then the simulator's
  * own 462 (TRIGLIDE_ELASTIC_SIM_OFF_* in triglide_elastic_simulate.c lay them out). */
-#define TRIGLIDE_ELASTIC_SIMULATE_WORK_SIZE 1411
+#define TRIGLIDE_ELASTIC_SIMULATE_WORK_SIZE 1450
 #define TRIGLIDE_ELASTIC_METHOD_LDA 0
 #define TRIGLIDE_ELASTIC_METHOD_SCDD 1
 #define TRIGLIDE_ELASTIC_METHOD_SCDD_LAGGED 2

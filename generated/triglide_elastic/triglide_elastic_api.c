@@ -25,6 +25,7 @@ int triglide_elastic_dimensions(triglide_elastic_dims *out) {
   out->ne = TRIGLIDE_ELASTIC_NE;
   out->ncut = TRIGLIDE_ELASTIC_NCUT;
   out->npi = TRIGLIDE_ELASTIC_NPI;
+  out->np = TRIGLIDE_ELASTIC_NP;
   out->work_size = TRIGLIDE_ELASTIC_WORK_SIZE;
   out->simulate_work_size = TRIGLIDE_ELASTIC_SIMULATE_WORK_SIZE;
   return TRIGLIDE_ELASTIC_OK;
@@ -42,6 +43,7 @@ const char *triglide_elastic_status_string(int status) {
     case TRIGLIDE_ELASTIC_ERR_ARGUMENT: return "an argument is out of range (a step that is not positive, a count of zero)";
     case TRIGLIDE_ELASTIC_ERR_DIVERGED: return "the run diverged: the state became NaN or infinite, or a step no longer resolved the motion";
     case TRIGLIDE_ELASTIC_ERR_NO_CONVERGENCE: return "the lagged loop did not converge within its iteration limit";
+    case TRIGLIDE_ELASTIC_ERR_PARAMETER: return "a runtime parameter is not physical (a negative mass or length, an inertia that is not physically consistent)";
     default: return "unknown status";
   }
 }
@@ -479,9 +481,9 @@ int triglide_elastic_inverse_batch(size_t n, const double *q, const double *dq, 
 static int triglide_elastic_regressor_finish(double *const *res, double *Y, double *y0) {
   if (!(res[2][0] <= TRIGLIDE_ELASTIC_CLOSURE_TOL * res[2][1])) return TRIGLIDE_ELASTIC_ERR_CLOSURE;
   if (!triglide_elastic_cond_ok(res[3], 4)) return TRIGLIDE_ELASTIC_ERR_SINGULAR;
-  if (!triglide_elastic_finite_here(res[0], 636)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!triglide_elastic_finite_here(res[0], 672)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
   if (!triglide_elastic_finite_here(res[1], 6)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
-  memcpy(Y, res[0], 636 * sizeof(double));
+  memcpy(Y, res[0], 672 * sizeof(double));
   memcpy(y0, res[1], 6 * sizeof(double));
   return TRIGLIDE_ELASTIC_OK;
 }
@@ -495,10 +497,10 @@ int triglide_elastic_regressor(const double *q, const double *dq, const double *
   arg[2] = ddq;
   arg[3] = f_ext ? f_ext : triglide_elastic_zero_f_ext;
   if (!triglide_elastic_finite_here(arg[0], 15) || !triglide_elastic_finite_here(arg[1], 15) || !triglide_elastic_finite_here(arg[2], 15) || !triglide_elastic_finite_here(arg[3], 3)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
-  res[0] = work + 301;
-  res[1] = work + 937;
-  res[2] = work + 943;
-  res[3] = work + 945;
+  res[0] = work + 304;
+  res[1] = work + 976;
+  res[2] = work + 982;
+  res[3] = work + 984;
   triglide_elastic_kernel_regressor(arg, res, work);
   return triglide_elastic_regressor_finish(res, Y, y0);
 }
@@ -510,7 +512,7 @@ int triglide_elastic_regressor_batch(size_t n, const double *q, const double *dq
     return TRIGLIDE_ELASTIC_ERR_NULL;
   }
   for (; k < n; ++k) {
-    int status = triglide_elastic_regressor(q + k * 15, dq + k * 15, ddq + k * 15, f_ext ? f_ext + k * 3 : NULL, Y + k * 636, y0 + k * 6, work);
+    int status = triglide_elastic_regressor(q + k * 15, dq + k * 15, ddq + k * 15, f_ext ? f_ext + k * 3 : NULL, Y + k * 672, y0 + k * 6, work);
     if (status != TRIGLIDE_ELASTIC_OK) {
       if (failed) *failed = k;
       return status;

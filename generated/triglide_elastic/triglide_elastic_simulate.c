@@ -18,31 +18,31 @@
 /* The simulator's pieces of work after the functions' own TRIGLIDE_ELASTIC_WORK_SIZE doubles: each one's offset
  * into work, [its size] and what it holds (from dyncodegen.codegen.simulator.work_layout). A piece
  * the size of the state has room for the larger one, the tree's [q, dq]. */
-#define TRIGLIDE_ELASTIC_SIM_OFF_Y         949 /* [30] the state: [q_ind, dq_ind] or the tree's [q, dq] */
-#define TRIGLIDE_ELASTIC_SIM_OFF_K1        979 /* [30] RK4's stage rates (k1: the IMEX step's too) */
-#define TRIGLIDE_ELASTIC_SIM_OFF_K2       1009 /* [30] */
-#define TRIGLIDE_ELASTIC_SIM_OFF_K3       1039 /* [30] */
-#define TRIGLIDE_ELASTIC_SIM_OFF_K4       1069 /* [30] */
-#define TRIGLIDE_ELASTIC_SIM_OFF_YT       1099 /* [30] a stage's state; the projection's q_ind, dq_ind */
-#define TRIGLIDE_ELASTIC_SIM_OFF_Q        1129 /* [15] tree state and accelerations, last evaluation */
-#define TRIGLIDE_ELASTIC_SIM_OFF_DQ       1144 /* [15] */
-#define TRIGLIDE_ELASTIC_SIM_OFF_DDQ      1159 /* [15] */
-#define TRIGLIDE_ELASTIC_SIM_OFF_LAG      1174 /* [6] scdd_lagged: the lagged independent accelerations */
-#define TRIGLIDE_ELASTIC_SIM_OFF_LAG_X    1180 /* [6] scdd_lagged: a pass's input */
-#define TRIGLIDE_ELASTIC_SIM_OFF_LAG_BASE 1186 /* [6] scdd_lagged: the last pass's output g(x) */
-#define TRIGLIDE_ELASTIC_SIM_OFF_LAG_A    1192 /* [36] scdd_lagged, Newton: the matrix I - A */
-#define TRIGLIDE_ELASTIC_SIM_OFF_LAG_RHS  1228 /* [6] scdd_lagged, Newton: g(lag + e_j); rhs, then x */
-#define TRIGLIDE_ELASTIC_SIM_OFF_K        1234 /* [36] IMEX: stiffness on the independent coordinates */
-#define TRIGLIDE_ELASTIC_SIM_OFF_D        1270 /* [36] IMEX: damping on them */
-#define TRIGLIDE_ELASTIC_SIM_OFF_MC       1306 /* [36] IMEX: mass matrix, then the step's matrix */
-#define TRIGLIDE_ELASTIC_SIM_OFF_RHS      1342 /* [6] IMEX: right-hand side, then the change of dq_ind */
-#define TRIGLIDE_ELASTIC_SIM_OFF_LAG_KEEP 1348 /* [6] the lagged input, kept over the last record */
-#define TRIGLIDE_ELASTIC_SIM_OFF_MARK     1354 /* [1] the SIM_MARK value: there is a state to resume from */
-#define TRIGLIDE_ELASTIC_SIM_OFF_OPTIONS  1355 /* [10] the options that state belongs to */
-#define TRIGLIDE_ELASTIC_SIM_OFF_SN0      1365 /* [15] sin of q at the step's start (the stages' base) */
-#define TRIGLIDE_ELASTIC_SIM_OFF_CS0      1380 /* [15] cos of q there */
-#define TRIGLIDE_ELASTIC_SIM_OFF_Y0       1395 /* [15] the q they belong to */
-#define TRIGLIDE_ELASTIC_SIM_OFF_TRIG_N   1410 /* [1] steps the run has taken (libm every TRIG_SYNC-th) */
+#define TRIGLIDE_ELASTIC_SIM_OFF_Y         988 /* [30] the state: [q_ind, dq_ind] or the tree's [q, dq] */
+#define TRIGLIDE_ELASTIC_SIM_OFF_K1       1018 /* [30] RK4's stage rates (k1: the IMEX step's too) */
+#define TRIGLIDE_ELASTIC_SIM_OFF_K2       1048 /* [30] */
+#define TRIGLIDE_ELASTIC_SIM_OFF_K3       1078 /* [30] */
+#define TRIGLIDE_ELASTIC_SIM_OFF_K4       1108 /* [30] */
+#define TRIGLIDE_ELASTIC_SIM_OFF_YT       1138 /* [30] a stage's state; the projection's q_ind, dq_ind */
+#define TRIGLIDE_ELASTIC_SIM_OFF_Q        1168 /* [15] tree state and accelerations, last evaluation */
+#define TRIGLIDE_ELASTIC_SIM_OFF_DQ       1183 /* [15] */
+#define TRIGLIDE_ELASTIC_SIM_OFF_DDQ      1198 /* [15] */
+#define TRIGLIDE_ELASTIC_SIM_OFF_LAG      1213 /* [6] scdd_lagged: the lagged independent accelerations */
+#define TRIGLIDE_ELASTIC_SIM_OFF_LAG_X    1219 /* [6] scdd_lagged: a pass's input */
+#define TRIGLIDE_ELASTIC_SIM_OFF_LAG_BASE 1225 /* [6] scdd_lagged: the last pass's output g(x) */
+#define TRIGLIDE_ELASTIC_SIM_OFF_LAG_A    1231 /* [36] scdd_lagged, Newton: the matrix I - A */
+#define TRIGLIDE_ELASTIC_SIM_OFF_LAG_RHS  1267 /* [6] scdd_lagged, Newton: g(lag + e_j); rhs, then x */
+#define TRIGLIDE_ELASTIC_SIM_OFF_K        1273 /* [36] IMEX: stiffness on the independent coordinates */
+#define TRIGLIDE_ELASTIC_SIM_OFF_D        1309 /* [36] IMEX: damping on them */
+#define TRIGLIDE_ELASTIC_SIM_OFF_MC       1345 /* [36] IMEX: mass matrix, then the step's matrix */
+#define TRIGLIDE_ELASTIC_SIM_OFF_RHS      1381 /* [6] IMEX: right-hand side, then the change of dq_ind */
+#define TRIGLIDE_ELASTIC_SIM_OFF_LAG_KEEP 1387 /* [6] the lagged input, kept over the last record */
+#define TRIGLIDE_ELASTIC_SIM_OFF_MARK     1393 /* [1] the SIM_MARK value: there is a state to resume from */
+#define TRIGLIDE_ELASTIC_SIM_OFF_OPTIONS  1394 /* [10] the options that state belongs to */
+#define TRIGLIDE_ELASTIC_SIM_OFF_SN0      1404 /* [15] sin of q at the step's start (the stages' base) */
+#define TRIGLIDE_ELASTIC_SIM_OFF_CS0      1419 /* [15] cos of q there */
+#define TRIGLIDE_ELASTIC_SIM_OFF_Y0       1434 /* [15] the q they belong to */
+#define TRIGLIDE_ELASTIC_SIM_OFF_TRIG_N   1449 /* [1] steps the run has taken (libm every TRIG_SYNC-th) */
 /* The pieces fill work from TRIGLIDE_ELASTIC_WORK_SIZE to TRIGLIDE_ELASTIC_SIMULATE_WORK_SIZE (else this array's size is -1). */
 typedef char triglide_elastic_sim_work_filled[TRIGLIDE_ELASTIC_SIM_OFF_Y == TRIGLIDE_ELASTIC_WORK_SIZE &&
     TRIGLIDE_ELASTIC_SIM_OFF_TRIG_N + 1 == TRIGLIDE_ELASTIC_SIMULATE_WORK_SIZE ? 1 : -1];

@@ -1,8 +1,8 @@
 """Recipes: one TOML file per mechanism variant (a "recipe", the one word for it), parsed and checked.
 
 A recipe names the mechanism kind, whether it is elastic, the methods to emit and every
-physical parameter. Nothing is defaulted: a missing, unknown, non-numeric or non-physical
-value is refused with the file, the key and the reason.
+physical parameter. Nothing is defaulted but the drives' friction (``fv``, ``fc``: none unless given): a
+missing, unknown, non-numeric or non-physical value is refused with the file, the key and the reason.
 """
 
 from __future__ import annotations
@@ -18,8 +18,10 @@ from typing import Any
 
 from .errors import RecipeError
 from .mechanism import BUILDERS
-from .mechanism.params import ParamSpec
-from .mechanism.parts import MechanismDef
+from .mechanism.binding import Binding, bind
+from .mechanism.binding import resolve as resolve_runtime
+from .mechanism.params import FRICTION, ParamSpec
+from .mechanism.parts import MechanismDef, with_friction
 from .methods import METHODS
 from .resources import shipped
 
@@ -29,7 +31,7 @@ C_KEYWORDS = frozenset(
     "long register restrict return short signed sizeof static struct switch typedef union unsigned void "
     "volatile while _Bool _Complex _Imaginary bool true false".split())
 KEYS_REQUIRED = ("name", "mechanism", "elastic", "methods", "parameters")
-KEYS_OPTIONAL = ("description",)
+KEYS_OPTIONAL = ("description", "runtime_parameters")
 IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 NAME_MAX = 64  # characters of a recipe name: it prefixes every C symbol and names cache folders
 
@@ -98,6 +100,7 @@ class Recipe:
     description: str
     path: Path | None
     specs: tuple[ParamSpec, ...] = field(default=())
+    runtime: tuple[str, ...] | str = ()  # runtime parameters: recipe names, or "standard" (mechanism.binding)
 
     @property
     def display_path(self) -> str:
@@ -110,21 +113,44 @@ class Recipe:
             return f"gen/{path.name}"
         return str(path)
 
+    def build_parts(self, values: Mapping[str, Any]) -> MechanismDef:
+        """The parts for parameter values (numbers or symbols): the builder's, with the drives' friction."""
+        mech = BUILDERS[self.mechanism].build(values, self.elastic, self.name)
+        return with_friction(mech, values["fv"], values["fc"])
+
     def mechanism_parts(self) -> MechanismDef:
         """The mechanism description built from the parameters; RecipeError when the values overflow."""
         try:
-            return BUILDERS[self.mechanism].build(self.parameters, self.elastic, self.name)
+            return self.build_parts(self.parameters)
         except (OverflowError, ZeroDivisionError) as exc:
             where = self.path if self.path is not None else "<recipe>"
             raise RecipeError(where, "parameters", f"the {self.mechanism} cannot be built from these values "
                               f"({exc}); give physical values in SI units") from None
 
+    def bound_parts(self) -> tuple[MechanismDef, Any, Binding] | None:
+        """The parts with symbols for the runtime parameters, the vector p of them and its binding; None
+        for a recipe without ``runtime_parameters``."""
+        if not self.runtime:
+            return None
+        self.mechanism_parts()  # a RecipeError here for values the builder cannot take
+        try:
+            return bind(self.build_parts, self.parameters, self.specs, self.runtime)
+        except ValueError as exc:
+            raise RecipeError(self.path if self.path is not None else "<recipe>", "runtime_parameters",
+                              str(exc)) from None
+
     def canonical(self) -> dict[str, Any]:
-        """Everything that determines the generated code, as plain data."""
-        return {"name": self.name, "mechanism": self.mechanism, "elastic": self.elastic,
-                "methods": self.methods, "description": self.description,
-                "parameters": {k: repr(float(v)) for k, v in sorted(self.parameters.items())},
-                "recipe_file": self.display_path}
+        """Everything that determines the generated code, as plain data (optional parameters at their
+        defaults left out, so adding one does not change existing recipes' keys)."""
+        defaults = {s.name: s.default for s in self.specs if s.default is not None}
+        out = {"name": self.name, "mechanism": self.mechanism, "elastic": self.elastic,
+               "methods": self.methods, "description": self.description,
+               "parameters": {k: repr(float(v)) for k, v in sorted(self.parameters.items())
+                              if not (k in defaults and v == defaults[k])},
+               "recipe_file": self.display_path}
+        if self.runtime:
+            out["runtime_parameters"] = self.runtime if isinstance(self.runtime, str) else list(self.runtime)
+        return out
 
 
 def resolve(name_or_path: str | Path) -> Path:
@@ -194,11 +220,17 @@ def parse(data: Mapping[str, Any], path: Path | None, overrides: Mapping[str, An
     desc = data.get("description", "")
     if not isinstance(desc, str):
         raise RecipeError(where, "description", "must be a string")
-    specs = BUILDERS[kind].parameters(elastic)
+    specs = BUILDERS[kind].parameters(elastic) + FRICTION
     params = _parameters(where, data["parameters"], specs, "parameters")
     if overrides:
         params.update(_parameters("params argument", dict(overrides), specs, "params", partial=True))
-    return Recipe(name, kind, elastic, methods, params, desc, path, specs)
+    runtime: tuple[str, ...] | str = ()
+    if "runtime_parameters" in data:
+        try:
+            runtime = resolve_runtime(data["runtime_parameters"], specs)
+        except ValueError as exc:
+            raise RecipeError(where, "runtime_parameters", str(exc)) from None
+    return Recipe(name, kind, elastic, methods, params, desc, path, specs, runtime)
 
 
 def _methods(where: object, value: Any) -> list[str]:
@@ -235,6 +267,7 @@ def _parameters(where: object, table: Any, specs: tuple[ParamSpec, ...], prefix:
             raise RecipeError(where, k, why)
         out[key] = float(value)
     if not partial:
+        out.update({s.name: s.default for s in specs if s.name not in out and s.default is not None})
         missing = [s.name for s in specs if s.name not in out]
         if missing:
             raise RecipeError(where, f"{prefix}.{missing[0]}", f"missing (every parameter must be given: "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -50,6 +51,13 @@ def test_shipped_recipes_load() -> None:
     ('methods = ["lda", "scdd", "scdd_lagged"]', 'methods = ["lda", "euler"]', "methods", "unknown method"),
     ('methods = ["lda", "scdd", "scdd_lagged"]', "methods = []", "methods", "non-empty"),
     ('methods = ["lda", "scdd", "scdd_lagged"]', 'methods = ["lda", "lda"]', "methods", "twice"),
+    ("[parameters]", 'runtime_parameters = "some"\n[parameters]', "runtime_parameters", "one of 'inertial'"),
+    ("[parameters]", "runtime_parameters = []\n[parameters]", "runtime_parameters", "non-empty list"),
+    ("[parameters]", "runtime_parameters = [1]\n[parameters]", "runtime_parameters", "list of parameter names"),
+    ("[parameters]", 'runtime_parameters = ["mp"]\n[parameters]', "runtime_parameters",
+     "'mp' is not a parameter of this recipe"),
+    ("[parameters]", 'runtime_parameters = ["n_ek"]\n[parameters]', "runtime_parameters", "structural counts"),
+    ("[parameters]", 'runtime_parameters = ["me", "me"]\n[parameters]', "runtime_parameters", "more than once"),
 ])
 def test_refusals(tmp_path: Path, old: str, new: str, key: str, words: str) -> None:
     assert old in GOOD
@@ -77,3 +85,26 @@ def test_params_override_checked() -> None:
         dc.load("fivebar", params={"me": 0.0})
     with pytest.raises(RecipeError, match="unknown parameter"):
         dc.load("fivebar", params={"c": 1.0})  # the rigid recipe has no stiffness
+
+
+def test_runtime_parameters_resolve() -> None:
+    """The named choices: "inertial" = the masses and inertias (units kg, kg m^2), "all" = every parameter
+    but the structural counts, "standard" = pi itself; a list keeps the recipe's order."""
+    text = GOOD.replace("[parameters]", 'runtime_parameters = "inertial"\n[parameters]')
+    r = dc.recipe.parse(tomllib.loads(text), None)
+    assert r.runtime == ("m1", "m2", "me", "Jm", "mj")
+    r = dc.recipe.parse(tomllib.loads(text.replace('"inertial"', '"all"')), None)
+    assert "n_ek" not in r.runtime and {"a", "l1", "c", "d", "g"} <= set(r.runtime)
+    r = dc.recipe.parse(tomllib.loads(text.replace('"inertial"', '["me", "a"]')), None)
+    assert r.runtime == ("a", "me")
+    assert "runtime_parameters" in r.canonical() and "runtime_parameters" not in load_recipe("fivebar").canonical()
+
+
+def test_a_parameter_the_builder_needs_as_a_number_is_named(tmp_path: Path) -> None:
+    """The HEXA's builder places its drives with math.cos of its geometry: those cannot be runtime ones."""
+    text = (recipe_dir() / "hexa.toml").read_text()
+    text = text.replace("[parameters]", 'runtime_parameters = ["psi", "mp"]\n[parameters]')
+    path = write(tmp_path, text)
+    with pytest.raises(RecipeError, match="'psi' cannot be runtime parameters of this mechanism") as exc:
+        load_recipe(path).bound_parts()
+    assert exc.value.key == "runtime_parameters" and str(path) in str(exc.value)

@@ -6,7 +6,9 @@ Pinocchio lumps each joint's bodies itself (``appendBodyToJoint``) and orders a 
 m, m c, then the inertia about the joint's origin as xx, xy, yy, xz, yz, zz; ours are in
 ``mechanism.standard`` order (xx, xy, xz, yy, yz, zz). A point end effector's mass is a point mass at
 chain 1's tip, so its column is Pinocchio's block of that joint times the parameters of a unit mass
-there. Spring columns have the closed form: K[a,b] puts q_b on row a (D[a,b]: dq_b). Every
+there; a rotor's ``Ia`` is that joint's block times a unit inertia a a' about its axis a. Spring columns
+have the closed form: K[a,b] puts q_b on row a (D[a,b]: dq_b), and so have a drive's friction columns: dq
+and tanh(dq / FRICTION_EPS) on its row. Every
 column of Y_t is compared, and the sum Y_t pi against Pinocchio's rnea plus the springs."""
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from dyncodegen.mechanism.parts import MechanismDef
+from dyncodegen.mechanism.parts import FRICTION_EPS, MechanismDef
 from dyncodegen.recipe import load_recipe, recipe_names
 from dyncodegen.runtime.export import export
 from dyncodegen.symbolic.regressor import standard_tree, tree_regressor
@@ -38,6 +40,16 @@ def _expected(mech: MechanismDef, ex, R: np.ndarray, specs, q: np.ndarray, dq: n
             out[a, col] = x[b]
             continue
         frame, field = spec.name.rsplit(".", 1)
+        if field in ("fv", "fc"):  # friction on a drive: dq, or the smoothed sign tanh(dq / eps)
+            a = names.index(frame)
+            out[a, col] = dq[a] if field == "fv" else np.tanh(dq[a] / FRICTION_EPS)
+            continue
+        if field == "Ia":  # a rotor about the joint's axis a: Pinocchio's inertia columns times a a'
+            jid = model.getJointId(frame)
+            a = np.array(next(j for ch in mech.chains for j in ch.joints if j.name == frame).axis, dtype=float)
+            rotor = pin.Inertia(0.0, np.zeros(3), np.outer(a, a))
+            out[:, col] = R[:, 10 * (jid - 1):10 * jid] @ rotor.toDynamicParameters()
+            continue
         if pf.kind == "point" and frame == pf.name:
             jid = model.getJointId(mech.chains[0].joints[-1].name)
             unit = pin.Inertia(1.0, np.array(mech.chains[0].tip, dtype=float), np.zeros((3, 3)))
@@ -80,3 +92,32 @@ def test_tree_regressor_of_every_recipe(name: str) -> None:
 @pytest.mark.parametrize("kind", KINDS)
 def test_tree_regressor_of_synthetic_mechanisms(kind: str) -> None:
     _check(build_case(kind, damped=True).ex.mech, seed=42)
+
+
+def test_five_bar_base_count_against_pinocchios_projected_regressor(fivebar) -> None:
+    """The rigid five-bar's inertial base count (11, ``base_parameters`` on our closed-loop regressor, and the
+    drives' four friction parameters on their own) against the
+    rank of Pinocchio's tree regressor projected by hand onto the motions the closure allows: at each
+    assembled state, N spans the null space of the closure Jacobian (the tips' Pinocchio frame Jacobians,
+    x and y rows), the accelerations are Pinocchio's constraintDynamics with random torques, and the rows
+    are N' Y_pin. The rank is an SVD's, of the column-scaled stack (not our QR)."""
+    from scipy.linalg import null_space
+
+    ex = fivebar.to_pinocchio()
+    rng = np.random.default_rng(43)
+    lo, hi = fivebar.workspace[:, 0], fivebar.workspace[:, 1]
+    rows = []
+    for _ in range(100):
+        q, dq = fivebar.assemble(rng.uniform(lo, hi), rng.normal(size=fivebar.ni))
+        q_pin, v_pin = ex.to_pin(q, dq)
+        a_pin = ex.to_pin(q, ex.forward(q, dq, rng.normal(size=fivebar.nu)))[1]
+        J = [pin.computeFrameJacobian(ex.model, ex.data, q_pin, f, pin.LOCAL_WORLD_ALIGNED)[:2] for f in ex.tip_frames]
+        N = null_space(J[1] - J[0])
+        rows.append(N.T @ pin.computeJointTorqueRegressor(ex.model, ex.data, q_pin, v_pin, a_pin))
+    W = np.vstack(rows)
+    W = W[:, np.linalg.norm(W, axis=0) > 0]
+    s = np.linalg.svd(W / np.linalg.norm(W, axis=0), compute_uv=False)
+    rank = int(np.sum(s > 1e-8 * s[0]))
+    ours = fivebar.base_parameters()
+    inertial = [n for n in ours.names if not n.endswith((".fv", ".fc"))]  # Pinocchio's regressor has no friction
+    assert rank == 11 == len(inertial) and ours.rank == 11 + 2 * fivebar.nu

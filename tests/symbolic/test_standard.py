@@ -21,20 +21,23 @@ def _values(name: str, **overrides: float) -> dict[str, float]:
 
 
 def test_fivebar_frames_are_the_textbook_rods() -> None:
-    """Upper arm: a rod about its end (m l^2 / 3), the elbow mass at l1, the rotor; lower arm: a rod."""
+    """Upper arm: a rod about its end (m l^2 / 3), the elbow mass at l1; the rotor apart (Ia); lower arm:
+    a rod."""
     m1, l1, m2, l2, mj, Jm, me = 1.5, 0.3, 1.0, 0.4, 0.3, 0.01, 0.5
     v = _values("fivebar", mj=mj)
     for i in (1, 2):
         assert v[f"qa_{i}.m"] == pytest.approx(m1 + mj, rel=1e-15)
         assert v[f"qa_{i}.mx"] == pytest.approx(m1 * l1 / 2 + mj * l1, rel=1e-15)
-        assert v[f"qa_{i}.Izz"] == pytest.approx(m1 * l1**2 / 3 + mj * l1**2 + Jm, rel=1e-15)
-        assert v[f"qa_{i}.Iyy"] == pytest.approx(m1 * l1**2 / 3 + mj * l1**2, rel=1e-15)  # no rotor about y
+        assert v[f"qa_{i}.Izz"] == pytest.approx(m1 * l1**2 / 3 + mj * l1**2, rel=1e-15)
+        assert v[f"qa_{i}.Iyy"] == pytest.approx(m1 * l1**2 / 3 + mj * l1**2, rel=1e-15)
+        assert v[f"qa_{i}.Ia"] == Jm
         assert v[f"qp_{i}.mx"] == pytest.approx(m2 * l2 / 2, rel=1e-15)
         assert v[f"qp_{i}.Izz"] == pytest.approx(m2 * l2**2 / 3, rel=1e-15)
         for f in ("my", "mz", "Ixx", "Ixy", "Ixz", "Iyz"):
             assert v[f"qa_{i}.{f}"] == 0.0 and v[f"qp_{i}.{f}"] == 0.0
     assert v["platform.m"] == me
-    assert len(v) == 4 * len(INERTIAL) + 1
+    assert v["qa_1.fv"] == v["qa_1.fc"] == 0.0  # no friction unless the recipe gives it
+    assert len(v) == 4 * len(INERTIAL) + 2 + 1 + 2 * 2
 
 
 def test_lump_is_the_inertia_of_a_cloud_of_points() -> None:
@@ -65,7 +68,7 @@ def test_lump_is_the_inertia_of_a_cloud_of_points() -> None:
 
 def test_recipe_to_standard_map_symbolically() -> None:
     """Built from symbols, the map shows which recipe parameter feeds which frame: m2 feeds both lower
-    arms (mass, m l2 / 2, m l2^2 / 3), Jm only the drives' Izz, me only the point mass."""
+    arms (mass, m l2 / 2, m l2^2 / 3), Jm only the rotors' Ia, me only the point mass."""
     r = load_recipe("fivebar")
     sym = {k: ca.SX.sym(k) for k in ("m1", "m2", "me", "Jm", "mj")}
     p = {**r.parameters, **sym}
@@ -78,7 +81,7 @@ def test_recipe_to_standard_map_symbolically() -> None:
     l2, l1 = r.parameters["l2"], r.parameters["l1"]
     assert nz["m2"] == {f"qp_{i}.{f}": round(v, 12) for i in (1, 2) for f, v in
                         (("m", 1.0), ("mx", l2 / 2), ("Iyy", l2**2 / 3), ("Izz", l2**2 / 3))}
-    assert nz["Jm"] == {"qa_1.Izz": 1.0, "qa_2.Izz": 1.0}
+    assert nz["Jm"] == {"qa_1.Ia": 1.0, "qa_2.Ia": 1.0}
     assert nz["me"] == {"platform.m": 1.0}
     assert nz["mj"]["qa_1.mx"] == round(l1, 12)
 

@@ -6,15 +6,19 @@ code generator, the op counter and the Python runtime read the same description.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any
 
 import casadi as ca
 
+from ..mechanism.binding import Binding
 from ..mechanism.parts import MechanismDef
 from ..methods import DOCS, METHODS
 from ..methods.lda import mass_matrix
 from ..methods.scdd import forward as scdd_forward
+from ..recipe import Recipe
 from ..symbolic import linalg
 from ..symbolic.closure import Tree, build_tree
 from ..symbolic.regressor import standard_tree, tree_regressor
@@ -76,18 +80,23 @@ class SymbolicModel:
     tree: Tree
     functions: dict[str, FunctionSpec]
     methods: list[str]
+    binding: Binding | None = None  # the runtime parameters every function takes last, or None
 
 
 def _function(name: str, inputs: list[tuple[Port, ca.SX]], outputs: list[tuple[Port, ca.SX]],
               doc: str, check: dict[str, str] | None = None, optional: tuple[str, ...] = (),
-              **flags: Any) -> FunctionSpec:
+              tail: Sequence[tuple[Port, ca.SX]] = (), **flags: Any) -> FunctionSpec:
     """A CasADi function over dense outputs after common-subexpression elimination.
+
+    ``tail``: inputs every function of the model takes last (the runtime parameters p).
 
     Outputs named in ``optional`` may be left out by the caller; when dropping them saves at
     least 5 % of the operations, a ``lean`` variant that writes zeros there is made too.
     ``flags``: role, method, direct, pair, trig (FunctionSpec); the role defaults to the name when that
     is one of ROLES, else "other".
     """
+    inputs = [*inputs, *tail]
+
     def make(fname: str, exprs: list[ca.SX]) -> ca.Function:
         return ca.Function(fname, [e for _, e in inputs], ca.cse([ca.densify(e) for e in exprs]),
                            [p.name for p, _ in inputs], [p.name for p, _ in outputs])
@@ -102,9 +111,15 @@ def _function(name: str, inputs: list[tuple[Port, ca.SX]], outputs: list[tuple[P
     return FunctionSpec(name, fn, [p for p, _ in inputs], [p for p, _ in outputs], doc, check or {}, lean, **flags)
 
 
-def build_model(mech: MechanismDef, methods: list[str]) -> SymbolicModel:
-    """All functions of a mechanism: forward per method, inverse, assemble, closure, ..."""
+def build_model(mech: MechanismDef, methods: list[str], bound: tuple[ca.SX, Binding] | None = None) -> SymbolicModel:
+    """All functions of a mechanism: forward per method, inverse, assemble, closure, ...
+
+    ``bound``: the runtime parameters (the symbols p the parts hold, and their binding); every function
+    then takes p as its last input."""
     t = build_tree(mech)
+    tail = [] if bound is None else [(Port("p", bound[1].size, "runtime parameters, in the order of the "
+                                                             "header's list"), bound[0])]
+    fn = partial(_function, tail=tail)
     nq, nu, nf, nc = t.nq, len(mech.actuated), mech.n_ext, len(mech.independent)
     n_cut = len(mech.chains) * mech.dim
     p_q = Port("q", nq, "tree coordinates")
@@ -116,7 +131,7 @@ def build_model(mech: MechanismDef, methods: list[str]) -> SymbolicModel:
         out = METHODS[meth](t)
         cond = out["cond"]
         extra = [(Port(n, int(sym.numel()), doc), sym) for n, sym, doc in out.get("extra_inputs", [])]
-        fns[f"forward_{meth}"] = _function(
+        fns[f"forward_{meth}"] = fn(
             f"forward_{meth}", [(p_q, t.q), (p_dq, t.dq), (p_tau, t.tau), (p_f, t.f_ext)] + extra,
             [(Port("ddq", nq, "tree accelerations"), out["ddq"]),
              (Port("f_cut", n_cut, "force each chain exerts on the end effector, stacked"), out["f_cut"]),
@@ -126,7 +141,7 @@ def build_model(mech: MechanismDef, methods: list[str]) -> SymbolicModel:
     if "scdd" in methods:  # the tree-state simulation's stabilised SCDD (not a method of its own)
         bg = ca.SX.sym("baumgarte", 2)
         out = scdd_forward(t, bg)
-        fns["forward_scdd_stab"] = _function(
+        fns["forward_scdd_stab"] = fn(
             "forward_scdd_stab", [(p_q, t.q), (p_dq, t.dq), (p_tau, t.tau), (p_f, t.f_ext),
                                   (Port("baumgarte", 2, "Baumgarte gains [alpha, beta] in 1/s"), bg)],
             [(Port("ddq", nq, "tree accelerations"), out["ddq"]),
@@ -134,22 +149,22 @@ def build_model(mech: MechanismDef, methods: list[str]) -> SymbolicModel:
              (Port("cond", int(out["cond"].numel()), "condition estimates"), out["cond"])],
             "exact SCDD with Baumgarte stabilisation c'' + 2 alpha c' + beta^2 c = 0 of the chain ends' closure",
             {"cond": "cond"}, optional=("f_cut",), role="stabilised", method="scdd", trig=True)
-    fns["inverse"] = _inverse(t, p_q, p_dq, p_f)
-    fns["regressor"] = _regressor(mech)
-    fns["assemble"] = _assemble(t, nc)
-    fns["closure_error"] = _function(
+    fns["inverse"] = _inverse(t, p_q, p_dq, p_f, tail)
+    fns["regressor"] = _regressor(mech, tail)
+    fns["assemble"] = _assemble(t, nc, tail, bound)
+    fns["closure_error"] = fn(
         "closure_error", [(p_q, t.q)],
         [(Port("err", 1, "largest distance between a chain's cut point and its platform point"),
           _closure_distance(t))], "closure error")
     W, _, conds = t.projection()
-    fns["mass_matrix"] = _function(
+    fns["mass_matrix"] = fn(
         "mass_matrix", [(p_q, t.q)],
         [(Port("Mc", nc * nc, "projected mass matrix W' M W on the independent coordinates, "
                               "column-major"), ca.vec(mass_matrix(t))),
          (Port("cond", len(conds), "condition estimates"), ca.vertcat(*conds))],
         "L-D'A mass matrix", {"cond": "cond"})
     Kc, Dc = _independent_spring(t)
-    fns["spring_matrices"] = _function(
+    fns["spring_matrices"] = fn(
         "spring_matrices", [(p_q, t.q)],
         [(Port("K", nc * nc, "stiffness on the independent coordinates, column-major"), ca.vec(Kc)),
          (Port("D", nc * nc, "damping on the independent coordinates, column-major"), ca.vec(Dc))],
@@ -157,11 +172,22 @@ def build_model(mech: MechanismDef, methods: list[str]) -> SymbolicModel:
     dX = ca.mtimes(t.P, t.dq)
     kin = sum(c.kinetic for c in t.chains) + 0.5 * ca.dot(dX, ca.mtimes(t.M_X, dX))
     pot = sum(c.potential for c in t.chains) + t.potential_X
-    fns["energy"] = _function(
+    fns["energy"] = fn(
         "energy", [(p_q, t.q), (p_dq, t.dq)],
         [(Port("energy", 2, "kinetic, potential (gravity and springs) energy"), ca.vertcat(kin, pot))],
         "energy")
-    return SymbolicModel(mech, t, fns, list(methods))
+    return SymbolicModel(mech, t, fns, list(methods), bound[1] if bound else None)
+
+
+def recipe_model(recipe: Recipe, methods: list[str] | None = None) -> SymbolicModel:
+    """The symbolic model of a recipe: its parts built with symbols for the runtime parameters, if it has
+    any (``Recipe.bound_parts``)."""
+    bound = recipe.bound_parts()
+    methods = recipe.methods if methods is None else methods
+    if bound is None:
+        return build_model(recipe.mechanism_parts(), methods)
+    mech, p, binding = bound
+    return build_model(mech, methods, (p, binding))
 
 
 def _independent_spring(t: Tree) -> tuple[ca.SX, ca.SX]:
@@ -210,7 +236,7 @@ def _closure_rows(t: Tree, ddq: ca.SX) -> ca.SX:
     return ca.vertcat(ca.norm_inf(acc), scale)
 
 
-def _inverse(t: Tree, p_q: Port, p_dq: Port, p_f: Port) -> FunctionSpec:
+def _inverse(t: Tree, p_q: Port, p_dq: Port, p_f: Port, tail: Sequence[tuple[Port, ca.SX]]) -> FunctionSpec:
     """Drive torques (and the elastic rows' residual) that produce given accelerations.
 
     Solves W' [S_a S_e] [tau; r_e] = W' (M_t ddq + h_t - P' f_ext); r_e is the generalized
@@ -226,10 +252,10 @@ def _inverse(t: Tree, p_q: Port, p_dq: Port, p_f: Port) -> FunctionSpec:
          (Port("residual", ne, "generalized force the elastic rows would need"), sol[nu:]),
          (Port("closure", 2, "acceleration-level closure residual and its scale"), _closure_rows(t, ddq)),
          (Port("cond", len(conds), "condition estimates"), ca.vertcat(*conds))],
-        "inverse dynamics of the closed mechanism", {"closure": "closure", "cond": "cond"})
+        "inverse dynamics of the closed mechanism", {"closure": "closure", "cond": "cond"}, tail=tail)
 
 
-def _regressor(mech: MechanismDef) -> FunctionSpec:
+def _regressor(mech: MechanismDef, tail: Sequence[tuple[Port, ca.SX]]) -> FunctionSpec:
     """The closed mechanism's inverse dynamics as linear in the standard parameters pi
     (``mechanism.standard``): [tau; r_e] = Y pi + y0, with y0 the external load's share.
 
@@ -254,14 +280,15 @@ def _regressor(mech: MechanismDef) -> FunctionSpec:
          (Port("closure", 2, "acceleration-level closure residual and its scale"), _closure_rows(t, ddq)),
          (Port("cond", len(conds), "condition estimates"), ca.vertcat(*conds))],
         "the closed mechanism's inverse dynamics, linear in the standard parameters",
-        {"closure": "closure", "cond": "cond"})
+        {"closure": "closure", "cond": "cond"}, tail=tail)
 
 
 NEWTON_ITERATIONS = 8  # from the home pose; quadratic convergence reaches rounding well before
 NEWTON_TOL = 1e-10  # largest closure residual (m) an assembled state may keep
 
 
-def _assemble(t: Tree, nc: int) -> FunctionSpec:
+def _assemble(t: Tree, nc: int, tail: Sequence[tuple[Port, ca.SX]],
+              bound: tuple[ca.SX, Binding] | None) -> FunctionSpec:
     """Tree coordinates and rates from the independent ones, then dq = W dq_ind.
 
     Position: the builder's closed form where it has one; otherwise Newton's method on the
@@ -276,7 +303,7 @@ def _assemble(t: Tree, nc: int) -> FunctionSpec:
         q = ca.vertcat(*q_list)
         margin = ca.vertcat(*margins)
     else:
-        q, margin = _newton(t, qi)
+        q, margin = _newton(t, qi, bound)
     W, _, conds = t.projection()
     Wf = ca.Function("W", [t.q], [W, ca.vertcat(*conds)])
     Wq, cq = Wf(q)
@@ -286,37 +313,40 @@ def _assemble(t: Tree, nc: int) -> FunctionSpec:
         [(Port("q", t.nq, "tree coordinates"), q), (Port("dq", t.nq, "tree coordinate rates"), ca.mtimes(Wq, dqi)),
          (Port("margin", int(margin.numel()), "assembly margins, > 0 where the closure has a solution"), margin),
          (Port("cond", int(cq.numel()), "condition estimates"), cq)],
-        "position and velocity closure", {"margin": "margin", "cond": "cond"})
+        "position and velocity closure", {"margin": "margin", "cond": "cond"}, tail=tail)
 
 
-def home_pose(t: Tree) -> list[float]:
-    """The exact tree coordinates of the home pose, by Newton from the builder's guess."""
+def home_pose(t: Tree, bound: tuple[ca.SX, Binding] | None = None) -> list[float]:
+    """The exact tree coordinates of the home pose, by Newton from the builder's guess (at the runtime
+    parameters' defaults, when there are any)."""
     mech = t.mech
     if len(mech.home_guess) != t.nq:
         raise ValueError(f"{mech.name}: home_guess has {len(mech.home_guess)} entries for {t.nq} tree coordinates")
-    step = _newton_step_function(t)
+    step = _newton_step_function(t, bound)
+    p = [ca.DM(list(bound[1].defaults))] if bound else []
     q = ca.DM(list(mech.home_guess))
     q[t.ind] = ca.DM(list(mech.home))
     for _ in range(50):
-        q, err = step(q)
+        q, err = step(q, *p)
         if float(err) < 1e-14:
-            return [float(v) for v in ca.vertsplit(step(q)[0])]
+            return [float(v) for v in ca.vertsplit(step(q, *p)[0])]
     raise ValueError(f"{mech.name}: the home pose does not assemble from home_guess (residual {float(err):.1e})")
 
 
-def _newton_step_function(t: Tree) -> ca.Function:
-    """q -> (q after one Newton step on the dependent coordinates, |c(q)|_inf)."""
+def _newton_step_function(t: Tree, bound: tuple[ca.SX, Binding] | None = None) -> ca.Function:
+    """(q[, p]) -> (q after one Newton step on the dependent coordinates, |c(q)|_inf)."""
     sol, _ = linalg.block_inverse_solve(t.C[:, t.dep], t.c)
     q_new = ca.SX(t.q)
     q_new[t.dep] = t.q[t.dep] - sol
-    return ca.Function("newton_step", [t.q], [q_new, ca.norm_inf(t.c)])
+    return ca.Function("newton_step", [t.q, *([bound[0]] if bound else [])], [q_new, ca.norm_inf(t.c)])
 
 
-def _newton(t: Tree, qi: ca.SX) -> tuple[ca.SX, ca.SX]:
-    step = _newton_step_function(t)
-    q = ca.SX(ca.DM(home_pose(t)))
+def _newton(t: Tree, qi: ca.SX, bound: tuple[ca.SX, Binding] | None = None) -> tuple[ca.SX, ca.SX]:
+    step = _newton_step_function(t, bound)
+    p = [bound[0]] if bound else []
+    q = ca.SX(ca.DM(home_pose(t, bound)))
     q[t.ind] = qi
     for _ in range(NEWTON_ITERATIONS):
-        q, _err = step(q)
-    _, err = step(q)
+        q, _err = step(q, *p)
+    _, err = step(q, *p)
     return q, 1.0 - err / NEWTON_TOL

@@ -27,7 +27,7 @@ from ..recipe import Recipe
 from ..resources import shipped
 from . import simulator
 from .emit import statements
-from .model import FunctionSpec, SymbolicModel, build_model
+from .model import FunctionSpec, SymbolicModel, recipe_model
 
 API_VERSION = 2  # 2: the standard parameters (NPI, npi in the dims) and the regressor
 STATUSES = [
@@ -41,9 +41,13 @@ STATUSES = [
     ("ERR_ARGUMENT", 7, "an argument is out of range (a step that is not positive, a count of zero)"),
     ("ERR_DIVERGED", 8, "the run diverged: the state became NaN or infinite, or a step no longer resolved the motion"),
     ("ERR_NO_CONVERGENCE", 9, "the lagged loop did not converge within its iteration limit"),
+    ("ERR_PARAMETER", 10, "a runtime parameter is not physical (a negative mass or length, an inertia that is not "
+                          "physically consistent)"),
 ]
 # Inputs a caller may pass as NULL, with the C expression used instead.
 OPTIONAL_INPUTS = {"f_ext": "zero"}
+# Inputs a batch shares between its states (not one per state): the runtime parameters.
+SHARED_INPUTS = {"p"}
 # Outputs a caller may pass as NULL (not wanted); the first output is always required.
 OPTIONAL_OUTPUTS = {"f_cut", "residual"}
 
@@ -125,6 +129,7 @@ def _function_entry(prefix: str, spec: FunctionSpec) -> dict[str, Any]:
     pair_src = (spec.lean if spec.lean is not None else f) if spec.pair else None
     base = max(f.sz_w(), spec.lean.sz_w() if spec.lean is not None else 0)
     inputs = [{"name": p.name, "size": p.size, "doc": p.doc, "optional": p.name in OPTIONAL_INPUTS,
+               "shared": p.name in SHARED_INPUTS,
                "default": f"{prefix}_zero_{p.name}"} for p in spec.inputs]
     outputs = _outputs(spec, 2 * base if pair_src is not None else base)
     scratch = sum(y["size"] for y in outputs)  # one state's outputs
@@ -201,7 +206,8 @@ def _arg(P: str, port: dict[str, Any], is_input: bool) -> dict[str, Any]:
     """One C parameter of a public function."""
     null = ("none, zeros" if is_input else "not wanted") if port["optional"] else ""
     return {"name": port["name"], "size": port["size"], "doc": port["doc"], "input": is_input,
-            "optional": port["optional"], "null": null, "size_macro": _size_macro(P, port["name"], port["size"])}
+            "optional": port["optional"], "shared": port.get("shared", False), "null": null,
+            "size_macro": _size_macro(P, port["name"], port["size"])}
 
 
 def _kernel(name: str, doc: str, body: list[str], sz_w: int, pair: int = 0, trig: bool = False,
@@ -266,7 +272,8 @@ def _decls(n: int, letter: str = "w", per_line: int = 12) -> list[str]:
 def _size_macro(P: str, name: str, size: int) -> str:
     return {"q": f"{P}_NQ", "dq": f"{P}_NQ", "ddq": f"{P}_NQ", "tau": f"{P}_NU", "f_ext": f"{P}_NF",
             "f_cut": f"{P}_NCUT", "q_ind": f"{P}_NI", "dq_ind": f"{P}_NI",
-            "residual": f"{P}_NE", "Y": f"({P}_NU + {P}_NE) * {P}_NPI", "y0": f"{P}_NU + {P}_NE"}.get(name, str(size))
+            "residual": f"{P}_NE", "Y": f"({P}_NU + {P}_NE) * {P}_NPI", "y0": f"{P}_NU + {P}_NE",
+            "p": f"{P}_NP"}.get(name, str(size))
 
 
 def describe(recipe: Recipe, sm: SymbolicModel) -> dict[str, Any]:
@@ -274,7 +281,7 @@ def describe(recipe: Recipe, sm: SymbolicModel) -> dict[str, Any]:
     mech = sm.mech
     p = recipe.name
     functions = [_function_entry(p, spec) for spec in sm.functions.values()]
-    specs, values = standard_parameters(mech)
+    specs, values = standard_parameters(recipe.mechanism_parts())  # numeric: the recipe's values
     standard = [{"name": s.name, "unit": s.unit, "doc": s.doc, "value": float(v)}
                 for s, v in zip(specs, values, strict=True)]
     work_size = max(f["work"] for f in functions)  # the largest function's
@@ -288,9 +295,11 @@ def describe(recipe: Recipe, sm: SymbolicModel) -> dict[str, Any]:
         "nq": sm.tree.nq, "ni": len(mech.independent), "nu": len(mech.actuated), "nf": mech.n_ext,
         "ne": len(mech.elastic), "ncut": len(mech.chains) * mech.dim, "dim": mech.dim,
         "npi": len(standard), "standard": standard, "platform": mech.platform.kind,
+        "runtime": _runtime(sm), "np": sm.binding.size if sm.binding else 0,
         "f_ext_doc": _load_doc(mech),
         "notes": [f"{k}: {v}" for k, v in sorted(mech.notes.items())],
-        "parameters": [{"name": s.name, "value": recipe.parameters[s.name], "unit": s.unit, "doc": s.doc}
+        "parameters": [{"name": s.name, "value": recipe.parameters[s.name], "unit": s.unit, "doc": s.doc,
+                        "runtime": bool(sm.binding) and sm.binding.mode == "recipe" and s.name in sm.binding.names}
                        for s in recipe.specs],
         "statuses": [{"name": n, "code": c, "doc": d} for n, c, d in STATUSES],
         "functions": functions, "work_size": work_size,
@@ -301,6 +310,26 @@ def describe(recipe: Recipe, sm: SymbolicModel) -> dict[str, Any]:
         "stabilised": any(s.role == "stabilised" for s in sm.functions.values()),
         "trig_q": sorted({k for f in functions if f["sc"] for k in f["sc"]["q"]}),
     }
+
+
+def _runtime(sm: SymbolicModel) -> dict[str, Any] | None:
+    """The runtime parameters for the templates and the runtime: each with its unit, meaning, default and
+    bound; in standard mode also where each frame's ten parameters start (checked for physical consistency)
+    and the point masses and rotor inertias (checked >= 0)."""
+    b = sm.binding
+    if b is None:
+        return None
+    params = [{"name": n, "unit": u, "doc": d, "default": v, "bound": bd}
+              for n, u, d, v, bd in zip(b.names, b.units, b.docs, b.defaults, b.bounds, strict=True)]
+    frames, masses = [], []
+    if b.mode == "standard":
+        for k, n in enumerate(b.names):
+            if n.endswith(".m"):
+                is_frame = k + 1 < len(b.names) and b.names[k + 1] == n[:-2] + ".mx"
+                (frames if is_frame else masses).append(k)
+            elif n.endswith(".Ia"):
+                masses.append(k)
+    return {"mode": b.mode, "parameters": params, "frames": frames, "masses": masses}
 
 
 def _sim_functions(sm: SymbolicModel) -> dict[str, Any]:
@@ -363,7 +392,7 @@ def cdef(desc: dict[str, Any]) -> str:
 def generate(recipe: Recipe) -> Generated:
     """Build the symbolic model of a recipe and render its C."""
     t0 = time.perf_counter()
-    sm = build_model(recipe.mechanism_parts(), recipe.methods)
+    sm = recipe_model(recipe)
     desc = describe(recipe, sm)
     files = render(desc)
     return Generated(recipe.name, files, desc, time.perf_counter() - t0)

@@ -15,7 +15,7 @@ import casadi as ca
 
 from . import elastic as el
 from .params import ParamSpec
-from .parts import Body, Chain, Joint, MechanismDef, Platform, slender_rod
+from .parts import Body, Chain, Joint, MechanismDef, Platform, rotor, slender_rod
 
 RIGID_PARAMS = (
     ParamSpec("a", "m", "positive", "half distance between the base joints"),
@@ -37,17 +37,17 @@ def parameters(elastic: bool) -> tuple[ParamSpec, ...]:
 
 
 def _chain(i: int, side: float, p: Mapping[str, Any], elastic: bool) -> Chain:
-    rotor = Body(f"rotor_{i}", 0.0, (0.0, 0.0, 0.0), ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, p["Jm"])))
+    drive = rotor(f"rotor_{i}", p["Jm"])
     upper = slender_rod(f"upper_{i}", p["m1"], p["l1"])
     if not elastic:  # the elbow mass sits at the upper arm's end
         elbow = Body(f"elbow_{i}", p["mj"], (p["l1"], 0.0, 0.0))
         joints = [Joint(f"qa_{i}", "revolute", "actuated", origin=(side * p["a"], 0.0, 0.0),
-                        bodies=(rotor, upper, elbow)),
+                        bodies=(drive, upper, elbow)),
                   Joint(f"qp_{i}", "revolute", "passive", origin=(p["l1"], 0.0, 0.0),
                         bodies=(slender_rod(f"lower_{i}", p["m2"], p["l2"]),))]
         return Chain(f"chain_{i}", tuple(joints), tip=(p["l2"], 0.0, 0.0))
     n = int(p["n_ek"])
-    joints = [Joint(f"qa_{i}", "revolute", "actuated", origin=(side * p["a"], 0.0, 0.0), bodies=(rotor, upper))]
+    joints = [Joint(f"qa_{i}", "revolute", "actuated", origin=(side * p["a"], 0.0, 0.0), bodies=(drive, upper))]
     joints += el.deflection_joints(i, p["l1"], p["mj"], n)
     joints.append(Joint(f"qp_{i}", "revolute", "passive", bodies=(slender_rod(f"lower_{i}", p["m2"], p["l2"]),),
                         parent=el.after_deflection(n)))

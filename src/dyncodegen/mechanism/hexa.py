@@ -35,7 +35,7 @@ from typing import Any
 
 from . import elastic as el
 from .params import ParamSpec
-from .parts import Body, Chain, Joint, Mat3, MechanismDef, Platform, Vec3
+from .parts import Body, Chain, Joint, Mat3, MechanismDef, Platform, Vec3, rotor
 
 RIGID_PARAMS = (
     ParamSpec("Rb", "m", "positive", "radius of the circle through the centres of the three drive pairs"),
@@ -106,8 +106,7 @@ def _slender(name: str, mass: Any, length: Any, axis: int) -> Body:
 
 def _chain(i: int, t: float, s: float, p: Mapping[str, Any], elastic: bool) -> Chain:
     base, frame = _drive(t, s, p)
-    rotor = Body(f"rotor_{i}", 0.0, inertia=((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, p["Jm"])))
-    arm = (rotor, _slender(f"upper_{i}", p["m1"], p["l1"], 0))
+    arm = (rotor(f"rotor_{i}", p["Jm"]), _slender(f"upper_{i}", p["m1"], p["l1"], 0))
     rod = (_slender(f"rod_{i}", p["m2"], p["l2"], 1),)
     if not elastic:  # the elbow mass sits at the arm's end
         elbow = Body(f"elbow_{i}", p["mj"], (p["l1"], 0.0, 0.0))

@@ -19,6 +19,7 @@ class ParamSpec:
     unit: str
     bound: Bound
     doc: str
+    default: float | None = None  # only the optional parameters have one (friction: none by default)
 
     def violation(self, value: float) -> str | None:
         """Why ``value`` is not physical for this parameter, or None if it is."""
@@ -29,3 +30,11 @@ class ParamSpec:
         if self.bound == "nonnegative" and not value >= 0:
             return f"must be >= 0 ({self.doc}, {self.unit}), got {value!r}"
         return None
+
+
+# Friction on every drive, optional in every recipe: a viscous coefficient and a Coulomb force, smoothed
+# as fc tanh(dq / FRICTION_EPS) (docs/parameters.md). None by default.
+FRICTION = (
+    ParamSpec("fv", "N m s/rad", "nonnegative", "viscous friction on each drive (N s/m on a linear drive)", 0.0),
+    ParamSpec("fc", "N m", "nonnegative", "Coulomb friction on each drive (N on a linear drive)", 0.0),
+)

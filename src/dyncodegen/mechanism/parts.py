@@ -17,6 +17,9 @@ IDENTITY: Mat3 = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
 
 Role = Literal["actuated", "elastic", "passive", "platform"]
+# Coulomb friction fc sign(dq) is smoothed as fc tanh(dq / FRICTION_EPS): within 1 % of fc beyond
+# |dq| = 2.65 FRICTION_EPS, and a slope fc / FRICTION_EPS through zero (no stiction model).
+FRICTION_EPS = 1e-3
 JointKind = Literal["revolute", "prismatic"]
 
 
@@ -32,6 +35,14 @@ class Body:
     mass: Any
     com: Vec3 = ZERO3
     inertia: Mat3 = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    armature: bool = False  # a drive's rotor: inertia about the joint axis only (see ``rotor``)
+
+
+def rotor(name: str, inertia: Any) -> Body:
+    """A drive's rotor on a joint turning about its frame's z axis (the default ``Joint.axis``): the
+    armature inertia about that axis, no mass. Its standard parameter is the joint's ``Ia``, kept out
+    of the frame's inertia tensor (a rotor's inertia about the axis alone is not a rigid body's)."""
+    return Body(name, 0.0, ZERO3, ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, inertia)), armature=True)
 
 
 @dataclass(frozen=True)
@@ -61,7 +72,8 @@ class Joint:
 
     The placement (``origin`` translation, then ``rotation``) is applied first; the joint
     then rotates about, or translates along, ``axis`` (unit vector in the placed frame).
-    Bodies listed here move with the frame after the joint. ``parent`` is the index (within
+    Bodies listed here move with the frame after the joint. ``friction`` = (fv, fc) adds
+    fv dq + fc tanh(dq / FRICTION_EPS) to the force the joint needs (zero: none). ``parent`` is the index (within
     the chain) of the joint whose frame the placement starts from: None for the previous joint,
     -1 for the chain's base; it lets side branches (e.g. several deflection points along one
     arm) hang from a joint while the chain goes on from another.
@@ -75,6 +87,7 @@ class Joint:
     rotation: Mat3 = IDENTITY
     bodies: tuple[Body | Inertial, ...] = ()
     parent: int | None = None
+    friction: tuple[Any, Any] = (0.0, 0.0)  # (viscous, Coulomb) on the joint's coordinate, see FRICTION_EPS
 
 
 @dataclass(frozen=True)
@@ -231,6 +244,18 @@ class MechanismDef:
     def n_ext(self) -> int:
         """Length of the external force vector on the platform."""
         return len(self.loads)
+
+
+def with_friction(mech: MechanismDef, viscous: Any, coulomb: Any) -> MechanismDef:
+    """The mechanism with friction (viscous, Coulomb) on every actuated joint; unchanged when both are the
+    number 0 (so a recipe without friction builds exactly as before)."""
+    from dataclasses import replace
+
+    if isinstance(viscous, (int, float)) and isinstance(coulomb, (int, float)) and viscous == 0 and coulomb == 0:
+        return mech
+    chains = tuple(replace(ch, joints=tuple(replace(j, friction=(viscous, coulomb)) if j.role == "actuated" else j
+                                            for j in ch.joints)) for ch in mech.chains)
+    return replace(mech, chains=chains)
 
 
 def validate(mech: MechanismDef) -> None:

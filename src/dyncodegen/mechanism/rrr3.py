@@ -18,7 +18,7 @@ from typing import Any
 
 from . import elastic as el
 from .params import ParamSpec
-from .parts import Body, Chain, Joint, MechanismDef, Platform, slender_rod
+from .parts import Body, Chain, Joint, MechanismDef, Platform, rotor, slender_rod
 
 RIGID_PARAMS = (
     ParamSpec("Rb", "m", "positive", "radius of the base joints' circle"),
@@ -43,16 +43,16 @@ def parameters(elastic: bool) -> tuple[ParamSpec, ...]:
 
 
 def _chain(i: int, t: float, p: Mapping[str, Any], elastic: bool) -> Chain:
-    rotor = Body(f"rotor_{i}", 0.0, inertia=((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, p["Jm"])))
+    drive = rotor(f"rotor_{i}", p["Jm"])
     base = (p["Rb"] * math.cos(t), p["Rb"] * math.sin(t), 0.0)
     upper = slender_rod(f"upper_{i}", p["m1"], p["l1"])
     lower = (slender_rod(f"lower_{i}", p["m2"], p["l2"]),)
     if not elastic:  # the elbow mass sits at the upper arm's end
         elbow = Body(f"elbow_{i}", p["mj"], (p["l1"], 0.0, 0.0))
-        joints = (Joint(f"qa_{i}", "revolute", "actuated", origin=base, bodies=(rotor, upper, elbow)),
+        joints = (Joint(f"qa_{i}", "revolute", "actuated", origin=base, bodies=(drive, upper, elbow)),
                   Joint(f"qp_{i}", "revolute", "passive", origin=(p["l1"], 0.0, 0.0), bodies=lower))
         return Chain(f"chain_{i}", joints, tip=(p["l2"], 0.0, 0.0))
-    joints = [Joint(f"qa_{i}", "revolute", "actuated", origin=base, bodies=(rotor, upper)),
+    joints = [Joint(f"qa_{i}", "revolute", "actuated", origin=base, bodies=(drive, upper)),
               *el.deflection_joints(i, p["l1"], p["mj"], 1),
               Joint(f"qp_{i}", "revolute", "passive", bodies=lower)]
     k, d = el.stiffness(p["l1"], p["c"], p["d"], 1)

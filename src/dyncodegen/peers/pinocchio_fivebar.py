@@ -61,6 +61,9 @@ def _params(params: dict | None, elastic: bool) -> dict[str, float]:
         out.update(_ELASTIC_OVERRIDES)
     if params:
         params = dict(params)
+        for k in ("fv", "fc"):  # a recipe's drive friction: this model has none
+            if float(params.pop(k, 0.0)) != 0.0:
+                raise ValueError(f"{k}: the hand-built five-bar models no drive friction")
         if params.pop("n_ek", 1) != 1:  # this peer models one deflection per arm
             raise ValueError("the hand-built five-bar has one elastic coordinate per arm (n_ek = 1)")
         unknown = sorted(set(params) - set(out))

@@ -128,6 +128,9 @@ class PinHexa:
     def __init__(self, params: dict[str, float], elastic: bool) -> None:
         """``params``: a HEXA recipe's [parameters] (c, d, n_ek needed when elastic)."""
         need = PARAMETERS + (ELASTIC_PARAMETERS if elastic else ())
+        for k in ("fv", "fc"):  # a recipe's drive friction: this model has none
+            if float(params.get(k, 0.0)) != 0.0:
+                raise ValueError(f"{k}: the hand-built HEXA models no drive friction")
         missing = [k for k in need if k not in params]
         if missing:
             raise ValueError(f"HEXA parameters missing: {missing}")

@@ -77,6 +77,9 @@ class PinRrr3:
         self.elastic = bool(elastic)
         want = ELASTIC_PARAMS if self.elastic else RIGID_PARAMS
         params = dict(params)
+        for k in ("fv", "fc"):  # a recipe's drive friction: this model has none
+            if float(params.pop(k, 0.0)) != 0.0:
+                raise ValueError(f"{k}: the hand-built 3-RRR models no drive friction")
         if params.pop("n_ek", 1) != 1:
             raise ValueError("the hand-built 3-RRR has one elastic coordinate per arm (n_ek = 1)")
         if set(params) != set(want):

@@ -68,6 +68,10 @@ class PinTriglide:
         elastic)."""
         self.elastic = bool(elastic)
         want = ELASTIC_PARAMS if self.elastic else RIGID_PARAMS
+        params = dict(params)
+        for k in ("fv", "fc"):  # a recipe's drive friction: this model has none
+            if float(params.pop(k, 0.0)) != 0.0:
+                raise ValueError(f"{k}: the hand-built TRIGLIDE models no drive friction")
         if set(params) != set(want):
             raise ValueError(f"TRIGLIDE parameters: missing {sorted(set(want) - set(params))}, "
                              f"unknown {sorted(set(params) - set(want))}")

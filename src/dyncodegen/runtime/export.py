@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ..mechanism.parts import Chain, Joint, MechanismDef
+from ..mechanism.parts import Body, Chain, Inertial, Joint, MechanismDef
 
 __all__ = ["LOAD_ROWS", "PinocchioExport", "export"]
 
@@ -100,6 +100,22 @@ def _inertia(name: str, mass: Any, com: Any, inertia: Any) -> pin.Inertia:
     if np.max(np.abs(I_c - I_c.T)) > _TOL * max(1.0, float(np.max(np.abs(I_c)))):
         raise ValueError(f"body {name}: inertia tensor is not symmetric")
     return pin.Inertia(m, _vec(com, f"body {name} com"), I_c)
+
+
+def _part_inertia(part: Body | Inertial) -> pin.Inertia:
+    """A body's spatial inertia, or a frame's standard parameters' (mass, first moment, inertia about the
+    frame's origin), which Pinocchio takes as its ten dynamic parameters."""
+    if isinstance(part, Body):
+        return _inertia(part.name, part.mass, part.com, part.inertia)
+    h = _vec(part.first_moment, f"frame {part.name} first moment")
+    i_o = _mat(part.inertia, f"frame {part.name} inertia")
+    m = _num(part.mass, f"frame {part.name} mass")
+    if m == 0.0:  # no centre of mass to divide by: a massless frame holds only rotational inertia
+        if np.any(h != 0.0):
+            raise ValueError(f"frame {part.name}: a first moment {tuple(h)} without mass")
+        return pin.Inertia(0.0, np.zeros(3), i_o)
+    return pin.Inertia.FromDynamicParameters(np.array([m, *h, i_o[0, 0], i_o[0, 1], i_o[1, 1], i_o[0, 2],
+                                                        i_o[1, 2], i_o[2, 2]]))
 
 
 def _closures(model: pin.Model, holds: list[tuple[int, np.ndarray, int, np.ndarray]]
@@ -203,8 +219,7 @@ class PinocchioExport:
             jid = model.addJoint(parent, _joint_model(joint), _placement(joint), joint.name)
             ids.append(jid)
             for body in joint.bodies:
-                model.appendBodyToJoint(jid, _inertia(body.name, body.mass, body.com, body.inertia),
-                                        pin.SE3.Identity())
+                model.appendBodyToJoint(jid, _part_inertia(body), pin.SE3.Identity())
         return ids[-1] if ids else 0
 
     def _index_maps(self) -> None:

@@ -13,11 +13,12 @@ reentrant; a ``Mechanism`` can be shared between threads freely.
 
 from __future__ import annotations
 
+import copy
 import json
 import threading
 from collections.abc import Iterator, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -88,6 +89,71 @@ def _mat(x: Any, n: int, name: str, rows: int | None = None) -> np.ndarray:
     return a
 
 
+class Parameter(NamedTuple):
+    """One parameter of a Mechanism (``Mechanism.parameters``)."""
+
+    name: str
+    value: float
+    unit: str
+    doc: str
+    runtime: bool  # bound at run time (``with_parameters``), else baked into the C
+
+
+def _scalar(x: Any, name: str) -> float:
+    try:
+        v = float(x)
+    except (TypeError, ValueError, OverflowError):
+        raise _not_numbers(x, name) from None
+    return v
+
+
+def check_runtime(rt: dict[str, Any], values: np.ndarray) -> None:
+    """ValueError naming the first runtime parameter that is not finite or not physical, with the C's
+    rules (templates/api.c.j2: bounds; a standard frame's pseudo-inertia positive semidefinite)."""
+    params = rt["parameters"]
+    for k, x in enumerate(params):
+        if not np.isfinite(values[k]):
+            raise ValueError(f"{x['name']}: must be finite, got {values[k]!r}")
+        if x["bound"] == "positive" and not values[k] > 0:
+            raise ValueError(f"{x['name']}: must be > 0 ({x['doc']}, {x['unit']}), got {values[k]!r}")
+        if x["bound"] == "nonnegative" and not values[k] >= 0:
+            raise ValueError(f"{x['name']}: must be >= 0 ({x['doc']}, {x['unit']}), got {values[k]!r}")
+    for k in rt.get("masses", []):
+        if not values[k] >= 0:
+            raise ValueError(f"{params[k]['name']}: must be >= 0 (a point mass or a rotor inertia), got {values[k]!r}")
+    for k in rt.get("frames", []):
+        why = _frame_violation(values[k:k + 10])
+        if why:
+            frame = params[k]["name"].rsplit(".", 1)[0]
+            raise ValueError(f"standard parameters of frame {frame} ({params[k]['name']} .. {params[k + 9]['name']}): "
+                             f"{why}")
+
+
+def _frame_violation(f: np.ndarray) -> str | None:
+    """Why (m, m c, I_O as xx, xy, xz, yy, yz, zz) is not a body of non-negative density, or None: the
+    pseudo-inertia [S, h; h', m] with S = tr(I_O)/2 - I_O must be positive semidefinite."""
+    m, h = f[0], f[1:4]
+    i_o = np.array([[f[4], f[5], f[6]], [f[5], f[7], f[8]], [f[6], f[8], f[9]]])
+    if m < 0:
+        return f"negative mass {m!r}"
+    S = np.trace(i_o) / 2 * np.eye(3) - i_o
+    J = np.block([[S, h[:, None]], [h[None, :], np.array([[m]])]])
+    tol = 1e-12 * max(abs(f[4]) + abs(f[7]) + abs(f[9]), abs(m), 1e-300)
+    low = float(np.linalg.eigvalsh(J).min())
+    if low < -tol:
+        return (f"not physically consistent (the pseudo-inertia has eigenvalue {low:.3g} < 0: an inertia that "
+                "fails the triangle inequalities, or a centre of mass the mass cannot have)")
+    return None
+
+
+def _with_parameters(c_fn: Any, at: int, par: Any) -> Any:
+    """``c_fn`` with the runtime parameters ``par`` inserted as argument ``at``."""
+    def call(*args: Any) -> Any:
+        return c_fn(*args[:at], par, *args[at:])
+
+    return call
+
+
 class Mechanism:
     """A compiled mechanism: forward and inverse dynamics, closure, mass matrix, energy."""
 
@@ -115,12 +181,28 @@ class Mechanism:
         self.ncut = d["ncut"]
         self.npi: int = d["npi"]  # standard parameters (regressor columns)
         self._tls = _Work(self._ffi, d["work_size"])
-        self._fn = {f["name"]: self.library.function(f["name"]) for f in d["functions"]}
-        self._fn.update({f["name"] + "_batch": self.library.function(f["name"] + "_batch") for f in d["functions"]})
+        # runtime parameters (docs/parameters.md): the values bound to this Mechanism, passed to every C call
+        self.runtime: dict[str, Any] | None = d.get("runtime")
+        defaults = [x["default"] for x in self.runtime["parameters"]] if self.runtime else []
+        self._bind(np.array(defaults, dtype=float))
         self._symbolic: Any = None
         self._symbolic_lock = threading.Lock()
         # status codes by name, from the generated description (the C's own macros)
         self.status: dict[str, int] = self.library.status
+
+    def _bind(self, values: np.ndarray) -> None:
+        """Bind the runtime parameters ``values`` (checked): every C function this Mechanism calls gets
+        them, inserted after its last input (the C's order); also for its batch variant."""
+        d = self.description
+        self._par = values
+        self._par.setflags(write=False)
+        self._par_ptr = self.library.ptr(values) if self.runtime else None
+        self._fn = {}
+        for f in d["functions"]:
+            for suffix, shift in (("", 0), ("_batch", 1)):
+                c_fn = self.library.function(f["name"] + suffix)
+                at = len(f["inputs"]) - 1 + shift if self.runtime else None
+                self._fn[f["name"] + suffix] = c_fn if at is None else _with_parameters(c_fn, at, self._par_ptr)
         # each method's forward function (by its flags), and those taking exactly (q, dq, tau, f_ext):
         # the fast path of forward()
         forward = [f for f in d["functions"] if f["role"] == "forward"]
@@ -155,15 +237,75 @@ class Mechanism:
         require("to_pinocchio", "pinocchio")
         from .export import export
 
-        return export(self.recipe.mechanism_parts())
+        return export(self.parts())
+
+    def parts(self) -> Any:
+        """The mechanism's parts (``mechanism.parts``) at the bound parameter values."""
+        from ..mechanism.standard import with_standard
+
+        rt = self.runtime
+        if rt is None:
+            return self.recipe.mechanism_parts()
+        if rt["mode"] == "standard":
+            return with_standard(self.recipe.mechanism_parts(), [float(v) for v in self._par])
+        return self.recipe.build_parts(self.params)
+
+    # -- runtime parameters -------------------------------------------------------------------
+    @property
+    def parameters(self) -> dict[str, Parameter]:
+        """Every parameter with its unit, meaning, current value and whether it is a runtime one (bound
+        to this Mechanism, changeable by ``with_parameters``) or baked into the build. Standard-mode
+        builds list the standard parameters as the runtime ones."""
+        runtime = {x["name"]: k for k, x in enumerate(self.runtime["parameters"])} if self.runtime else {}
+        standard = bool(self.runtime) and self.runtime["mode"] == "standard"
+        out = {s.name: Parameter(s.name, self.params[s.name], s.unit, s.doc, s.name in runtime and not standard)
+               for s in self.recipe.specs}
+        if standard:
+            out.update({x["name"]: Parameter(x["name"], float(self._par[k]), x["unit"], x["doc"], True)
+                        for k, x in enumerate(self.runtime["parameters"])})
+        return out
+
+    def with_parameters(self, standard: Any = None, **values: Any) -> Mechanism:
+        """The same compiled mechanism bound to other values of its runtime parameters; nothing is compiled.
+
+        ``with_parameters(me=1.2)`` for a build with recipe-level runtime parameters, or
+        ``with_parameters(standard=pi)`` for a ``"standard"`` one (pi in ``standard_parameters()`` order).
+        Values are checked (finite, within their bounds; a standard frame physically consistent): a
+        ValueError names the parameter. The result shares the library and is independent of this one."""
+        rt = self.runtime
+        if rt is None:
+            raise ValueError(f"{self.name}: no runtime parameters (the recipe has no runtime_parameters key); "
+                             f"dc.load({self.name!r}, params={{...}}) builds one with other values")
+        names = [x["name"] for x in rt["parameters"]]
+        if rt["mode"] == "standard":
+            if values or standard is None:
+                raise ValueError(f"{self.name}: its C takes the standard parameters: use with_parameters(standard=pi), "
+                                 f"pi of length {len(names)} ({', '.join(names[:3])}, ...)")
+            new = _vec(standard, len(names), "standard").copy()
+        else:
+            if standard is not None:
+                raise ValueError(f"standard: {self.name} takes recipe parameters ({', '.join(names)}), not the "
+                                 "standard vector")
+            new = self._par.copy()
+            for k, v in values.items():
+                if k not in names:
+                    why = "is baked into this build" if k in self.params else f"is not a parameter of {self.name}"
+                    raise ValueError(f"{k}: {why}; its runtime parameters are {', '.join(names)}")
+                new[names.index(k)] = _scalar(v, k)
+        check_runtime(rt, new)
+        out = copy.copy(self)
+        out._bind(new)
+        if rt["mode"] == "recipe":
+            out.params = {**self.params, **{n: float(new[k]) for k, n in enumerate(names)}}
+        return out
 
     def symbolic(self) -> Any:
         """The CasADi model (built on first use), for ``backend='casadi'``."""
         with self._symbolic_lock:
             if self._symbolic is None:
-                from ..codegen.model import build_model
+                from ..codegen.model import recipe_model
 
-                self._symbolic = build_model(self.recipe.mechanism_parts(), self.recipe.methods)
+                self._symbolic = recipe_model(self.recipe)
         return self._symbolic
 
     # -- API ------------------------------------------------------------------------------------
@@ -213,7 +355,8 @@ class Mechanism:
         fn = self._method(method)
         extra = self._extra(method, ddq_lagged, None)
         if backend == "casadi":
-            out = self.symbolic().functions[fn].function(q, dq, tau, np.zeros(self.nf) if fe is None else fe, *extra)
+            out = self.symbolic().functions[fn].function(q, dq, tau, np.zeros(self.nf) if fe is None else fe, *extra,
+                                                         *([self._par] if self.runtime else []))
             ddq, fc = np.array(out[0]).ravel(), np.array(out[1]).ravel()
             return (ddq, fc) if return_forces else ddq
         if backend != "c":
@@ -401,9 +544,16 @@ class Mechanism:
     def standard_parameters(self) -> tuple[list[str], np.ndarray]:
         """The standard parameters' names and the values the recipe gives them: per frame that carries a
         body, mass, first moment m c and inertia about the frame's origin; a point end effector's mass;
-        the elastic chains' stiffness and damping entries (docs/parameters.md). The order of Y's columns."""
-        return [s["name"] for s in self.description["standard"]], np.array(
-            [s["value"] for s in self.description["standard"]], dtype=float)
+        the elastic chains' stiffness and damping entries (docs/parameters.md). The order of Y's columns.
+        Values at the bound runtime parameters (``with_parameters``), else the recipe's."""
+        names = [s["name"] for s in self.description["standard"]]
+        if self.runtime is None:
+            return names, np.array([s["value"] for s in self.description["standard"]], dtype=float)
+        if self.runtime["mode"] == "standard":
+            return names, self._par.copy()
+        from ..mechanism.standard import standard_parameters
+
+        return names, np.array([float(v) for v in standard_parameters(self.parts())[1]])
 
     def regressor(self, q: Any, dq: Any, ddq: Any, f_ext: Any = None) -> tuple[np.ndarray, np.ndarray]:
         """Y (NU + NE rows, NPI columns) and y0 with [tau; r_e] = Y pi + y0 for a closure-consistent
@@ -419,6 +569,13 @@ class Mechanism:
         if st:
             self._raise("regressor", st, {"q": q, "dq": dq, "ddq": ddq, "f_ext": fe})
         return Y, y0
+
+    def base_parameters(self, n_states: int = 200, seed: int = 0, tol: float | None = None) -> Any:
+        """The identifiable combinations of the standard parameters (``identification.base``): QR with
+        column pivoting of the regressor stacked over ``n_states`` random states; deterministic for a seed."""
+        from ..identification import base
+
+        return base.base_parameters(self, n_states, seed, base.RANK_TOL if tol is None else tol)
 
     def closure_error(self, q: Any) -> float:
         """Largest distance between a chain's cut point and the end effector point."""
@@ -459,7 +616,7 @@ class Mechanism:
 
 
 # Description keys that size a buffer, and the library's answer for each (``<name>_dimensions()``).
-SIZED = ("api_version", "nq", "ni", "nu", "nf", "ne", "ncut", "npi", "work_size")
+SIZED = ("api_version", "nq", "ni", "nu", "nf", "ne", "ncut", "npi", "np", "work_size")
 
 
 def _description(res: _build.BuildResult, name: str, ffi: Any, lib: Any) -> dict[str, Any]:

@@ -366,8 +366,9 @@ class Runner:
         failed, p = self.c.new("size_t *"), self.c.ptr
         first = not self.started
         self.copt.resume = int(self.started)
+        par = [self.m._par_ptr] if self.m.runtime else []  # the bound runtime parameters
         st = self.fn(self.copt, k, float(dt), p(q0 if first else None), p(dq0 if first else None), p(rows),
-                     rows.shape[0], p(f_ext), step_every, p(qo), p(dqo), p(fo), p(lo), p(self.work), failed)
+                     rows.shape[0], p(f_ext), *par, step_every, p(qo), p(dqo), p(fo), p(lo), p(self.work), failed)
         self.started = True
         if st:
             self._fail(st, rec, a, int(failed[0]), first, q0, dq0, dt)

@@ -11,6 +11,7 @@ import csv
 import io
 import json
 import time
+from dataclasses import replace
 from typing import Any
 
 import casadi as ca
@@ -74,9 +75,9 @@ def recipe_counts(name: str) -> dict[str, dict[str, dict[str, int]]]:
     recipe = load_recipe(name)
     out: dict[str, dict[str, dict[str, int]]] = {}
     for meth in recipe.methods:
-        tree = build_tree(recipe.mechanism_parts())
+        tree, par = _tree(recipe)
         res = METHODS[meth](tree)
-        inputs = [tree.q, tree.dq, tree.tau, tree.f_ext, *[sym for _, sym, _ in res.get("extra_inputs", [])]]
+        inputs = [tree.q, tree.dq, tree.tau, tree.f_ext, *[sym for _, sym, _ in res.get("extra_inputs", [])], *par]
         f = ca.Function(meth, inputs, [ca.cse(res["ddq"])])
         raw = ca.Function(meth + "_raw", inputs, [res["ddq"]])
         simp = ca.simplify(res["ddq"])
@@ -87,14 +88,41 @@ def recipe_counts(name: str) -> dict[str, dict[str, dict[str, int]]]:
     return out
 
 
+def _tree(recipe: Any) -> tuple[Any, list[ca.SX]]:
+    """The recipe's tree, and its runtime parameters' symbols as a list (empty for a baked recipe)."""
+    bound = recipe.bound_parts()
+    if bound is None:
+        return build_tree(recipe.mechanism_parts()), []
+    return build_tree(bound[0]), [bound[1]]
+
+
+def baked_twin(recipe: Any) -> Any:
+    """The same recipe with every parameter baked in (no ``runtime_parameters``)."""
+    return replace(recipe, runtime=())
+
+
+def runtime_counts(names: list[str]) -> dict[str, dict[str, dict[str, int]]]:
+    """For each recipe with runtime parameters: per method, the CSE total of its accelerations and of its
+    baked twin's."""
+    out = {}
+    for name in names:
+        recipe = load_recipe(name)
+        if not recipe.runtime:
+            continue
+        twin = baked_twin(recipe)
+        out[name] = {meth: {"runtime": _counts_of(recipe, meth)["total"], "baked": _counts_of(twin, meth)["total"]}
+                     for meth in recipe.methods if meth != "scdd_lagged"}
+    return out
+
+
 SWEEP = {"fivebar": ("fivebar_elastic", 2, 1), "hexa": ("hexa_elastic", 6, 2)}  # recipe, n_a, n_pk
 SWEEP_N_EK = (1, 2, 3, 4)
 
 
 def _counts_of(recipe: Any, meth: str) -> dict[str, int]:
-    tree = build_tree(recipe.mechanism_parts())
+    tree, par = _tree(recipe)
     res = METHODS[meth](tree)
-    return count(ca.Function(meth, [tree.q, tree.dq, tree.tau, tree.f_ext], [ca.cse(res["ddq"])]))
+    return count(ca.Function(meth, [tree.q, tree.dq, tree.tau, tree.f_ext, *par], [ca.cse(res["ddq"])]))
 
 
 def sweep(robot: str, measure: bool = False) -> list[dict[str, Any]]:
@@ -147,7 +175,7 @@ def collect(names: list[str] | None = None, measure: bool = False) -> dict[str, 
     for the robots (fivebar, hexa) whose elastic recipe is in the selection."""
     names = names or recipe_names()
     robots = [r for r, (rec, _, _) in SWEEP.items() if rec in names or r in names]
-    return {"table1": table1(), "recipes": {n: recipe_counts(n) for n in names},
+    return {"table1": table1(), "recipes": {n: recipe_counts(n) for n in names}, "runtime": runtime_counts(names),
             "sweep": {r: sweep(r, measure) for r in robots},
             "lag_spectral_radius": {n: lag_spectral_radius(n) for n in names
                                     if "scdd_lagged" in load_recipe(n).methods}}
@@ -190,7 +218,7 @@ def markdown(data: dict[str, Any]) -> str:
     lines = _md_intro() + _md_table1(data["table1"])
     if "fivebar" in rec:
         lines += _md_table2(rec["fivebar"])
-    lines += _md_options(rec) + _md_recipes(rec)
+    lines += _md_options(rec) + _md_recipes(rec) + _md_runtime(data.get("runtime", {}))
     for robot, rows in data.get("sweep", {}).items():
         lines += _md_sweep(robot, rows)
     if data.get("lag_spectral_radius"):
@@ -283,6 +311,20 @@ def _md_recipes(rec: dict[str, Any]) -> list[str]:
             lines.append(f"| {name} | {meth} | {k['+']} | {k['-']} | {k['*']} | {k['/']} | {k['sin']} | {k['cos']} | "
                          f"{k['sqrt']} | {k['other'] + k['atan2']} | {k['total']} | {c['tree']['total']:.3g} | "
                          f"{c['no_cse']['total']} |")
+    return lines
+
+
+def _md_runtime(rt: dict[str, Any]) -> list[str]:
+    if not rt:
+        return []
+    lines = ["", "## Runtime parameters against baked ones", "",
+             "Total operations (CSE) of the accelerations of each recipe with `runtime_parameters`, against the "
+             "same recipe with every parameter baked in (docs/parameters.md). ns per state: "
+             "[opcount_timings.md](opcount_timings.md).", "",
+             "| recipe | method | baked | runtime | runtime / baked |", "|---|---|---|---|---|"]
+    for name, methods in rt.items():
+        for meth, c in methods.items():
+            lines.append(f"| {name} | {meth} | {c['baked']} | {c['runtime']} | {c['runtime'] / c['baked']:.2f} |")
     return lines
 
 
@@ -379,6 +421,7 @@ def timings(names: list[str] | None = None, plot: str | None = None) -> str:
              "| recipe | method | ops (CSE, as emitted) | C file KiB | generate s | compile s (all files) | "
              "ns per state |", "|---|---|---|---|---|---|---|"]
     bar = Progress("opcount --timings", total=len(names) + len(SWEEP))
+    twin_ns: dict[str, tuple[dict[str, float], dict[str, float]]] = {}
     for k, name in enumerate(names):
         bar.update(k, f"{name}: generating")
         recipe = load_recipe(name)
@@ -386,10 +429,12 @@ def timings(names: list[str] | None = None, plot: str | None = None) -> str:
         bar.clear()  # a build prints its own lines
         res = build(recipe)
         bar.update(k, f"{name}: timing")
-        from ..codegen.model import build_model
+        from ..codegen.model import recipe_model
 
-        sm = build_model(recipe.mechanism_parts(), recipe.methods)
+        sm = recipe_model(recipe)
         ns = _ns_per_state(recipe, tuple(recipe.methods))
+        if recipe.runtime:
+            twin_ns[name] = (_ns_per_state(baked_twin(recipe), ("lda", "scdd")), ns)
         for meth in recipe.methods:
             spec = sm.functions[f"forward_{meth}"]
             ops = count(spec.lean if spec.lean is not None else spec.function)["total"]
@@ -403,6 +448,14 @@ def timings(names: list[str] | None = None, plot: str | None = None) -> str:
             bar.clear()  # its builds print their own lines
             studies[r] = sweep(r, measure=True)
     bar.close()
+    if twin_ns:
+        lines += ["", "## Runtime parameters against baked ones", "",
+                  "ns per state of each recipe with `runtime_parameters` and of the same recipe with every parameter "
+                  "baked in, measured one after the other in this run.", "",
+                  "| recipe | method | baked ns | runtime ns | runtime / baked |", "|---|---|---|---|---|"]
+        for name, (baked, rt) in twin_ns.items():
+            for meth in ("lda", "scdd"):
+                lines.append(f"| {name} | {meth} | {baked[meth]:.0f} | {rt[meth]:.0f} | {rt[meth] / baked[meth]:.2f} |")
     for robot, rows in studies.items():
         lines += ["", f"## {robot.upper()}: ns per state against n_ek", "",
                   "| n_ek | lda ns | scdd ns | scdd/lda |", "|---|---|---|---|"]

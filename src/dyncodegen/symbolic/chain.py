@@ -13,7 +13,7 @@ from typing import NamedTuple
 
 import casadi as ca
 
-from ..mechanism.parts import Body, Chain
+from ..mechanism.parts import FRICTION_EPS, Body, Chain
 
 
 @dataclass
@@ -98,7 +98,7 @@ def chain_model(chain: Chain, gravity: tuple, q: ca.SX, dq: ca.SX, dim: int) -> 
     tip_r = ca.mtimes(R, ca.vertcat(*chain.tip))
     p_tip = frames[-1][0] + tip_r
     M, potential = _mass_matrix(chain, frames, g)
-    h = _backward_pass(chain, frames, g)
+    h = _backward_pass(chain, frames, g) + _friction(chain, dq)
     # Cut point: Jacobian and velocity-product acceleration.
     J3 = ca.SX.zeros(3, chain.n)
     for j in chain.ancestors(chain.n - 1):
@@ -229,6 +229,16 @@ def _column(chain: Chain, frames: list, j: int, x: ca.SX) -> tuple[ca.SX, ca.SX]
     if chain.joints[j].kind == "prismatic":
         return zj, ca.SX.zeros(3, 1)
     return ca.cross(zj, x - pj), zj
+
+
+def _friction(chain: Chain, dq: ca.SX) -> ca.SX:
+    """The joints' friction, fv dq + fc tanh(dq / FRICTION_EPS), where a joint has any (zero: none)."""
+    f = ca.SX.zeros(chain.n, 1)
+    for k, joint in enumerate(chain.joints):
+        fv, fc = joint.friction
+        if not all(isinstance(c, (int, float)) and c == 0 for c in (fv, fc)):
+            f[k] = fv * dq[k] + fc * ca.tanh(dq[k] / FRICTION_EPS)
+    return f
 
 
 def _spring(chain: Chain, q: ca.SX, dq: ca.SX) -> tuple[ca.SX, ca.SX]:
