@@ -100,3 +100,39 @@ def test_sym_product_is_wt_m_w() -> None:
     sw, sm = ca.SX.sym("W", 5, 3), ca.SX.sym("M", 5, 5)
     got = np.array(ca.Function("f", [sw, sm], [linalg.sym_product(sw, sm)])(W, M))
     assert np.allclose(got, W.T @ M @ W, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_qr_solve_of_a_triangular_matrix(sign: float) -> None:
+    """Columns that are already reflected (zeros below the diagonal, either sign on it): the Householder
+    vector must still be x - alpha e1 with alpha of the opposite sign to x_0, never zero. The mutation lane
+    found a dropped sign there surviving every dense test."""
+    rng = np.random.default_rng(8)
+    A = np.triu(rng.normal(size=(5, 5))) + sign * 3.0 * np.eye(5)
+    B = rng.normal(size=(5, 2))
+    X, (cond,) = _evaluate(linalg.qr_solve, A, B)
+    assert np.all(np.isfinite(X)) and np.allclose(X, np.linalg.solve(A, B), rtol=1e-12, atol=1e-12)
+    assert np.isfinite(cond)
+
+
+def test_qr_estimate_sees_the_first_pivot() -> None:
+    """The smallest |R_ii| first: the estimate max|R_ii| / min|R_ii| must include it (the mutation lane
+    found an estimate starting from the second pivot surviving)."""
+    rng = np.random.default_rng(9)
+    A = rng.normal(size=(4, 4))
+    A[:, 0] *= 1e-6
+    X, (cond,) = _evaluate(linalg.qr_solve, A, np.eye(4))
+    r = np.abs(np.diag(np.linalg.qr(A)[1]))
+    assert r.argmin() == 0 and cond == pytest.approx(r.max() / r.min(), rel=1e-9)
+
+
+@pytest.mark.parametrize("empty", ["row", "column"])
+def test_blocks_refuse_a_structurally_singular_matrix(empty: str) -> None:
+    """A structurally empty row or column leaves a block that is not square: refused with a ValueError
+    (the mutation lane found a lone column's group read past its end). Dropping the lone row's group alone
+    is equivalent: the rows and columns left over then form a block with more columns than rows."""
+    x = ca.SX.sym("x", 3)
+    A = ca.SX(3, 3)
+    A[0, 0], A[1, 0], A[1, 2], A[2, 2] = x[0], x[1], x[2], x[0]  # column 1 empty
+    with pytest.raises(ValueError, match="structurally singular"):
+        linalg.blocks(A if empty == "column" else A.T)
