@@ -453,8 +453,8 @@ def summarize(elastic: Any, rigid: Any, traces: list[Trace], pa: np.ndarray, pe:
     runs = [_run_numbers(tr, lda, min(dts), pa, pe, t_move) for tr in traces]
     return {
         "recipe": elastic.name,
-        "rigid": {"recipe": rigid.name, "parameters": rigid.params},
-        "parameters": elastic.params,
+        "rigid": {"recipe": rigid.name, "parameters": _given(rigid)},
+        "parameters": _given(elastic),
         "scenario": {"p_a_m": pa.tolist(), "p_e_m": pe.tolist(), "t_move_s": t_move, "t_rest_s": t_rest,
                      "time_law": "quintic, zero rate and acceleration at both ends", "dts_s": dts,
                      "record_dt_s": RECORD_DT, "csv_dt_s": CSV_DT, "integrator": "rk4",
@@ -465,3 +465,10 @@ def summarize(elastic: Any, rigid: Any, traces: list[Trace], pa: np.ndarray, pe:
         "start": _start_numbers(elastic, start, pa, rigid_forces, dts[0], c, arms),
         "runs": runs,
     }
+
+
+def _given(m: Any) -> dict[str, float]:
+    """A model's parameters without the optional ones left at their defaults (friction: none), as the
+    recipe gives them."""
+    defaults = {s.name: s.default for s in m.recipe.specs if s.default is not None}
+    return {k: v for k, v in m.params.items() if not (k in defaults and v == defaults[k])}
