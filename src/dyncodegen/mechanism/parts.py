@@ -246,12 +246,17 @@ class MechanismDef:
         return len(self.loads)
 
 
+def frictionless(friction: tuple[Any, Any]) -> bool:
+    """Whether (viscous, Coulomb) is the number zero twice: no friction terms at all (a symbol is friction)."""
+    return all(isinstance(c, (int, float)) and c == 0 for c in friction)
+
+
 def with_friction(mech: MechanismDef, viscous: Any, coulomb: Any) -> MechanismDef:
     """The mechanism with friction (viscous, Coulomb) on every actuated joint; unchanged when both are the
     number 0 (so a recipe without friction builds exactly as before)."""
     from dataclasses import replace
 
-    if isinstance(viscous, (int, float)) and isinstance(coulomb, (int, float)) and viscous == 0 and coulomb == 0:
+    if frictionless((viscous, coulomb)):
         return mech
     chains = tuple(replace(ch, joints=tuple(replace(j, friction=(viscous, coulomb)) if j.role == "actuated" else j
                                             for j in ch.joints)) for ch in mech.chains)

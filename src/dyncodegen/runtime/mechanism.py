@@ -25,6 +25,7 @@ import numpy as np
 from ..codegen import build as _build
 from ..codegen.simulator import DEFAULTS as _DEF
 from ..errors import CacheError
+from ..mechanism.params import ParamSpec
 from ..recipe import Recipe, load_recipe
 from . import simulation as _sim
 from .library import CLibrary
@@ -114,10 +115,9 @@ def check_runtime(rt: dict[str, Any], values: np.ndarray) -> None:
     for k, x in enumerate(params):
         if not np.isfinite(values[k]):
             raise ValueError(f"{x['name']}: must be finite, got {values[k]!r}")
-        if x["bound"] == "positive" and not values[k] > 0:
-            raise ValueError(f"{x['name']}: must be > 0 ({x['doc']}, {x['unit']}), got {values[k]!r}")
-        if x["bound"] == "nonnegative" and not values[k] >= 0:
-            raise ValueError(f"{x['name']}: must be >= 0 ({x['doc']}, {x['unit']}), got {values[k]!r}")
+        why = ParamSpec(x["name"], x["unit"], x["bound"], x["doc"]).violation(float(values[k]))  # the recipe's rule
+        if why:
+            raise ValueError(f"{x['name']}: {why}")
     for k in rt.get("masses", []):
         if not values[k] >= 0:
             raise ValueError(f"{params[k]['name']}: must be >= 0 (a point mass or a rotor inertia), got {values[k]!r}")

@@ -13,7 +13,7 @@ from typing import NamedTuple
 
 import casadi as ca
 
-from ..mechanism.parts import FRICTION_EPS, Body, Chain
+from ..mechanism.parts import FRICTION_EPS, Body, Chain, frictionless
 
 
 @dataclass
@@ -235,8 +235,8 @@ def _friction(chain: Chain, dq: ca.SX) -> ca.SX:
     """The joints' friction, fv dq + fc tanh(dq / FRICTION_EPS), where a joint has any (zero: none)."""
     f = ca.SX.zeros(chain.n, 1)
     for k, joint in enumerate(chain.joints):
-        fv, fc = joint.friction
-        if not all(isinstance(c, (int, float)) and c == 0 for c in (fv, fc)):
+        if not frictionless(joint.friction):
+            fv, fc = joint.friction
             f[k] = fv * dq[k] + fc * ca.tanh(dq[k] / FRICTION_EPS)
     return f
 
