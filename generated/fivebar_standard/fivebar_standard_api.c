@@ -138,9 +138,11 @@ int fivebar_standard_default_parameters(double *p) {
  * to a body of non-negative mass density: the pseudo-inertia [S, h; h', m] is positive semidefinite, S =
  * tr(I) / 2 - I the second moment of the mass about the origin. With m > 0 that is S - h h' / m >= 0
  * (which holds the triangle inequalities of the inertia about the centre of mass); with m = 0, h = 0 and
- * S >= 0. Checked by its principal minors, to a rounding tolerance relative to the trace. */
+ * S >= 0. Checked by its principal minors, each to a rounding tolerance of 1e-12 relative to the trace to
+ * its order (a singular S, such as a slender rod's, passes with its rounding; a negative eigenvalue of
+ * 1e-12 of the trace or more fails, as in Python's check). */
 static int fivebar_standard_frame_ok(const double *f) {
-  double m = f[0], t = 0.5 * (f[4] + f[7] + f[9]), s00, s11, s22, s01, s02, s12, tol;
+  double m = f[0], t = 0.5 * (f[4] + f[7] + f[9]), s00, s11, s22, s01, s02, s12, tr, tol;
   if (!(m >= 0.0)) return 0;
   s00 = t - f[4], s11 = t - f[7], s22 = t - f[9], s01 = -f[5], s02 = -f[6], s12 = -f[8];
   if (m > 0.0) {
@@ -149,10 +151,11 @@ static int fivebar_standard_frame_ok(const double *f) {
   } else if (f[1] != 0.0 || f[2] != 0.0 || f[3] != 0.0) {
     return 0;
   }
-  tol = 1e-12 * (fabs(f[4]) + fabs(f[7]) + fabs(f[9]));
+  tr = fabs(f[4]) + fabs(f[7]) + fabs(f[9]);
+  tol = 1e-12 * tr;
   if (s00 < -tol || s11 < -tol || s22 < -tol) return 0;
-  if (s00 * s11 - s01 * s01 < -tol * tol || s00 * s22 - s02 * s02 < -tol * tol || s11 * s22 - s12 * s12 < -tol * tol) return 0;
-  return s00 * (s11 * s22 - s12 * s12) - s01 * (s01 * s22 - s12 * s02) + s02 * (s01 * s12 - s11 * s02) >= -tol * tol * tol;
+  if (s00 * s11 - s01 * s01 < -tol * tr || s00 * s22 - s02 * s02 < -tol * tr || s11 * s22 - s12 * s12 < -tol * tr) return 0;
+  return s00 * (s11 * s22 - s12 * s12) - s01 * (s01 * s22 - s12 * s02) + s02 * (s01 * s12 - s11 * s02) >= -tol * tr * tr;
 }
 
 /* 1 when the runtime parameters are physical (finiteness is checked with the other inputs). */

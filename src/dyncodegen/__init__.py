@@ -5,7 +5,9 @@ builder makes from the parameters) -> ``symbolic/`` (chains, closure, tree, oper
 ``methods/`` (lda, scdd, scdd_lagged) -> ``codegen/`` (the functions to emit, C through the
 templates, the cached cffi build) -> ``runtime/`` (``Mechanism``, simulation, statics, export).
 ``studies/`` (reports, benchmarks, the verification experiment) and ``peers/`` (hand-built Pinocchio
-and MuJoCo models) sit apart: the library never imports them. ``load`` is the entry point.
+and MuJoCo models) sit apart: the library never imports them. ``identification/`` estimates parameters
+from motion and torques on the compiled regressor. ``load`` is the entry point; ``dc.runtime`` and
+``dc.identification`` import on first use.
 """
 
 from __future__ import annotations
@@ -21,4 +23,13 @@ def load(name: str, params: dict | None = None, **kwargs: object) -> "Mechanism"
     return _load(name, params, **kwargs)
 
 
-__all__ = ["__version__", "load"]
+def __getattr__(name: str) -> object:
+    """``dc.runtime``, ``dc.identification``: imported on first use (``import dyncodegen`` stays light)."""
+    if name in ("runtime", "identification"):
+        import importlib
+
+        return importlib.import_module(f".{name}", __name__)
+    raise AttributeError(f"module 'dyncodegen' has no attribute {name!r}")
+
+
+__all__ = ["__version__", "identification", "load", "runtime"]

@@ -1,4 +1,5 @@
-"""The ``dyncodegen`` command: list, generate, build, bench, opcount, simulate, verify, lag-study, cache."""
+"""The ``dyncodegen`` command: list, generate, build, bench, opcount, simulate, excite, identify, verify, lag-study,
+cache."""
 
 from __future__ import annotations
 
@@ -202,6 +203,46 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _excite(args: argparse.Namespace) -> int:
+    import time
+
+    from .identification import excitation, files
+    from .runtime.mechanism import load
+
+    out = _out_file(args.out)
+    if not (args.dt > 0 and args.periods >= 1):
+        raise ValueError(f"--dt, --periods: expected dt > 0 s and at least 1 period, got {args.dt}, {args.periods}")
+    m = load(args.recipe)
+    t0 = time.perf_counter()
+    exc = excitation.optimise(m, harmonics=args.harmonics, period=args.period, cond_max=args.cond_max,
+                              iterations=args.iterations, seed=args.seed, progress=print)
+    samples = excitation.torques(m, exc.trajectory, args.dt, args.periods)
+    files.write(out, m, exc, samples, args.dt)
+    print(f"{m.name}: {args.harmonics} harmonics over {args.period:g} s, cond of the base regressor {exc.cond:.4g}, "
+          f"largest pose condition {exc.cond_pose:.4g} (bound {exc.cond_max:.4g}); {len(samples['t'])} samples "
+          f"every {args.dt:g} s with their torques in {out} ({time.perf_counter() - t0:.1f} s)")
+    return 0
+
+
+def _identify(args: argparse.Namespace) -> int:
+    from .identification import files
+    from .identification.estimate import identify
+    from .runtime.mechanism import load
+
+    data = files.read(args.data, positions_only=args.positions_only)
+    m = load(args.recipe)
+    res = identify(m, **data, holdout=args.holdout, window=args.window)
+    print(res.table())
+    if args.consistent:
+        c = res.consistent()
+        names = res.standard_names
+        print(f"consistent standard parameters ({'every frame a body' if c.holds else 'NOT consistent'}; smallest "
+              f"pseudo-inertia eigenvalue {c.min_eigenvalue.min() if len(c.min_eigenvalue) else float('nan'):.3g})")
+        for n, v in zip(names, c.values, strict=True):
+            print(f"  {n:<24} {v:>14.7g}")
+    return 0
+
+
 def _cache(args: argparse.Namespace) -> int:
     from .codegen.build import cache_root, clear_cache
 
@@ -222,6 +263,10 @@ def _bench(args: argparse.Namespace) -> int:
     if args.recipe == "all":
         require("bench all", "pinocchio")
         return summary(recipe_names(), n_batch=min(args.n, 2000), repeats=args.repeats)
+    if args.recipe == "regressor":
+        from .studies.regbench import run as reg_run
+
+        return reg_run(repeats=args.repeats)
     if args.recipe == "simulate":
         require("bench simulate", "mujoco", "pinocchio")
         from .studies.simbench import run as sim_run
@@ -258,8 +303,9 @@ def parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_build)
     s = sub.add_parser("bench", parents=[recipes], help="time forward dynamics against Pinocchio and CasADi")
     s.add_argument("recipe", nargs="?", default="fivebar",
-                   help="a recipe, 'all' for a one-line summary of each, or 'simulate' for the simulation benchmark "
-                   "(rigid five-bar: ours against MuJoCo and a Python RK4 loop around Pinocchio)")
+                   help="a recipe, 'all' for a one-line summary of each, 'simulate' for the simulation benchmark "
+                   "(rigid five-bar: ours against MuJoCo and a Python RK4 loop around Pinocchio), or 'regressor' "
+                   "(the closed-loop regressor against Pinocchio's tree regressor, and identification times)")
     s.add_argument("-n", type=int, default=10000, help="states in the batch (default 10000)")
     s.add_argument("--repeats", type=int, default=7, help="repetitions; medians are reported (default 7)")
     s.set_defaults(func=_bench)
@@ -275,6 +321,30 @@ def parser() -> argparse.ArgumentParser:
     _simulate_parser(sub.add_parser("simulate", parents=[recipes], help="fixed-step simulation in C, written to "
                                     "an .npz file"))
     # Listed for --help; main() hands their arguments to the modules' own parsers.
+    s = sub.add_parser("excite", parents=[recipes], help="an excitation trajectory for identification (Fourier "
+                       "series optimised for the regressor's condition) and its torques, to an .npz file")
+    s.add_argument("recipe", help="a recipe name or a path to a TOML file (rigid recipes)")
+    s.add_argument("--out", required=True, help="the .npz file (t, q_ind, dq_ind, ddq_ind, tau, the series)")
+    s.add_argument("--harmonics", type=int, default=3, help="harmonics per coordinate (default 3)")
+    s.add_argument("--period", type=float, default=4.0, help="period in s (default 4)")
+    s.add_argument("--dt", type=float, default=1e-3, help="sample step in s (default 1e-3)")
+    s.add_argument("--periods", type=int, default=1, help="periods sampled (default 1)")
+    s.add_argument("--cond-max", type=float, help="largest condition estimate allowed on the way (default: 10 "
+                   "times the home pose's)")
+    s.add_argument("--iterations", type=int, default=600, help="objective evaluations of the search (default 600)")
+    s.add_argument("--seed", type=int, default=0, help="the search's seed (default 0)")
+    s.set_defaults(func=_excite)
+    s = sub.add_parser("identify", parents=[recipes], help="least-squares identification of the base parameters "
+                       "from samples of motion and torques (.npz)")
+    s.add_argument("recipe", help="a recipe name or a path to a TOML file")
+    s.add_argument("--data", required=True, help="an .npz file with q_ind and tau, and dq_ind, ddq_ind or dt "
+                   "(as `dyncodegen excite` writes)")
+    s.add_argument("--positions-only", action="store_true", help="ignore the file's rates: differentiate q_ind")
+    s.add_argument("--window", type=int, help="samples in the Savitzky-Golay window (odd; default: 0.1 s)")
+    s.add_argument("--holdout", type=float, default=0.2, help="fraction of samples held out to validate (default 0.2)")
+    s.add_argument("--consistent", action="store_true", help="also print the physically consistent standard "
+                   "parameters")
+    s.set_defaults(func=_identify)
     sub.add_parser("verify", help="the chapter's verification experiment on the elastic five-bar "
                    "(figures, CSV, summary); see dyncodegen verify --help", add_help=False)
     sub.add_parser("lag-study", help="how the lagged SCDD's loop closings behave in simulation; "

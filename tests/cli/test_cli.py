@@ -31,7 +31,8 @@ def test_version() -> None:
     assert "cc:" in out.stdout
 
 
-@pytest.mark.parametrize("sub", ["list", "generate", "build", "bench", "cache", "opcount", "simulate"])
+@pytest.mark.parametrize("sub", ["list", "generate", "build", "bench", "cache", "opcount", "simulate", "excite",
+                                 "identify"])
 def test_help(sub: str) -> None:
     out = run(sub, "--help")
     assert out.returncode == 0 and "usage: dyncodegen" in out.stdout

@@ -78,6 +78,20 @@ def test_compile_error_shows_compiler_output(tmp_path: Path) -> None:
     assert "broken.c" in str(exc.value) and "undefined_thing" in str(exc.value) and "error" in str(exc.value)
 
 
+def test_large_sources_get_lighter_flags_and_objects_keep_their_order(tmp_path: Path) -> None:
+    """Above LARGE_SOURCE bytes a file compiles at -O2 without the pre-RA scheduling (the rest of FLAGS
+    kept); the largest is compiled first, and the objects come back in the order given."""
+    small, big = tmp_path / "a_small.c", tmp_path / "b_big.c"
+    small.write_text("int f(void) { return 1; }\n")
+    big.write_text("/*" + " " * b.LARGE_SOURCE + "*/\nint g(void) { return 2; }\n")
+    assert b.flags_for(small, b.FLAGS) == b.FLAGS
+    light = b.flags_for(big, b.FLAGS)
+    assert "-O2" in light and "-O3" not in light and not set(b.LARGE_DROP) & set(light)
+    assert set(b.FLAGS) - set(light) == {"-O3", *b.LARGE_DROP}
+    objs = b.compile_sources([small, big], tmp_path / "obj", b.FLAGS)
+    assert [o.name for o in objs] == ["a_small.o", "b_big.o"] and all(o.is_file() for o in objs)
+
+
 def test_cache_clear(cache: Path) -> None:
     b.build(load_recipe("fivebar"))
     assert b.clear_cache() == (1, 0)

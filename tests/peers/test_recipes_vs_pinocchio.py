@@ -7,15 +7,15 @@ import pytest
 
 import dyncodegen as dc
 from dyncodegen.mechanism.parts import validate
-from dyncodegen.recipe import load_recipe, recipe_names
-from helpers import rel_err, states
+from dyncodegen.recipe import load_recipe
+from helpers import BAKED, rel_err, states
 
 pytestmark = [pytest.mark.pin]
 
 pytest.importorskip("pinocchio")
 
 
-@pytest.mark.parametrize("name", recipe_names())
+@pytest.mark.parametrize("name", BAKED)
 def test_forward_matches_pinocchio(name: str) -> None:
     m = dc.load(name)
     ref = m.to_pinocchio()
@@ -32,7 +32,7 @@ def test_forward_matches_pinocchio(name: str) -> None:
     assert max(worst.values()) <= 1e-8, f"{name}: {worst}"
 
 
-@pytest.mark.parametrize("name", recipe_names())
+@pytest.mark.parametrize("name", BAKED)
 def test_passive_forces(name: str) -> None:
     """Pinocchio's v-space spring/damper forces are -K qe - D dqe at the elastic indices."""
     m = dc.load(name)

@@ -19,9 +19,10 @@ import pinocchio as pin
 import pytest
 
 from dyncodegen.mechanism.parts import FRICTION_EPS, MechanismDef
-from dyncodegen.recipe import load_recipe, recipe_names
+from dyncodegen.recipe import load_recipe
 from dyncodegen.runtime.export import export
 from dyncodegen.symbolic.regressor import standard_tree, tree_regressor
+from helpers import BAKED
 from peers.test_pinocchio_export import KINDS, build_case
 
 pytestmark = [pytest.mark.pin]
@@ -84,7 +85,7 @@ def _check(mech: MechanismDef, seed: int) -> None:
         assert np.abs(Y @ values - tau).max() <= 1e-11 * max(1.0, np.abs(tau).max())
 
 
-@pytest.mark.parametrize("name", recipe_names())
+@pytest.mark.parametrize("name", BAKED)
 def test_tree_regressor_of_every_recipe(name: str) -> None:
     _check(load_recipe(name).mechanism_parts(), seed=41)
 

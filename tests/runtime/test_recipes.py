@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 import dyncodegen as dc
-from dyncodegen.recipe import load_recipe, recipe_names
-from helpers import rel_err, states
+from dyncodegen.recipe import load_recipe
+from helpers import BAKED, rel_err, states
 
-RECIPES = recipe_names()
+RECIPES = BAKED  # the runtime variants equal their baked twins (tests/helpers.py)
 ELASTIC = [r for r in RECIPES if load_recipe(r).elastic]
 _cache: dict[str, dc.runtime.Mechanism] = {}
 

@@ -164,6 +164,38 @@ def test_the_c_refuses_unphysical_parameters() -> None:
         assert lib.function("check_parameters")(lib.ptr(p)) == m.status["ERR_NONFINITE_INPUT"]
 
 
+def test_c_and_python_agree_on_the_boundary_of_consistency() -> None:
+    """Frames on the boundary (a singular pseudo-inertia, as a slender rod's, here also a rod plus point
+    masses: sums of rank-one terms, with their rounding) pass in C and in Python; pushed past it by a
+    negative eigenvalue of 1e-9 of the trace, both refuse. (The C's minors once took the tolerance to the
+    square and the cube, and refused such sums that Python passed.)"""
+    from dyncodegen.identification.consistent import frame_of, pseudo_inertia
+
+    s = mech("fivebar_standard")
+    names, pi = s.standard_parameters()
+    k = names.index("qp_1.m")
+    rng = np.random.default_rng(5)
+    lib = s.library
+    for _ in range(20):
+        J = pseudo_inertia(pi[k:k + 10]) * rng.uniform(0.5, 2.0)
+        for _ in range(2):  # rank 3 at most: singular
+            c = np.r_[rng.uniform(-0.2, 0.2, 3), 1.0]
+            J = J + rng.uniform(0.1, 1.0) * np.outer(c, c)
+        w, V = np.linalg.eigh(J)
+        for low, ok in ((0.0, True), (-1e-9 * np.trace(J), False)):
+            w2 = w.copy()
+            w2[0] = low
+            p = pi.copy()
+            p[k:k + 10] = frame_of((V * w2) @ V.T)
+            c_ok = lib.function("check_parameters")(lib.ptr(p)) == s.status["OK"]
+            try:
+                s.with_parameters(standard=p)
+                py_ok = True
+            except ValueError:
+                py_ok = False
+            assert c_ok == py_ok == ok, (low, c_ok, py_ok)
+
+
 def test_bound_mechanisms_from_threads_equal_serial() -> None:
     """Two bindings of one library used from four threads at once give their own serial results."""
     base = mech("fivebar_runtime")

@@ -6,11 +6,10 @@ import numpy as np
 import pytest
 
 import dyncodegen as dc
-from dyncodegen.recipe import recipe_names
-from helpers import rel_err, states
+from helpers import BAKED, rel_err, states
 
 
-@pytest.mark.parametrize("name", recipe_names())
+@pytest.mark.parametrize("name", BAKED)
 def test_fixed_point_and_affine(name: str) -> None:
     m = dc.load(name)
     ind = [m.coordinates.index(n) for n in m.independent]

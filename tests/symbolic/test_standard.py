@@ -11,8 +11,9 @@ import pytest
 from dyncodegen.mechanism import BUILDERS
 from dyncodegen.mechanism.parts import Body, Inertial
 from dyncodegen.mechanism.standard import INERTIAL, lump, standard_mechanism, standard_parameters
-from dyncodegen.recipe import load_recipe, recipe_names
+from dyncodegen.recipe import load_recipe
 from dyncodegen.symbolic.closure import build_tree
+from helpers import BAKED
 
 
 def _values(name: str, **overrides: float) -> dict[str, float]:
@@ -86,7 +87,7 @@ def test_recipe_to_standard_map_symbolically() -> None:
     assert nz["mj"]["qa_1.mx"] == round(l1, 12)
 
 
-@pytest.mark.parametrize("name", recipe_names())
+@pytest.mark.parametrize("name", BAKED)
 def test_standard_mechanism_is_the_recipes(name: str) -> None:
     """The mechanism rebuilt with a symbol per standard parameter, at the recipe's values, has the
     recipe's tree: mass matrix, bias (gravity and springs), closure Jacobian, energies."""

@@ -62,6 +62,21 @@ from ..recipe import Recipe
 # HEXA file compiles in 4.9 s instead of 3.2 s).
 FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-ffp-contract=fast", "-fschedule-insns", "-fsched-pressure",
          "-std=c99", "-fPIC")
+# A source file above LARGE_SOURCE bytes is compiled at -O2 without the pre-register-allocation scheduling
+# (LARGE_DROP): on one straight-line body of that length those passes are superlinear. Measured with gcc
+# 12.2, the HEXA elastic regressor (818 KB, 2,640 outputs) took 119 s at FLAGS and 23 s so, on a loaded
+# machine; every kernel on the hot path (forward, simulate) stays below the threshold and keeps FLAGS.
+LARGE_SOURCE = 600_000
+LARGE_DROP = ("-fschedule-insns", "-fsched-pressure")
+
+
+def flags_for(source: Path, flags: tuple[str, ...]) -> tuple[str, ...]:
+    """The flags one source file is compiled with (LARGE_SOURCE)."""
+    if source.stat().st_size <= LARGE_SOURCE:
+        return flags
+    return tuple("-O2" if f == "-O3" else f for f in flags if f not in LARGE_DROP)
+
+
 PACKAGE = Path(__file__).resolve().parents[1]  # src/dyncodegen
 _loaded: dict[str, ModuleType] = {}
 _loaded_lock = threading.Lock()
@@ -126,6 +141,7 @@ def build_key(recipe: Recipe, flags: tuple[str, ...] = FLAGS) -> tuple[str, dict
     _, cc_version = compiler()
     facts = {"recipe": recipe.canonical(), "generator": generator_digest(), "casadi": casadi.__version__,
              "dyncodegen": __version__, "compiler": cc_version, "flags": list(flags),
+             "large_source": [LARGE_SOURCE, *LARGE_DROP],
              "python": sys.version, "platform": platform.platform()}
     return hashlib.sha256(json.dumps(facts, sort_keys=True).encode()).hexdigest(), facts
 
@@ -436,14 +452,16 @@ def _build_into(recipe: Recipe, tmp: Path, mod: str, flags: tuple[str, ...], fac
 
 def compile_sources(sources: list[Path], out: Path, flags: tuple[str, ...],
                     include: tuple[Path, ...] = (), progress: Progress | None = None) -> list[Path]:
-    """Compile each C file to an object, two at a time; compiler errors are shown verbatim.
-    ``progress`` is told of each finished file."""
+    """Compile each C file to an object, as many at a time as there are cores, the largest first (the
+    longest jobs start first, so none is left alone at the end); compiler errors are shown verbatim.
+    ``progress`` is told of each finished file. The objects come back in the order of ``sources``."""
     cc, _ = compiler()
     out.mkdir(parents=True, exist_ok=True)
 
     def one(src: Path) -> Path:
         obj = out / (src.stem + ".o")
-        cmd = [cc, *flags, "-Wall", "-Wextra", *[f"-I{p}" for p in include], "-c", str(src), "-o", str(obj)]
+        cmd = [cc, *flags_for(src, flags), "-Wall", "-Wextra", *[f"-I{p}" for p in include], "-c", str(src), "-o",
+               str(obj)]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             raise BuildError(f"compiling {src.name} failed:\n$ {' '.join(cmd)}\n{proc.stderr.strip()}")
@@ -452,7 +470,9 @@ def compile_sources(sources: list[Path], out: Path, flags: tuple[str, ...],
         return obj
 
     with ThreadPoolExecutor(max_workers=max(1, min(len(sources), os.cpu_count() or 1))) as pool:
-        return list(pool.map(one, sources))
+        order = sorted(sources, key=lambda p: (-p.stat().st_size, p.name))
+        done = dict(zip(order, pool.map(one, order), strict=True))
+    return [done[src] for src in sources]
 
 
 def _link_flags() -> list[str]:

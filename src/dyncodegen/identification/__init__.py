@@ -1,6 +1,11 @@
 """Identification of a mechanism's parameters from motion and torques, on the regressor of its closed
-loop (docs/parameters.md): the identifiable combinations of the standard parameters (``base``)."""
+loop (docs/parameters.md, docs/identification.md): the identifiable combinations of the standard
+parameters (``base``), the data in (``data``: differentiation, tree states), weighted least squares
+(``estimate``), the physically consistent estimate (``consistent``), excitation trajectories
+(``excitation``) and the sample files of the command line (``files``)."""
 
 from .base import RANK_TOL, BaseParameters, base_from_stack, base_parameters
+from .estimate import Identification, identify, standard_variant
 
-__all__ = ["RANK_TOL", "BaseParameters", "base_from_stack", "base_parameters"]
+__all__ = ["RANK_TOL", "BaseParameters", "Identification", "base_from_stack", "base_parameters", "identify",
+           "standard_variant"]

@@ -40,7 +40,11 @@ def load(name: str | Path, params: Mapping[str, Any] | None = None, log: Any = N
 
     A cache entry that fails to load or whose sizes disagree with its library is rebuilt once, and
     said so (through ``log``, or a RuntimeWarning)."""
-    recipe = load_recipe(name, params)
+    return load_recipe_object(load_recipe(name, params), log)
+
+
+def load_recipe_object(recipe: Recipe, log: Any = None) -> "Mechanism":
+    """``load`` of a recipe already parsed (e.g. a variant made in code)."""
     res = _build.build(recipe, log=log)
     for _ in range(3):
         try:
@@ -318,6 +322,19 @@ class Mechanism:
             self._raise("assemble", st, {"q_ind": qi, "dq_ind": dqi})
         return q, dq
 
+    def assemble_batch(self, Q_ind: Any, dQ_ind: Any) -> tuple[np.ndarray, np.ndarray]:
+        """``assemble`` of every row (state) of Q_ind, dQ_ind in one C call."""
+        QI = _mat(Q_ind, self.ni, "Q_ind")
+        n = QI.shape[0]
+        DQI = _mat(dQ_ind, self.ni, "dQ_ind", n)
+        Q, dQ = np.empty((n, self.nq)), np.empty((n, self.nq))
+        failed = self._ffi.new("size_t *")
+        st = self._fn["assemble_batch"](n, self._p(QI), self._p(DQI), self._p(Q), self._p(dQ), self._tls.ptr, failed)
+        if st:
+            k = int(failed[0])
+            self._raise("assemble_batch", st, {"Q_ind": QI[k], "dQ_ind": DQI[k]}, k)
+        return Q, dQ
+
     def _extra(self, method: str, ddq_lagged: Any, n: int | None) -> list[np.ndarray]:
         """The lagged input of ``scdd_lagged`` (required there, refused elsewhere), checked."""
         needs = method in self._lagged
@@ -568,6 +585,23 @@ class Mechanism:
                                    self._tls.ptr)
         if st:
             self._raise("regressor", st, {"q": q, "dq": dq, "ddq": ddq, "f_ext": fe})
+        return Y, y0
+
+    def regressor_batch(self, Q: Any, dQ: Any, ddQ: Any, F_EXT: Any = None) -> tuple[np.ndarray, np.ndarray]:
+        """``regressor`` of N states in one C call: Y of shape (N, NU + NE, NPI) and y0 of shape (N, NU + NE)."""
+        Q = _mat(Q, self.nq, "Q")
+        n = Q.shape[0]
+        dQ, ddQ = _mat(dQ, self.nq, "dQ", n), _mat(ddQ, self.nq, "ddQ", n)
+        FE = None if F_EXT is None else _mat(F_EXT, self.nf, "F_EXT", n)
+        nr = self.nu + self.ne
+        Y, y0 = np.empty((n, nr, self.npi)), np.empty((n, nr))
+        failed = self._ffi.new("size_t *")
+        st = self._fn["regressor_batch"](n, self._p(Q), self._p(dQ), self._p(ddQ), self._p(FE), self._p(Y),
+                                         self._p(y0), self._tls.ptr, failed)
+        if st:
+            k = int(failed[0])
+            self._raise("regressor_batch", st, {"Q": Q[k], "dQ": dQ[k], "ddQ": ddQ[k],
+                                                "F_EXT": None if FE is None else FE[k]}, k)
         return Y, y0
 
     def base_parameters(self, n_states: int = 200, seed: int = 0, tol: float | None = None) -> Any:
