@@ -65,7 +65,8 @@ FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-ffp-contract=fast", "-fsch
 # A source file above LARGE_SOURCE bytes is compiled at -O2 without the pre-register-allocation scheduling
 # (LARGE_DROP): on one straight-line body of that length those passes are superlinear. Measured with gcc
 # 12.2, the HEXA elastic regressor (818 KB, 2,640 outputs) took 119 s at FLAGS and 23 s so, on a loaded
-# machine; every kernel on the hot path (forward, simulate) stays below the threshold and keeps FLAGS.
+# machine. The shipped recipes' kernels on the hot path (forward, simulate) stay below it and keep FLAGS;
+# a larger model (the HEXA at n_ek = 2 and up) trades some speed of its largest kernels for minutes of gcc.
 LARGE_SOURCE = 600_000
 LARGE_DROP = ("-fschedule-insns", "-fsched-pressure")
 
