@@ -210,8 +210,14 @@ def _excite(args: argparse.Namespace) -> int:
     from .runtime.mechanism import load
 
     out = _out_file(args.out)
-    if not (args.dt > 0 and args.periods >= 1):
-        raise ValueError(f"--dt, --periods: expected dt > 0 s and at least 1 period, got {args.dt}, {args.periods}")
+    try:  # what can be checked before the search
+        excitation.check_sampling(args.period, args.harmonics, args.dt)
+        if args.periods < 1 or args.iterations < 1 or args.seed < 0:
+            raise ValueError(f"periods, iterations, seed: expected >= 1, >= 1, >= 0, got {args.periods}, "
+                             f"{args.iterations}, {args.seed}")
+    except ValueError as exc:
+        names, _, why = str(exc).partition(": ")
+        raise ValueError(", ".join(f"--{n.strip()}" for n in names.split(",")) + f": {why}") from None
     m = load(args.recipe)
     t0 = time.perf_counter()
     exc = excitation.optimise(m, harmonics=args.harmonics, period=args.period, cond_max=args.cond_max,
@@ -231,7 +237,9 @@ def _identify(args: argparse.Namespace) -> int:
 
     data = files.read(args.data, positions_only=args.positions_only)
     m = load(args.recipe)
-    res = identify(m, **data, holdout=args.holdout, window=args.window)
+    files.check_columns(args.data, data.pop("columns"), m)
+    res = identify(m, **data, holdout=args.holdout, window=args.window,
+                   **({} if args.polyorder is None else {"polyorder": args.polyorder}))
     print(res.table())
     if args.consistent:
         c = res.consistent()
@@ -266,7 +274,7 @@ def _bench(args: argparse.Namespace) -> int:
     if args.recipe == "regressor":
         from .studies.regbench import run as reg_run
 
-        return reg_run(repeats=args.repeats)
+        return reg_run(n=min(args.n, 100_000), repeats=args.repeats)
     if args.recipe == "simulate":
         require("bench simulate", "mujoco", "pinocchio")
         from .studies.simbench import run as sim_run
@@ -340,7 +348,9 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--data", required=True, help="an .npz file with q_ind and tau, and dq_ind, ddq_ind or dt "
                    "(as `dyncodegen excite` writes)")
     s.add_argument("--positions-only", action="store_true", help="ignore the file's rates: differentiate q_ind")
-    s.add_argument("--window", type=int, help="samples in the Savitzky-Golay window (odd; default: 0.1 s)")
+    s.add_argument("--window", type=int, help="samples in the Savitzky-Golay window (odd; default: 0.2 s)")
+    s.add_argument("--polyorder", type=int, help="degree of the Savitzky-Golay fit (default 4; 2 with --window 5 "
+                   "is the second seed's parabola)")
     s.add_argument("--holdout", type=float, default=0.2, help="fraction of samples held out to validate (default 0.2)")
     s.add_argument("--consistent", action="store_true", help="also print the physically consistent standard "
                    "parameters")

@@ -30,7 +30,7 @@ class StatusError(DyncodegenError, RuntimeError):
     def __init__(self, function: str, status: int, message: str, index: int | None = None) -> None:
         at = f" at state {index}" if index is not None else ""
         super().__init__(f"{function}{at}: status {status}: {message}")
-        self.function, self.status, self.index = function, status, index
+        self.function, self.status, self.index, self.message = function, status, index, message
 
 
 class SimulationError(StatusError):

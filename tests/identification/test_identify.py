@@ -70,12 +70,18 @@ def test_noise_free_recovery_and_prediction(setup: dict) -> None:
     assert np.all(res.rms < 1e-10 * np.abs(tau).max())
     # the identified model (the standard build bound to the consistent estimate) on another trajectory
     c = res.consistent()
-    assert c.holds and c.success
+    assert c.holds
+    assert np.linalg.norm(res.basis.values(c.values) - res.base) <= 1e-9 * np.linalg.norm(res.base)
     other = ex.Fourier(3.0, m.workspace.mean(axis=1), 0.3 * np.array([[1.0, -0.5], [0.4, 0.8]]),
                        0.3 * np.array([[0.2, 0.6], [-0.7, 0.1]]))
     s2 = ex.torques(truth, other, 5e-3)
     s3 = ex.torques(res.mechanism(), other, 5e-3)
     assert np.abs(s3["tau"] - s2["tau"]).max() < 1e-8 * np.abs(s2["tau"]).max()
+    # a known load: its share is y0, the same base parameters come back
+    loaded = ex.torques(truth, setup["exc"].trajectory, DT, f_ext=[2.0, -3.0])
+    assert loaded["f_ext"].shape == (len(loaded["tau"]), 2)
+    res2 = identify(m, loaded["q_ind"], loaded["tau"], loaded["dq_ind"], loaded["ddq_ind"], f_ext=loaded["f_ext"])
+    assert _err(res2, pi) < 1e-8
     # and what the base estimate predicts directly
     pred = res.predict(s2["q_ind"], s2["dq_ind"], s2["ddq_ind"])
     assert np.abs(pred - s2["tau"]).max() < 1e-8 * np.abs(s2["tau"]).max()
@@ -96,15 +102,18 @@ def test_torque_noise_within_three_standard_errors(setup: dict) -> None:
     assert inside >= 18, f"{inside} of 20 seeds within 3 standard errors"
 
 
-@pytest.mark.parametrize("noise,bound", [(1e-5, 0.02), (1e-4, 0.05)])
-def test_position_noise_through_differentiation(setup: dict, noise: float, bound: float) -> None:
-    """Angles with Gaussian noise, rates from the Savitzky-Golay fit (0.1 s): the relative error of the
-    base parameters is reported (docs/identification.md), bounded here only loosely, and the consistent
-    estimate is still a body."""
+@pytest.mark.parametrize("noise,polyorder,window,bound", [(1e-5, 4, None, 0.005), (1e-4, 4, None, 0.03),
+                                                        (0.0, 2, 5, 1e-3)])
+def test_position_noise_through_differentiation(setup: dict, noise: float, polyorder: int, window: int | None,
+                                                bound: float) -> None:
+    """Angles with Gaussian noise, rates from the default Savitzky-Golay fit (degree 4 over 0.2 s), and the
+    seed's parabola (degree 2 over 5 samples) on clean angles: the relative error of the base parameters is
+    reported (docs/identification.md), bounded here only loosely, and the consistent estimate is a body."""
     m, pi, s = setup["m"], setup["pi"], setup["samples"]
     q = s["q_ind"] + np.random.default_rng(7).normal(0.0, noise, s["q_ind"].shape)
-    res = identify(m, q, s["tau"], dt=DT)
-    assert res.window == 101 and res.n_fit + res.n_holdout == len(q) - 100
+    res = identify(m, q, s["tau"], dt=DT, polyorder=polyorder, window=window)
+    w = 201 if window is None else window
+    assert res.window == w and res.polyorder == polyorder and res.n_fit + res.n_holdout == len(q) - (w - 1)
     assert _err(res, pi) < bound
     assert res.consistent().holds
 
@@ -153,8 +162,27 @@ def test_bad_data_refused(setup: dict) -> None:
         identify(m, q, tau, dq, ddq, dt=DT)
     with pytest.raises(ValueError, match="samples to fit"):
         identify(m, q[:10], tau[:10], dq[:10], ddq[:10])
-    with pytest.raises(ValueError, match="window of 101 needs at least 103"):
-        identify(m, q[:40], tau[:40], dt=DT)
+    with pytest.raises(ValueError, match="span less than the default window of 0.2 s"):
+        identify(m, q[:150], tau[:150], dt=DT)
+    with pytest.raises(ValueError, match="window of 201 needs at least 203"):
+        identify(m, q[:202], tau[:202], dt=DT)
+    with pytest.raises(ValueError, match="window: expected an odd number"):
+        identify(m, q, tau, dt=DT, window=10)
+    with pytest.raises(ValueError, match="window: expected an integer >= 7"):
+        identify(m, q, tau, dt=DT, window=5)  # degree 4 needs 7 samples at least
+    with pytest.raises(ValueError, match="window: differentiation only"):
+        identify(m, q, tau, dq, ddq, window=11)
+    for dt in (0.0, -1e-3, float("inf"), True, "1e-3"):
+        with pytest.raises(ValueError, match="dt: expected a positive number"):
+            identify(m, q, tau, dt=dt)
+    with pytest.raises(ValueError, match="q_ind: expected real numbers, got complex"):
+        identify(m, q + 1j, tau, dt=DT)
+    with pytest.raises(ValueError, match="f_ext: 3999 samples, q_ind has 4000"):
+        identify(m, q, tau, dt=DT, f_ext=np.zeros((3999, 2)))
+    with pytest.raises(ValueError, match="weights: 10 samples, q_ind has 4000"):
+        identify(m, q, tau, dq, ddq, weights=np.ones((10, 2)))
+    with pytest.raises(ValueError, match="holdout: expected a fraction"):
+        identify(m, q, tau, dq, ddq, holdout=1.5)
     with pytest.raises(ValueError, match="weights: must be positive"):
         identify(m, q, tau, dq, ddq, weights=[1.0, -1.0])
     # a motion of one drive only: the other arm's parameters are not excited, and named

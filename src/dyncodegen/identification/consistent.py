@@ -13,6 +13,9 @@ The problem solved (``scipy.optimize.least_squares``, trust-region reflective):
 
     min  || R (K pi(theta)) - z ||^2 + PRIOR_WEIGHT^2 || (pi(theta) - pi_0) / s ||^2
 
+(PRIOR_WEIGHT = 1e-3 on the prior's residuals: 1e-6 on its squares, against whitened data of unit
+variance per row)
+
 with R, z the whitened base regression reduced by QR (the same fit as the weighted least squares), pi_0
 the recipe's values and s their scale (each parameter's size, at least 1e-3 of the largest of its kind,
 or one SI unit where the kind is all zero). The prior only decides what the data cannot: the directions
@@ -76,6 +79,7 @@ class Consistent:
 
     values: np.ndarray
     min_eigenvalue: np.ndarray  # per frame: the smallest eigenvalue of its pseudo-inertia (>= 0: a body)
+    trace: np.ndarray  # per frame: its pseudo-inertia's trace, the scale of the eigenvalues
     nonnegative_ok: bool
     cost: float  # the data term ||R K pi - z||^2 at the solution
     success: bool
@@ -83,10 +87,9 @@ class Consistent:
 
     @property
     def holds(self) -> bool:
-        """Every frame a body (to rounding), every bounded parameter >= 0."""
-        scale = np.max(np.abs(self.values)) if len(self.values) else 1.0
-        return bool(self.nonnegative_ok and (len(self.min_eigenvalue) == 0
-                                             or self.min_eigenvalue.min() >= -1e-12 * scale))
+        """Every frame a body (its pseudo-inertia's eigenvalues >= -1e-12 of its trace), every bounded
+        parameter >= 0. The stiffness and damping entries are not constrained, and not judged here."""
+        return bool(self.nonnegative_ok and np.all(self.min_eigenvalue >= -1e-12 * self.trace))
 
 
 _I, _J = np.array([i for i, _ in _TRI]), np.array([j for _, j in _TRI])
@@ -178,6 +181,8 @@ def consistent_fit(names: list[str], K: np.ndarray, R: np.ndarray, z: np.ndarray
     sol = scipy.optimize.least_squares(fun, theta0, jac=jac, bounds=(lo, np.inf), method="trf", x_scale="jac",
                                        ftol=TOL, xtol=TOL, gtol=TOL, max_nfev=MAX_EVALUATIONS)
     p = mp.pi(sol.x)
-    eig = np.array([np.linalg.eigvalsh(pseudo_inertia(p[k:k + 10])).min() for k in frames])
+    Js = [pseudo_inertia(p[k:k + 10]) for k in frames]
+    eig = np.array([np.linalg.eigvalsh(J).min() for J in Js])
     data = float(np.sum((A @ p - z) ** 2))
-    return Consistent(p, eig, bool(np.all(p[nonneg] >= 0)), data, bool(sol.success), str(sol.message))
+    return Consistent(p, eig, np.array([np.trace(J) for J in Js]), bool(np.all(p[nonneg] >= 0)), data,
+                      bool(sol.success), str(sol.message))

@@ -2,14 +2,13 @@
 
 Samples are rows: independent coordinates in ``m.independent`` order, drive torques in ``m.actuated``
 order. With positions only, rates and accelerations come from one Savitzky-Golay fit per sample
-(``scipy.signal.savgol_filter``): a least-squares polynomial of degree ``POLYORDER`` over a window of
-samples, of which the value, the slope (``deriv=1``) and the curvature (``deriv=2``) at the window's
-centre are the smoothed position, the rate and the acceleration. Over 5 samples with degree 2 this is
-the second seed's parabola (its eq. 11); we take the acceleration from the same parabola's second
-derivative (``deriv=2``), not eq. 11 applied twice (its eq. 12), which would widen the window to 9
-samples for the same fit. The default window spans ``DEFAULT_SPAN`` seconds (docs/identification.md:
-noise against bias on the excitation trajectories); the half window at each end, where the fit is
-one-sided, is dropped.
+(``scipy.signal.savgol_filter``): a least-squares polynomial of degree ``polyorder`` over a window of
+samples, of which the value, the slope (``deriv=1``) and the second derivative (``deriv=2``) at the
+window's centre are the smoothed position, the rate and the acceleration. Over 5 samples with degree 2
+this is the second seed's parabola (its eq. 11); the acceleration is the same fit's second derivative
+(``deriv=2``), not eq. 11 applied twice (its eq. 12), which would widen the stencil to 9 samples for the
+same fit. The default, degree 4 over DEFAULT_SPAN seconds, was measured against noise and bias
+(docs/identification.md); the half window at each end, where the fit is one-sided, is dropped.
 
 Tree states: ``assemble`` gives (q, dq) from (q_ind, dq_ind). A closure-consistent acceleration is affine
 in the independent ones with the same matrix as the rates, ddq = W ddq_ind + w(q, dq): W's columns are
@@ -24,9 +23,8 @@ from typing import Any
 
 import numpy as np
 
-POLYORDER = 2  # the seed's parabola
-DEFAULT_SPAN = 0.1  # s: the default window of the Savitzky-Golay fit (docs/identification.md)
-MIN_WINDOW = 5
+POLYORDER = 4  # the default fit's degree; 2 is the seed's parabola (docs/identification.md)
+DEFAULT_SPAN = 0.2  # s: the default window of the Savitzky-Golay fit (docs/identification.md)
 
 
 @dataclass(frozen=True)
@@ -38,35 +36,61 @@ class Motion:
     ddq: np.ndarray
     keep: slice  # the rows of the input these are (differentiation drops the ends)
     window: int | None  # samples in the Savitzky-Golay window, None when the rates were given
+    polyorder: int | None = None
+
+    @property
+    def n_input(self) -> int:
+        """How many samples were given (the ends dropped are as many on both sides)."""
+        return self.keep.start + self.keep.stop
 
 
-def window_for(dt: float, n: int, window: int | None = None) -> int:
-    """The Savitzky-Golay window: ``window`` (odd, >= 5) or the odd count nearest DEFAULT_SPAN / dt."""
+def _integer(x: Any, name: str, low: int) -> int:
+    if isinstance(x, bool) or not isinstance(x, (int, np.integer)) or x < low:
+        raise ValueError(f"{name}: expected an integer >= {low}, got {x!r}")
+    return int(x)
+
+
+def positive(x: Any, name: str, unit: str = "s") -> float:
+    """A positive finite real number (not a bool), or ValueError naming it."""
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)) \
+            or not np.isfinite(x) or x <= 0:
+        raise ValueError(f"{name}: expected a positive number{f' of {unit}' if unit else ''}, got {x!r}")
+    return float(x)
+
+
+def window_for(dt: float, n: int, window: int | None = None, polyorder: int = POLYORDER) -> int:
+    """The Savitzky-Golay window: ``window`` (odd, > polyorder + 1) or the odd count nearest DEFAULT_SPAN / dt."""
+    least = polyorder + 3 if polyorder % 2 == 0 else polyorder + 2
     if window is None:
-        window = max(MIN_WINDOW, 2 * int(round(DEFAULT_SPAN / dt / 2)) + 1)
-    elif (isinstance(window, bool) or not isinstance(window, (int, np.integer)) or window < MIN_WINDOW
-          or window % 2 == 0):
-        raise ValueError(f"window: expected an odd number of samples >= {MIN_WINDOW}, got {window!r}")
+        span = DEFAULT_SPAN / dt
+        if span > n:
+            raise ValueError(f"q_ind: {n} samples every {dt:g} s span less than the default window of "
+                             f"{DEFAULT_SPAN:g} s; give more samples or a window (odd, in samples)")
+        window = max(least, 2 * int(round(span / 2)) + 1)
+    else:
+        window = _integer(window, "window", least)
+        if window % 2 == 0:
+            raise ValueError(f"window: expected an odd number of samples, got {window}")
     if n < window + 2:
         raise ValueError(f"q_ind: {n} samples; differentiating with a window of {window} needs at least {window + 2}")
-    return int(window)
+    return window
 
 
-def differentiate(q: np.ndarray, dt: float, window: int | None = None) -> Motion:
+def differentiate(q: np.ndarray, dt: float, window: int | None = None, polyorder: int = POLYORDER) -> Motion:
     """Smoothed positions, rates and accelerations of positions sampled every ``dt`` seconds."""
     from scipy.signal import savgol_filter
 
-    if not (isinstance(dt, (int, float, np.floating)) and np.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt: expected a positive number of seconds, got {dt!r}")
-    w = window_for(float(dt), len(q), window)
-    fits = [savgol_filter(q, w, POLYORDER, deriv=d, delta=float(dt), axis=0, mode="interp") for d in (0, 1, 2)]
+    dt = positive(dt, "dt")
+    polyorder = _integer(polyorder, "polyorder", 2)
+    w = window_for(dt, len(q), window, polyorder)
+    fits = [savgol_filter(q, w, polyorder, deriv=d, delta=dt, axis=0, mode="interp") for d in (0, 1, 2)]
     h = w // 2
     keep = slice(h, len(q) - h)
-    return Motion(*(f[keep] for f in fits), keep=keep, window=w)
+    return Motion(*(f[keep] for f in fits), keep=keep, window=w, polyorder=polyorder)
 
 
 def samples(m: Any, q_ind: Any, tau: Any, dq_ind: Any = None, ddq_ind: Any = None, dt: Any = None,
-            window: int | None = None) -> tuple[Motion, np.ndarray]:
+            window: int | None = None, polyorder: int = POLYORDER) -> tuple[Motion, np.ndarray]:
     """The independent motion and the torques, checked: rows are samples; either both rates or ``dt``."""
     q = _array(q_ind, m.ni, "q_ind", m.independent)
     t = _array(tau, m.nu, "tau", m.actuated)
@@ -75,13 +99,15 @@ def samples(m: Any, q_ind: Any, tau: Any, dq_ind: Any = None, ddq_ind: Any = Non
     if dq_ind is None and ddq_ind is None:
         if dt is None:
             raise ValueError("dq_ind, ddq_ind: not given; pass them, or dt (s) to differentiate q_ind")
-        motion = differentiate(q, dt, window)
+        motion = differentiate(q, dt, window, polyorder)
         return motion, t[motion.keep]
     if dq_ind is None or ddq_ind is None:
         raise ValueError(f"{'dq_ind' if dq_ind is None else 'ddq_ind'}: missing; give both rates and "
                          "accelerations, or neither and dt")
     if dt is not None:
         raise ValueError("dt: give either the rates (dq_ind, ddq_ind) or dt to differentiate, not both")
+    if window is not None:
+        raise ValueError("window: differentiation only (with dt); the rates are given")
     dq = _array(dq_ind, m.ni, "dq_ind", m.independent)
     ddq = _array(ddq_ind, m.ni, "ddq_ind", m.independent)
     for name, a in (("dq_ind", dq), ("ddq_ind", ddq)):
@@ -90,12 +116,25 @@ def samples(m: Any, q_ind: Any, tau: Any, dq_ind: Any = None, ddq_ind: Any = Non
     return Motion(q, dq, ddq, slice(0, len(q)), None), t
 
 
+def rows_of(x: Any, width: int, name: str, columns: list[str], motion: Motion) -> np.ndarray:
+    """A per-sample array given for the input's n samples (f_ext, weights), checked and cut as the motion was."""
+    a = _array(x, width, name, columns)
+    if len(a) != motion.n_input:
+        raise ValueError(f"{name}: {len(a)} samples, q_ind has {motion.n_input}")
+    return a[motion.keep]
+
+
 def _array(x: Any, n: int, name: str, columns: list[str]) -> np.ndarray:
-    """Rows of n numbers, finite, or ValueError naming the argument, the row and the column."""
+    """Rows of n real numbers, finite, or ValueError naming the argument, the row and the column."""
     try:
-        a = np.array(x, dtype=np.float64)
+        raw = np.asarray(x)
     except (TypeError, ValueError, OverflowError):
         raise ValueError(f"{name}: expected an array of numbers, got {type(x).__name__}") from None
+    if raw.dtype.kind not in "iuf":
+        what = {"c": "complex numbers", "b": "booleans", "O": "objects", "U": "text", "S": "bytes"}.get(
+            raw.dtype.kind, f"values of type {raw.dtype}")
+        raise ValueError(f"{name}: expected real numbers, got {what}")
+    a = raw.astype(np.float64)
     if a.ndim == 1 and n == 1:
         a = a[:, None]
     if a.ndim != 2 or a.shape[1] != n:
@@ -109,15 +148,21 @@ def _array(x: Any, n: int, name: str, columns: list[str]) -> np.ndarray:
 
 def tree_states(m: Any, motion: Motion) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Tree coordinates, rates and accelerations consistent with the closure (see the module docstring)."""
-    Q, dQ = m.assemble_batch(motion.q, motion.dq)
-    n = len(Q)
-    W = np.empty((n, m.nq, m.ni))
-    for k in range(m.ni):
-        unit = np.zeros((n, m.ni))
-        unit[:, k] = 1.0
-        W[:, :, k] = m.assemble_batch(motion.q, unit)[1]
+    from ..errors import StatusError
+
+    try:
+        Q, dQ = m.assemble_batch(motion.q, motion.dq)
+        n = len(Q)
+        W = np.empty((n, m.nq, m.ni))
+        for k in range(m.ni):
+            unit = np.zeros((n, m.ni))
+            unit[:, k] = 1.0
+            W[:, :, k] = m.assemble_batch(motion.q, unit)[1]
+        ddQ0 = m.forward_batch(m.direct_methods[0], Q, dQ, np.zeros((n, m.nu)))
+    except StatusError as exc:
+        k = "" if exc.index is None else f" {exc.index + motion.keep.start}"
+        raise ValueError(f"q_ind: sample{k} is not a state {m.name} can take ({exc.message})") from None
     ind = [m.coordinates.index(c) for c in m.independent]
-    ddQ0 = m.forward_batch(m.direct_methods[0], Q, dQ, np.zeros((n, m.nu)))
     ddQ = ddQ0 + np.einsum("nij,nj->ni", W, motion.ddq - ddQ0[:, ind])
     return Q, dQ, ddQ
 

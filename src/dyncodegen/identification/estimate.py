@@ -54,6 +54,7 @@ class Identification:
     n_fit: int
     n_holdout: int
     window: int | None
+    polyorder: int | None
     seconds: float
     _fit: tuple[np.ndarray, np.ndarray] = field(repr=False, default=None)  # R, z of the whitened base fit
     _consistent: Consistent | None = field(repr=False, default=None)
@@ -89,16 +90,17 @@ class Identification:
         """Drive torques the base estimate predicts for a motion (rows: samples, as ``identify`` takes them;
         with ``dt``, for the samples the differentiation keeps)."""
         q = _data._array(q_ind, self.m.ni, "q_ind", self.m.independent)
-        motion, _ = _data.samples(self.m, q, np.zeros((len(q), self.m.nu)), dq_ind, ddq_ind, dt, self.window)
-        fe = None if f_ext is None else _data._array(f_ext, self.m.nf, "f_ext", self.m.loads)[motion.keep]
+        motion, _ = _data.samples(self.m, q, np.zeros((len(q), self.m.nu)), dq_ind, ddq_ind, dt,
+                                  self.window if dt is not None else None, self.polyorder or _data.POLYORDER)
+        fe = None if f_ext is None else _data.rows_of(f_ext, self.m.nf, "f_ext", self.m.loads, motion)
         Y, target = _data.stack(self.m, *_data.tree_states(self.m, motion), np.zeros((len(motion.q), self.m.nu)), fe)
         return Y[:, : self.m.nu, self.basis.columns] @ self.base - target[:, : self.m.nu]
 
     def table(self) -> str:
         """The estimate as a text table."""
+        rates = "" if self.window is None else f", rates by a {self.window}-sample fit of degree {self.polyorder}"
         lines = [f"{self.m.name}: {len(self.names)} base parameters from {self.n_fit} samples "
-                 f"({self.n_holdout} held out){'' if self.window is None else f', rates by a {self.window}-sample fit'}"
-                 f"; cond {self.cond:.3g}; {self.seconds:.2f} s",
+                 f"({self.n_holdout} held out){rates}; cond {self.cond:.3g}; {self.seconds:.2f} s",
                  f"{'base parameter':<44} {'value':>14} {'std':>11} {'std %':>8}"]
         for n, v, s, r in zip(self.names, self.base, self.std, self.rel_std, strict=True):
             lines.append(f"{n[:44]:<44} {v:>14.7g} {s:>11.3g} {r:>8.3g}")
@@ -112,14 +114,18 @@ class Identification:
 
 def identify(m: Any, q_ind: Any, tau: Any, dq_ind: Any = None, ddq_ind: Any = None, dt: Any = None,
              weights: Any = None, f_ext: Any = None, holdout: float = HOLDOUT, window: int | None = None,
-             basis: BaseParameters | None = None) -> Identification:
+             polyorder: int = _data.POLYORDER, basis: BaseParameters | None = None) -> Identification:
     """Base parameters of ``m`` from samples (rows) of its independent coordinates and drive torques, with
-    their rates (``dq_ind``, ``ddq_ind``) or ``dt`` to differentiate (``identification.data``)."""
+    their rates (``dq_ind``, ``ddq_ind``) or ``dt`` to differentiate (``identification.data``). ``f_ext``
+    and per-sample ``weights`` have a row per sample given (the differentiation's trim applies to them)."""
     t0 = time.perf_counter()
-    motion, tau_s = _data.samples(m, q_ind, tau, dq_ind, ddq_ind, dt, window)
-    fe = None if f_ext is None else _data._array(f_ext, m.nf, "f_ext", m.loads)[motion.keep]
-    if not (isinstance(holdout, (int, float)) and 0.0 <= holdout < 1.0):
+    if isinstance(holdout, (bool, np.bool_)) or not isinstance(holdout, (int, float, np.integer, np.floating)) \
+            or not 0.0 <= holdout < 1.0:
         raise ValueError(f"holdout: expected a fraction in [0, 1), got {holdout!r}")
+    if basis is not None and not isinstance(basis, BaseParameters):
+        raise ValueError(f"basis: expected the BaseParameters of m.base_parameters(), got {type(basis).__name__}")
+    motion, tau_s = _data.samples(m, q_ind, tau, dq_ind, ddq_ind, dt, window, polyorder)
+    fe = None if f_ext is None else _data.rows_of(f_ext, m.nf, "f_ext", m.loads, motion)
     basis = basis if basis is not None else m.base_parameters()
     n = len(motion.q)
     n_hold = int(np.floor(holdout * n))
@@ -132,7 +138,7 @@ def identify(m: Any, q_ind: Any, tau: Any, dq_ind: Any = None, ddq_ind: Any = No
     Y, target = _data.stack(m, Q, dQ, ddQ, tau_s, fe)
     Wb = Y[:, :, basis.columns]  # (n, nr, r): W pi = W_b pi_b
     rows = list(m.actuated) + list(m.elastic)
-    w = _weights(weights, n, nr, rows)
+    w = _weights(weights, motion, nr, rows)
     fit = slice(0, n_fit)
     _check_excited(Wb[fit].reshape(-1, basis.rank), basis)
     size = _row_size(Y[fit], target[fit], m.standard_parameters()[1])
@@ -149,26 +155,30 @@ def identify(m: Any, q_ind: Any, tau: Any, dq_ind: Any = None, ddq_ind: Any = No
     if n_hold:
         held = slice(n_fit, n)
         v_rms = np.sqrt(np.mean(resid[held] ** 2, axis=0))
-        v_rel = float(np.linalg.norm(resid[held, : m.nu]) / max(np.linalg.norm(target[held, : m.nu]), 1e-300))
+        v_rel = float(np.linalg.norm(resid[held, : m.nu]) / max(np.linalg.norm(tau_s[held]), 1e-300))
     else:
         v_rms, v_rel = np.full(nr, np.nan), float("nan")
     cond = float(np.linalg.cond(Wb[fit].reshape(-1, basis.rank)))
     return Identification(m, basis, basis.names, x, std, cond, rms, v_rms, v_rel, rows, sigma, n_fit, n_hold,
-                          motion.window, time.perf_counter() - t0, Rz)
+                          motion.window, motion.polyorder, time.perf_counter() - t0, Rz)
 
 
-def _weights(weights: Any, n: int, nr: int, rows: list[str]) -> np.ndarray | None:
+def _weights(weights: Any, motion: _data.Motion, nr: int, rows: list[str]) -> np.ndarray | None:
+    """One weight per row kind, or per sample given and row kind (cut as the motion was); scaled to a
+    largest of 1 (the estimate and its standard errors do not depend on their scale)."""
     if weights is None:
         return None
-    w = _data._array(np.atleast_1d(weights)[None, :] if np.ndim(weights) == 1 else weights, nr, "weights", rows)
-    if w.shape[0] == 1:
-        w = np.broadcast_to(w, (n, nr))
-    elif w.shape[0] != n:
-        raise ValueError(f"weights: expected {nr} numbers (one per row kind: {', '.join(rows)}) or shape ({n}, {nr})"
-                         f", got {w.shape}")
+    n = len(motion.q)
+    if np.ndim(weights) == 1:
+        w = np.broadcast_to(_data._array(np.atleast_1d(weights)[None, :], nr, "weights", rows), (n, nr))
+    elif np.ndim(weights) == 2:
+        w = _data.rows_of(weights, nr, "weights", rows, motion)
+    else:
+        raise ValueError(f"weights: expected {nr} numbers (one per row kind: {', '.join(rows)}) or shape "
+                         f"({motion.n_input}, {nr}), got shape {np.shape(weights)}")
     if np.any(w <= 0):
         raise ValueError("weights: must be positive (the inverse of each row's standard deviation)")
-    return w
+    return w / w.max()
 
 
 def _row_size(Y: np.ndarray, target: np.ndarray, pi0: np.ndarray) -> np.ndarray:

@@ -10,7 +10,7 @@ so its rate is sum_l a_il cos(l w t) + b_il sin(l w t), and position, rate and a
 The search is over (c, a, b) scaled to the recipe's workspace box (``m.workspace``):
 
 - the box with a margin (``MARGIN`` of each side's width) holds by construction: a candidate whose
-  bound sum_l (|a_il| + |b_il|) / (l w) would leave it is scaled back;
+  bound sum_l sqrt(a_il^2 + b_il^2) / (l w) would leave it is scaled back;
 - the poses keep a margin from singular ones: every condition estimate the methods compute (the same
   estimates the C checks against its COND_MAX = 1e9, ``forward``'s ``cond`` output) stays below
   ``cond_max``, by default COND_FACTOR times the largest at the home pose (the estimates mix units, so
@@ -36,6 +36,8 @@ COND_FACTOR = 10.0
 HARMONICS = 3
 PERIOD = 4.0  # s
 SAMPLES = 60  # per period, in the optimisation
+COND_USELESS = 1e10  # a regressor this ill-conditioned identifies nothing: refused
+SAMPLES_PER_HARMONIC = 10  # torques(): at least this many samples per period of the highest harmonic
 
 
 @dataclass(frozen=True)
@@ -59,9 +61,9 @@ class Fourier:
         return q, dq, ddq
 
     def reach(self) -> np.ndarray:
-        """The largest |q_i - c_i| the series can reach."""
+        """A bound on |q_i - c_i|: each harmonic's amplitude sqrt(a^2 + b^2) / (l w), summed."""
         lw = 2.0 * np.pi / self.period * np.arange(1, self.a.shape[1] + 1)
-        return (np.abs(self.a) + np.abs(self.b)) @ (1.0 / lw)
+        return np.hypot(self.a, self.b) @ (1.0 / lw)
 
     def to_dict(self) -> dict[str, Any]:
         return {"period": self.period, "c": self.c, "a": self.a, "b": self.b}
@@ -120,7 +122,7 @@ def evaluate(m: Any, traj: Fourier, basis: Any, n: int) -> tuple[float, float]:
     q, dq, ddq = traj.evaluate(t)
     try:
         Q, dQ, ddQ = _data.tree_states(m, _data.Motion(q, dq, ddq, slice(0, n), None))
-    except Exception:  # a pose the assembly or the forward dynamics refuses
+    except ValueError:  # a pose the assembly or the forward dynamics refuses (tree_states names it)
         return float("inf"), float("inf")
     Y, _ = m.regressor_batch(Q, dQ, ddQ)
     Wb = Y[:, :, basis.columns].reshape(-1, basis.rank)
@@ -134,14 +136,15 @@ def optimise(m: Any, harmonics: int = HARMONICS, period: float = PERIOD, cond_ma
     if m.ne:
         raise ValueError(f"{m.name}: elastic coordinates cannot be prescribed by the drives alone; excite the "
                          "rigid recipe, or simulate the elastic one under the excitation's torques")
-    for name, v, low in (("harmonics", harmonics, 1), ("samples", samples, 4), ("starts", starts, 1)):
-        if isinstance(v, bool) or not isinstance(v, int) or v < low:
-            raise ValueError(f"{name}: expected an integer >= {low}, got {v!r}")
+    for name, v, low in (("harmonics", harmonics, 1), ("samples", samples, 4), ("starts", starts, 1),
+                         ("iterations", iterations, 1), ("seed", seed, 0)):
+        _data._integer(v, name, low)
+    period = _data.positive(period, "period")
     if cond_max is None:
         q, dq = m.assemble(m.home, np.zeros(m.ni))
         cond_max = COND_FACTOR * float(pose_conditions(m, q[None], dq[None]).max())
-    if not (np.isfinite(period) and period > 0) or not (np.isfinite(cond_max) and cond_max > 1):
-        raise ValueError(f"period, cond_max: expected period > 0 s and cond_max > 1, got {period!r}, {cond_max!r}")
+    if _data.positive(cond_max, "cond_max", "") <= 1.0:
+        raise ValueError(f"cond_max: expected a bound above 1, got {cond_max!r}")
     import scipy.optimize
 
     basis = m.base_parameters()
@@ -172,15 +175,36 @@ def optimise(m: Any, harmonics: int = HARMONICS, period: float = PERIOD, cond_ma
     if pose > cond_max:
         raise ValueError(f"{m.name}: no trajectory found that keeps the condition estimates below cond_max = "
                          f"{cond_max:g} (reached {pose:.3g}); raise cond_max or shorten the harmonics")
+    if not c < COND_USELESS:
+        raise ValueError(f"{m.name}: the best trajectory found leaves the regressor's condition at {c:.3g}: "
+                         f"it does not excite every base parameter (period {period:g} s; try 1-20 s)")
     return Excitation(traj, c, pose, cond_max, count[0])
 
 
+def check_sampling(period: Any, harmonics: Any, dt: Any) -> float:
+    """dt, checked: positive, finite, and resolving the highest harmonic with SAMPLES_PER_HARMONIC samples."""
+    dt = _data.positive(dt, "dt")
+    highest = _data.positive(period, "period") / _data._integer(harmonics, "harmonics", 1)
+    if dt > highest / SAMPLES_PER_HARMONIC:
+        raise ValueError(f"dt: {dt:g} s resolves the highest harmonic (period {highest:g} s) with fewer than "
+                         f"{SAMPLES_PER_HARMONIC} samples; use dt <= {highest / SAMPLES_PER_HARMONIC:g} s")
+    return dt
+
+
 def torques(m: Any, traj: Fourier, dt: float, periods: int = 1, f_ext: Any = None) -> dict[str, np.ndarray]:
-    """Samples every dt over ``periods`` periods: times, independent motion and the drive torques of the
-    inverse dynamics (the C's ``inverse``, at the Mechanism's bound parameters)."""
+    """Samples every dt over ``periods`` periods: times, independent motion, the drive torques of the
+    inverse dynamics (the C's ``inverse``, at the Mechanism's bound parameters) under the constant load
+    ``f_ext`` (then also returned per sample, as ``identify`` takes it). The trajectory starts moving at
+    t = 0 (rates and accelerations are periodic, not zero): a run from rest needs a run-in first."""
+    dt = check_sampling(traj.period, traj.a.shape[1], dt)
+    periods = _data._integer(periods, "periods", 1)
     n = int(round(periods * traj.period / dt))
     t = np.arange(n) * dt
     q, dq, ddq = traj.evaluate(t)
     Q, dQ, ddQ = _data.tree_states(m, _data.Motion(q, dq, ddq, slice(0, n), None))
-    tau = np.array([m.inverse(Q[k], dQ[k], ddQ[k], f_ext) for k in range(n)]).reshape(n, m.nu)
-    return {"t": t, "q_ind": q, "dq_ind": dq, "ddq_ind": ddq, "tau": tau}
+    fe = None if f_ext is None else np.asarray(f_ext, dtype=float)
+    tau = np.array([m.inverse(Q[k], dQ[k], ddQ[k], fe) for k in range(n)]).reshape(n, m.nu)
+    out = {"t": t, "q_ind": q, "dq_ind": dq, "ddq_ind": ddq, "tau": tau}
+    if fe is not None:
+        out["f_ext"] = np.broadcast_to(fe, (n, m.nf)).copy()
+    return out
