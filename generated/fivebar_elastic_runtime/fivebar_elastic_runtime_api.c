@@ -170,6 +170,15 @@ int fivebar_elastic_runtime_forward_lda_batch(size_t n, const double *q, const d
     if (failed) *failed = 0;
     return FIVEBAR_ELASTIC_RUNTIME_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!fivebar_elastic_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_elastic_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_RUNTIME_ERR_PARAMETER;
+  }
   /* Two states per kernel call while both inputs are finite and f_cut not wanted. */
   if (!f_cut) {
     const double *arg[5], *arg2[5];
@@ -192,8 +201,8 @@ int fivebar_elastic_runtime_forward_lda_batch(size_t n, const double *q, const d
       arg2[2] = tau + (k + 1) * 2;
       arg2[3] = f_ext ? f_ext + (k + 1) * 2 : fivebar_elastic_runtime_zero_f_ext;
       arg2[4] = p;
-      if (!fivebar_elastic_runtime_finite_here(arg[0], 6) || !fivebar_elastic_runtime_finite_here(arg[1], 6) || !fivebar_elastic_runtime_finite_here(arg[2], 2) || !fivebar_elastic_runtime_finite_here(arg[3], 2) || !fivebar_elastic_runtime_finite_here(arg[4], 5) ||
-          !fivebar_elastic_runtime_finite_here(arg2[0], 6) || !fivebar_elastic_runtime_finite_here(arg2[1], 6) || !fivebar_elastic_runtime_finite_here(arg2[2], 2) || !fivebar_elastic_runtime_finite_here(arg2[3], 2) || !fivebar_elastic_runtime_finite_here(arg2[4], 5)) break;
+      if (!fivebar_elastic_runtime_finite_here(arg[0], 6) || !fivebar_elastic_runtime_finite_here(arg[1], 6) || !fivebar_elastic_runtime_finite_here(arg[2], 2) || !fivebar_elastic_runtime_finite_here(arg[3], 2) ||
+          !fivebar_elastic_runtime_finite_here(arg2[0], 6) || !fivebar_elastic_runtime_finite_here(arg2[1], 6) || !fivebar_elastic_runtime_finite_here(arg2[2], 2) || !fivebar_elastic_runtime_finite_here(arg2[3], 2)) break;
       fivebar_elastic_runtime_kernel_forward_lda_pair(arg, res, arg2, res2, work);
       status = fivebar_elastic_runtime_forward_lda_finish(res, ddq + k * 6, f_cut ? f_cut + k * 4 : NULL);
       if (status != FIVEBAR_ELASTIC_RUNTIME_OK) {
@@ -270,6 +279,15 @@ int fivebar_elastic_runtime_forward_scdd_batch(size_t n, const double *q, const 
     if (failed) *failed = 0;
     return FIVEBAR_ELASTIC_RUNTIME_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!fivebar_elastic_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_elastic_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_RUNTIME_ERR_PARAMETER;
+  }
   /* Two states per kernel call while both inputs are finite. */
   {
     const double *arg[5], *arg2[5];
@@ -292,8 +310,8 @@ int fivebar_elastic_runtime_forward_scdd_batch(size_t n, const double *q, const 
       arg2[2] = tau + (k + 1) * 2;
       arg2[3] = f_ext ? f_ext + (k + 1) * 2 : fivebar_elastic_runtime_zero_f_ext;
       arg2[4] = p;
-      if (!fivebar_elastic_runtime_finite_here(arg[0], 6) || !fivebar_elastic_runtime_finite_here(arg[1], 6) || !fivebar_elastic_runtime_finite_here(arg[2], 2) || !fivebar_elastic_runtime_finite_here(arg[3], 2) || !fivebar_elastic_runtime_finite_here(arg[4], 5) ||
-          !fivebar_elastic_runtime_finite_here(arg2[0], 6) || !fivebar_elastic_runtime_finite_here(arg2[1], 6) || !fivebar_elastic_runtime_finite_here(arg2[2], 2) || !fivebar_elastic_runtime_finite_here(arg2[3], 2) || !fivebar_elastic_runtime_finite_here(arg2[4], 5)) break;
+      if (!fivebar_elastic_runtime_finite_here(arg[0], 6) || !fivebar_elastic_runtime_finite_here(arg[1], 6) || !fivebar_elastic_runtime_finite_here(arg[2], 2) || !fivebar_elastic_runtime_finite_here(arg[3], 2) ||
+          !fivebar_elastic_runtime_finite_here(arg2[0], 6) || !fivebar_elastic_runtime_finite_here(arg2[1], 6) || !fivebar_elastic_runtime_finite_here(arg2[2], 2) || !fivebar_elastic_runtime_finite_here(arg2[3], 2)) break;
       fivebar_elastic_runtime_kernel_forward_scdd_pair(arg, res, arg2, res2, work);
       status = fivebar_elastic_runtime_forward_scdd_finish(res, ddq + k * 6, f_cut ? f_cut + k * 4 : NULL);
       if (status != FIVEBAR_ELASTIC_RUNTIME_OK) {
@@ -372,6 +390,15 @@ int fivebar_elastic_runtime_forward_scdd_lagged_batch(size_t n, const double *q,
     if (failed) *failed = 0;
     return FIVEBAR_ELASTIC_RUNTIME_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!fivebar_elastic_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_elastic_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_RUNTIME_ERR_PARAMETER;
+  }
   /* Two states per kernel call while both inputs are finite. */
   {
     const double *arg[6], *arg2[6];
@@ -396,8 +423,8 @@ int fivebar_elastic_runtime_forward_scdd_lagged_batch(size_t n, const double *q,
       arg2[3] = f_ext ? f_ext + (k + 1) * 2 : fivebar_elastic_runtime_zero_f_ext;
       arg2[4] = ddq_lagged + (k + 1) * 4;
       arg2[5] = p;
-      if (!fivebar_elastic_runtime_finite_here(arg[0], 6) || !fivebar_elastic_runtime_finite_here(arg[1], 6) || !fivebar_elastic_runtime_finite_here(arg[2], 2) || !fivebar_elastic_runtime_finite_here(arg[3], 2) || !fivebar_elastic_runtime_finite_here(arg[4], 4) || !fivebar_elastic_runtime_finite_here(arg[5], 5) ||
-          !fivebar_elastic_runtime_finite_here(arg2[0], 6) || !fivebar_elastic_runtime_finite_here(arg2[1], 6) || !fivebar_elastic_runtime_finite_here(arg2[2], 2) || !fivebar_elastic_runtime_finite_here(arg2[3], 2) || !fivebar_elastic_runtime_finite_here(arg2[4], 4) || !fivebar_elastic_runtime_finite_here(arg2[5], 5)) break;
+      if (!fivebar_elastic_runtime_finite_here(arg[0], 6) || !fivebar_elastic_runtime_finite_here(arg[1], 6) || !fivebar_elastic_runtime_finite_here(arg[2], 2) || !fivebar_elastic_runtime_finite_here(arg[3], 2) || !fivebar_elastic_runtime_finite_here(arg[4], 4) ||
+          !fivebar_elastic_runtime_finite_here(arg2[0], 6) || !fivebar_elastic_runtime_finite_here(arg2[1], 6) || !fivebar_elastic_runtime_finite_here(arg2[2], 2) || !fivebar_elastic_runtime_finite_here(arg2[3], 2) || !fivebar_elastic_runtime_finite_here(arg2[4], 4)) break;
       fivebar_elastic_runtime_kernel_forward_scdd_lagged_pair(arg, res, arg2, res2, work);
       status = fivebar_elastic_runtime_forward_scdd_lagged_finish(res, ddq + k * 6, f_cut ? f_cut + k * 4 : NULL);
       if (status != FIVEBAR_ELASTIC_RUNTIME_OK) {
@@ -476,6 +503,15 @@ int fivebar_elastic_runtime_forward_scdd_stab_batch(size_t n, const double *q, c
     if (failed) *failed = 0;
     return FIVEBAR_ELASTIC_RUNTIME_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!fivebar_elastic_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_elastic_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_RUNTIME_ERR_PARAMETER;
+  }
   for (; k < n; ++k) {
     int status = fivebar_elastic_runtime_forward_scdd_stab(q + k * 6, dq + k * 6, tau + k * 2, f_ext ? f_ext + k * 2 : NULL, baumgarte + k * 2, p, ddq + k * 6, f_cut ? f_cut + k * 4 : NULL, work);
     if (status != FIVEBAR_ELASTIC_RUNTIME_OK) {
@@ -521,6 +557,15 @@ int fivebar_elastic_runtime_inverse_batch(size_t n, const double *q, const doubl
   if (!q || !dq || !ddq || !p || !tau || !work) {
     if (failed) *failed = 0;
     return FIVEBAR_ELASTIC_RUNTIME_ERR_NULL;
+  }
+  /* p is the same for every state: checked once */
+  if (!fivebar_elastic_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_elastic_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_RUNTIME_ERR_PARAMETER;
   }
   for (; k < n; ++k) {
     int status = fivebar_elastic_runtime_inverse(q + k * 6, dq + k * 6, ddq + k * 6, f_ext ? f_ext + k * 2 : NULL, p, tau + k * 2, residual ? residual + k * 2 : NULL, work);
@@ -568,6 +613,15 @@ int fivebar_elastic_runtime_regressor_batch(size_t n, const double *q, const dou
     if (failed) *failed = 0;
     return FIVEBAR_ELASTIC_RUNTIME_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!fivebar_elastic_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_elastic_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_RUNTIME_ERR_PARAMETER;
+  }
   for (; k < n; ++k) {
     int status = fivebar_elastic_runtime_regressor(q + k * 6, dq + k * 6, ddq + k * 6, f_ext ? f_ext + k * 2 : NULL, p, Y + k * 284, y0 + k * 4, work);
     if (status != FIVEBAR_ELASTIC_RUNTIME_OK) {
@@ -612,6 +666,15 @@ int fivebar_elastic_runtime_assemble_batch(size_t n, const double *q_ind, const 
     if (failed) *failed = 0;
     return FIVEBAR_ELASTIC_RUNTIME_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!fivebar_elastic_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_elastic_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_RUNTIME_ERR_PARAMETER;
+  }
   for (; k < n; ++k) {
     int status = fivebar_elastic_runtime_assemble(q_ind + k * 4, dq_ind + k * 4, p, q + k * 6, dq + k * 6, work);
     if (status != FIVEBAR_ELASTIC_RUNTIME_OK) {
@@ -647,6 +710,15 @@ int fivebar_elastic_runtime_closure_error_batch(size_t n, const double *q, const
   if (!q || !p || !err || !work) {
     if (failed) *failed = 0;
     return FIVEBAR_ELASTIC_RUNTIME_ERR_NULL;
+  }
+  /* p is the same for every state: checked once */
+  if (!fivebar_elastic_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_elastic_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_RUNTIME_ERR_PARAMETER;
   }
   for (; k < n; ++k) {
     int status = fivebar_elastic_runtime_closure_error(q + k * 6, p, err + k * 1, work);
@@ -685,6 +757,15 @@ int fivebar_elastic_runtime_mass_matrix_batch(size_t n, const double *q, const d
   if (!q || !p || !Mc || !work) {
     if (failed) *failed = 0;
     return FIVEBAR_ELASTIC_RUNTIME_ERR_NULL;
+  }
+  /* p is the same for every state: checked once */
+  if (!fivebar_elastic_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_elastic_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_RUNTIME_ERR_PARAMETER;
   }
   for (; k < n; ++k) {
     int status = fivebar_elastic_runtime_mass_matrix(q + k * 6, p, Mc + k * 16, work);
@@ -725,6 +806,15 @@ int fivebar_elastic_runtime_spring_matrices_batch(size_t n, const double *q, con
     if (failed) *failed = 0;
     return FIVEBAR_ELASTIC_RUNTIME_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!fivebar_elastic_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_elastic_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_RUNTIME_ERR_PARAMETER;
+  }
   for (; k < n; ++k) {
     int status = fivebar_elastic_runtime_spring_matrices(q + k * 6, p, K + k * 16, D + k * 16, work);
     if (status != FIVEBAR_ELASTIC_RUNTIME_OK) {
@@ -761,6 +851,15 @@ int fivebar_elastic_runtime_energy_batch(size_t n, const double *q, const double
   if (!q || !dq || !p || !energy || !work) {
     if (failed) *failed = 0;
     return FIVEBAR_ELASTIC_RUNTIME_ERR_NULL;
+  }
+  /* p is the same for every state: checked once */
+  if (!fivebar_elastic_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_elastic_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ELASTIC_RUNTIME_ERR_PARAMETER;
   }
   for (; k < n; ++k) {
     int status = fivebar_elastic_runtime_energy(q + k * 6, dq + k * 6, p, energy + k * 2, work);

@@ -170,6 +170,15 @@ int fivebar_runtime_forward_lda_batch(size_t n, const double *q, const double *d
     if (failed) *failed = 0;
     return FIVEBAR_RUNTIME_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!fivebar_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_RUNTIME_ERR_PARAMETER;
+  }
   /* Two states per kernel call while both inputs are finite and f_cut not wanted. */
   if (!f_cut) {
     const double *arg[5], *arg2[5];
@@ -192,8 +201,8 @@ int fivebar_runtime_forward_lda_batch(size_t n, const double *q, const double *d
       arg2[2] = tau + (k + 1) * 2;
       arg2[3] = f_ext ? f_ext + (k + 1) * 2 : fivebar_runtime_zero_f_ext;
       arg2[4] = p;
-      if (!fivebar_runtime_finite_here(arg[0], 4) || !fivebar_runtime_finite_here(arg[1], 4) || !fivebar_runtime_finite_here(arg[2], 2) || !fivebar_runtime_finite_here(arg[3], 2) || !fivebar_runtime_finite_here(arg[4], 5) ||
-          !fivebar_runtime_finite_here(arg2[0], 4) || !fivebar_runtime_finite_here(arg2[1], 4) || !fivebar_runtime_finite_here(arg2[2], 2) || !fivebar_runtime_finite_here(arg2[3], 2) || !fivebar_runtime_finite_here(arg2[4], 5)) break;
+      if (!fivebar_runtime_finite_here(arg[0], 4) || !fivebar_runtime_finite_here(arg[1], 4) || !fivebar_runtime_finite_here(arg[2], 2) || !fivebar_runtime_finite_here(arg[3], 2) ||
+          !fivebar_runtime_finite_here(arg2[0], 4) || !fivebar_runtime_finite_here(arg2[1], 4) || !fivebar_runtime_finite_here(arg2[2], 2) || !fivebar_runtime_finite_here(arg2[3], 2)) break;
       fivebar_runtime_kernel_forward_lda_pair(arg, res, arg2, res2, work);
       status = fivebar_runtime_forward_lda_finish(res, ddq + k * 4, f_cut ? f_cut + k * 4 : NULL);
       if (status != FIVEBAR_RUNTIME_OK) {
@@ -270,6 +279,15 @@ int fivebar_runtime_forward_scdd_batch(size_t n, const double *q, const double *
     if (failed) *failed = 0;
     return FIVEBAR_RUNTIME_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!fivebar_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_RUNTIME_ERR_PARAMETER;
+  }
   /* Two states per kernel call while both inputs are finite. */
   {
     const double *arg[5], *arg2[5];
@@ -292,8 +310,8 @@ int fivebar_runtime_forward_scdd_batch(size_t n, const double *q, const double *
       arg2[2] = tau + (k + 1) * 2;
       arg2[3] = f_ext ? f_ext + (k + 1) * 2 : fivebar_runtime_zero_f_ext;
       arg2[4] = p;
-      if (!fivebar_runtime_finite_here(arg[0], 4) || !fivebar_runtime_finite_here(arg[1], 4) || !fivebar_runtime_finite_here(arg[2], 2) || !fivebar_runtime_finite_here(arg[3], 2) || !fivebar_runtime_finite_here(arg[4], 5) ||
-          !fivebar_runtime_finite_here(arg2[0], 4) || !fivebar_runtime_finite_here(arg2[1], 4) || !fivebar_runtime_finite_here(arg2[2], 2) || !fivebar_runtime_finite_here(arg2[3], 2) || !fivebar_runtime_finite_here(arg2[4], 5)) break;
+      if (!fivebar_runtime_finite_here(arg[0], 4) || !fivebar_runtime_finite_here(arg[1], 4) || !fivebar_runtime_finite_here(arg[2], 2) || !fivebar_runtime_finite_here(arg[3], 2) ||
+          !fivebar_runtime_finite_here(arg2[0], 4) || !fivebar_runtime_finite_here(arg2[1], 4) || !fivebar_runtime_finite_here(arg2[2], 2) || !fivebar_runtime_finite_here(arg2[3], 2)) break;
       fivebar_runtime_kernel_forward_scdd_pair(arg, res, arg2, res2, work);
       status = fivebar_runtime_forward_scdd_finish(res, ddq + k * 4, f_cut ? f_cut + k * 4 : NULL);
       if (status != FIVEBAR_RUNTIME_OK) {
@@ -372,6 +390,15 @@ int fivebar_runtime_forward_scdd_lagged_batch(size_t n, const double *q, const d
     if (failed) *failed = 0;
     return FIVEBAR_RUNTIME_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!fivebar_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_RUNTIME_ERR_PARAMETER;
+  }
   /* Two states per kernel call while both inputs are finite. */
   {
     const double *arg[6], *arg2[6];
@@ -396,8 +423,8 @@ int fivebar_runtime_forward_scdd_lagged_batch(size_t n, const double *q, const d
       arg2[3] = f_ext ? f_ext + (k + 1) * 2 : fivebar_runtime_zero_f_ext;
       arg2[4] = ddq_lagged + (k + 1) * 2;
       arg2[5] = p;
-      if (!fivebar_runtime_finite_here(arg[0], 4) || !fivebar_runtime_finite_here(arg[1], 4) || !fivebar_runtime_finite_here(arg[2], 2) || !fivebar_runtime_finite_here(arg[3], 2) || !fivebar_runtime_finite_here(arg[4], 2) || !fivebar_runtime_finite_here(arg[5], 5) ||
-          !fivebar_runtime_finite_here(arg2[0], 4) || !fivebar_runtime_finite_here(arg2[1], 4) || !fivebar_runtime_finite_here(arg2[2], 2) || !fivebar_runtime_finite_here(arg2[3], 2) || !fivebar_runtime_finite_here(arg2[4], 2) || !fivebar_runtime_finite_here(arg2[5], 5)) break;
+      if (!fivebar_runtime_finite_here(arg[0], 4) || !fivebar_runtime_finite_here(arg[1], 4) || !fivebar_runtime_finite_here(arg[2], 2) || !fivebar_runtime_finite_here(arg[3], 2) || !fivebar_runtime_finite_here(arg[4], 2) ||
+          !fivebar_runtime_finite_here(arg2[0], 4) || !fivebar_runtime_finite_here(arg2[1], 4) || !fivebar_runtime_finite_here(arg2[2], 2) || !fivebar_runtime_finite_here(arg2[3], 2) || !fivebar_runtime_finite_here(arg2[4], 2)) break;
       fivebar_runtime_kernel_forward_scdd_lagged_pair(arg, res, arg2, res2, work);
       status = fivebar_runtime_forward_scdd_lagged_finish(res, ddq + k * 4, f_cut ? f_cut + k * 4 : NULL);
       if (status != FIVEBAR_RUNTIME_OK) {
@@ -476,6 +503,15 @@ int fivebar_runtime_forward_scdd_stab_batch(size_t n, const double *q, const dou
     if (failed) *failed = 0;
     return FIVEBAR_RUNTIME_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!fivebar_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_RUNTIME_ERR_PARAMETER;
+  }
   for (; k < n; ++k) {
     int status = fivebar_runtime_forward_scdd_stab(q + k * 4, dq + k * 4, tau + k * 2, f_ext ? f_ext + k * 2 : NULL, baumgarte + k * 2, p, ddq + k * 4, f_cut ? f_cut + k * 4 : NULL, work);
     if (status != FIVEBAR_RUNTIME_OK) {
@@ -519,6 +555,15 @@ int fivebar_runtime_inverse_batch(size_t n, const double *q, const double *dq, c
   if (!q || !dq || !ddq || !p || !tau || !work) {
     if (failed) *failed = 0;
     return FIVEBAR_RUNTIME_ERR_NULL;
+  }
+  /* p is the same for every state: checked once */
+  if (!fivebar_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_RUNTIME_ERR_PARAMETER;
   }
   for (; k < n; ++k) {
     int status = fivebar_runtime_inverse(q + k * 4, dq + k * 4, ddq + k * 4, f_ext ? f_ext + k * 2 : NULL, p, tau + k * 2, work);
@@ -566,6 +611,15 @@ int fivebar_runtime_regressor_batch(size_t n, const double *q, const double *dq,
     if (failed) *failed = 0;
     return FIVEBAR_RUNTIME_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!fivebar_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_RUNTIME_ERR_PARAMETER;
+  }
   for (; k < n; ++k) {
     int status = fivebar_runtime_regressor(q + k * 4, dq + k * 4, ddq + k * 4, f_ext ? f_ext + k * 2 : NULL, p, Y + k * 94, y0 + k * 2, work);
     if (status != FIVEBAR_RUNTIME_OK) {
@@ -610,6 +664,15 @@ int fivebar_runtime_assemble_batch(size_t n, const double *q_ind, const double *
     if (failed) *failed = 0;
     return FIVEBAR_RUNTIME_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!fivebar_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_RUNTIME_ERR_PARAMETER;
+  }
   for (; k < n; ++k) {
     int status = fivebar_runtime_assemble(q_ind + k * 2, dq_ind + k * 2, p, q + k * 4, dq + k * 4, work);
     if (status != FIVEBAR_RUNTIME_OK) {
@@ -645,6 +708,15 @@ int fivebar_runtime_closure_error_batch(size_t n, const double *q, const double 
   if (!q || !p || !err || !work) {
     if (failed) *failed = 0;
     return FIVEBAR_RUNTIME_ERR_NULL;
+  }
+  /* p is the same for every state: checked once */
+  if (!fivebar_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_RUNTIME_ERR_PARAMETER;
   }
   for (; k < n; ++k) {
     int status = fivebar_runtime_closure_error(q + k * 4, p, err + k * 1, work);
@@ -683,6 +755,15 @@ int fivebar_runtime_mass_matrix_batch(size_t n, const double *q, const double *p
   if (!q || !p || !Mc || !work) {
     if (failed) *failed = 0;
     return FIVEBAR_RUNTIME_ERR_NULL;
+  }
+  /* p is the same for every state: checked once */
+  if (!fivebar_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_RUNTIME_ERR_PARAMETER;
   }
   for (; k < n; ++k) {
     int status = fivebar_runtime_mass_matrix(q + k * 4, p, Mc + k * 4, work);
@@ -723,6 +804,15 @@ int fivebar_runtime_spring_matrices_batch(size_t n, const double *q, const doubl
     if (failed) *failed = 0;
     return FIVEBAR_RUNTIME_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!fivebar_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_RUNTIME_ERR_PARAMETER;
+  }
   for (; k < n; ++k) {
     int status = fivebar_runtime_spring_matrices(q + k * 4, p, K + k * 4, D + k * 4, work);
     if (status != FIVEBAR_RUNTIME_OK) {
@@ -759,6 +849,15 @@ int fivebar_runtime_energy_batch(size_t n, const double *q, const double *dq, co
   if (!q || !dq || !p || !energy || !work) {
     if (failed) *failed = 0;
     return FIVEBAR_RUNTIME_ERR_NULL;
+  }
+  /* p is the same for every state: checked once */
+  if (!fivebar_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_RUNTIME_ERR_PARAMETER;
   }
   for (; k < n; ++k) {
     int status = fivebar_runtime_energy(q + k * 4, dq + k * 4, p, energy + k * 2, work);

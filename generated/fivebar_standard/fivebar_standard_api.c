@@ -238,6 +238,15 @@ int fivebar_standard_forward_lda_batch(size_t n, const double *q, const double *
     if (failed) *failed = 0;
     return FIVEBAR_STANDARD_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!fivebar_standard_finite_here(p, 47)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_standard_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_PARAMETER;
+  }
   /* Two states per kernel call while both inputs are finite and f_cut not wanted. */
   if (!f_cut) {
     const double *arg[5], *arg2[5];
@@ -260,8 +269,8 @@ int fivebar_standard_forward_lda_batch(size_t n, const double *q, const double *
       arg2[2] = tau + (k + 1) * 2;
       arg2[3] = f_ext ? f_ext + (k + 1) * 2 : fivebar_standard_zero_f_ext;
       arg2[4] = p;
-      if (!fivebar_standard_finite_here(arg[0], 4) || !fivebar_standard_finite_here(arg[1], 4) || !fivebar_standard_finite_here(arg[2], 2) || !fivebar_standard_finite_here(arg[3], 2) || !fivebar_standard_finite_here(arg[4], 47) ||
-          !fivebar_standard_finite_here(arg2[0], 4) || !fivebar_standard_finite_here(arg2[1], 4) || !fivebar_standard_finite_here(arg2[2], 2) || !fivebar_standard_finite_here(arg2[3], 2) || !fivebar_standard_finite_here(arg2[4], 47)) break;
+      if (!fivebar_standard_finite_here(arg[0], 4) || !fivebar_standard_finite_here(arg[1], 4) || !fivebar_standard_finite_here(arg[2], 2) || !fivebar_standard_finite_here(arg[3], 2) ||
+          !fivebar_standard_finite_here(arg2[0], 4) || !fivebar_standard_finite_here(arg2[1], 4) || !fivebar_standard_finite_here(arg2[2], 2) || !fivebar_standard_finite_here(arg2[3], 2)) break;
       fivebar_standard_kernel_forward_lda_pair(arg, res, arg2, res2, work);
       status = fivebar_standard_forward_lda_finish(res, ddq + k * 4, f_cut ? f_cut + k * 4 : NULL);
       if (status != FIVEBAR_STANDARD_OK) {
@@ -338,6 +347,15 @@ int fivebar_standard_forward_scdd_batch(size_t n, const double *q, const double 
     if (failed) *failed = 0;
     return FIVEBAR_STANDARD_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!fivebar_standard_finite_here(p, 47)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_standard_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_PARAMETER;
+  }
   /* Two states per kernel call while both inputs are finite. */
   {
     const double *arg[5], *arg2[5];
@@ -360,8 +378,8 @@ int fivebar_standard_forward_scdd_batch(size_t n, const double *q, const double 
       arg2[2] = tau + (k + 1) * 2;
       arg2[3] = f_ext ? f_ext + (k + 1) * 2 : fivebar_standard_zero_f_ext;
       arg2[4] = p;
-      if (!fivebar_standard_finite_here(arg[0], 4) || !fivebar_standard_finite_here(arg[1], 4) || !fivebar_standard_finite_here(arg[2], 2) || !fivebar_standard_finite_here(arg[3], 2) || !fivebar_standard_finite_here(arg[4], 47) ||
-          !fivebar_standard_finite_here(arg2[0], 4) || !fivebar_standard_finite_here(arg2[1], 4) || !fivebar_standard_finite_here(arg2[2], 2) || !fivebar_standard_finite_here(arg2[3], 2) || !fivebar_standard_finite_here(arg2[4], 47)) break;
+      if (!fivebar_standard_finite_here(arg[0], 4) || !fivebar_standard_finite_here(arg[1], 4) || !fivebar_standard_finite_here(arg[2], 2) || !fivebar_standard_finite_here(arg[3], 2) ||
+          !fivebar_standard_finite_here(arg2[0], 4) || !fivebar_standard_finite_here(arg2[1], 4) || !fivebar_standard_finite_here(arg2[2], 2) || !fivebar_standard_finite_here(arg2[3], 2)) break;
       fivebar_standard_kernel_forward_scdd_pair(arg, res, arg2, res2, work);
       status = fivebar_standard_forward_scdd_finish(res, ddq + k * 4, f_cut ? f_cut + k * 4 : NULL);
       if (status != FIVEBAR_STANDARD_OK) {
@@ -440,6 +458,15 @@ int fivebar_standard_forward_scdd_lagged_batch(size_t n, const double *q, const 
     if (failed) *failed = 0;
     return FIVEBAR_STANDARD_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!fivebar_standard_finite_here(p, 47)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_standard_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_PARAMETER;
+  }
   /* Two states per kernel call while both inputs are finite. */
   {
     const double *arg[6], *arg2[6];
@@ -464,8 +491,8 @@ int fivebar_standard_forward_scdd_lagged_batch(size_t n, const double *q, const 
       arg2[3] = f_ext ? f_ext + (k + 1) * 2 : fivebar_standard_zero_f_ext;
       arg2[4] = ddq_lagged + (k + 1) * 2;
       arg2[5] = p;
-      if (!fivebar_standard_finite_here(arg[0], 4) || !fivebar_standard_finite_here(arg[1], 4) || !fivebar_standard_finite_here(arg[2], 2) || !fivebar_standard_finite_here(arg[3], 2) || !fivebar_standard_finite_here(arg[4], 2) || !fivebar_standard_finite_here(arg[5], 47) ||
-          !fivebar_standard_finite_here(arg2[0], 4) || !fivebar_standard_finite_here(arg2[1], 4) || !fivebar_standard_finite_here(arg2[2], 2) || !fivebar_standard_finite_here(arg2[3], 2) || !fivebar_standard_finite_here(arg2[4], 2) || !fivebar_standard_finite_here(arg2[5], 47)) break;
+      if (!fivebar_standard_finite_here(arg[0], 4) || !fivebar_standard_finite_here(arg[1], 4) || !fivebar_standard_finite_here(arg[2], 2) || !fivebar_standard_finite_here(arg[3], 2) || !fivebar_standard_finite_here(arg[4], 2) ||
+          !fivebar_standard_finite_here(arg2[0], 4) || !fivebar_standard_finite_here(arg2[1], 4) || !fivebar_standard_finite_here(arg2[2], 2) || !fivebar_standard_finite_here(arg2[3], 2) || !fivebar_standard_finite_here(arg2[4], 2)) break;
       fivebar_standard_kernel_forward_scdd_lagged_pair(arg, res, arg2, res2, work);
       status = fivebar_standard_forward_scdd_lagged_finish(res, ddq + k * 4, f_cut ? f_cut + k * 4 : NULL);
       if (status != FIVEBAR_STANDARD_OK) {
@@ -544,6 +571,15 @@ int fivebar_standard_forward_scdd_stab_batch(size_t n, const double *q, const do
     if (failed) *failed = 0;
     return FIVEBAR_STANDARD_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!fivebar_standard_finite_here(p, 47)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_standard_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_PARAMETER;
+  }
   for (; k < n; ++k) {
     int status = fivebar_standard_forward_scdd_stab(q + k * 4, dq + k * 4, tau + k * 2, f_ext ? f_ext + k * 2 : NULL, baumgarte + k * 2, p, ddq + k * 4, f_cut ? f_cut + k * 4 : NULL, work);
     if (status != FIVEBAR_STANDARD_OK) {
@@ -587,6 +623,15 @@ int fivebar_standard_inverse_batch(size_t n, const double *q, const double *dq, 
   if (!q || !dq || !ddq || !p || !tau || !work) {
     if (failed) *failed = 0;
     return FIVEBAR_STANDARD_ERR_NULL;
+  }
+  /* p is the same for every state: checked once */
+  if (!fivebar_standard_finite_here(p, 47)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_standard_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_PARAMETER;
   }
   for (; k < n; ++k) {
     int status = fivebar_standard_inverse(q + k * 4, dq + k * 4, ddq + k * 4, f_ext ? f_ext + k * 2 : NULL, p, tau + k * 2, work);
@@ -634,6 +679,15 @@ int fivebar_standard_regressor_batch(size_t n, const double *q, const double *dq
     if (failed) *failed = 0;
     return FIVEBAR_STANDARD_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!fivebar_standard_finite_here(p, 47)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_standard_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_PARAMETER;
+  }
   for (; k < n; ++k) {
     int status = fivebar_standard_regressor(q + k * 4, dq + k * 4, ddq + k * 4, f_ext ? f_ext + k * 2 : NULL, p, Y + k * 94, y0 + k * 2, work);
     if (status != FIVEBAR_STANDARD_OK) {
@@ -678,6 +732,15 @@ int fivebar_standard_assemble_batch(size_t n, const double *q_ind, const double 
     if (failed) *failed = 0;
     return FIVEBAR_STANDARD_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!fivebar_standard_finite_here(p, 47)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_standard_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_PARAMETER;
+  }
   for (; k < n; ++k) {
     int status = fivebar_standard_assemble(q_ind + k * 2, dq_ind + k * 2, p, q + k * 4, dq + k * 4, work);
     if (status != FIVEBAR_STANDARD_OK) {
@@ -713,6 +776,15 @@ int fivebar_standard_closure_error_batch(size_t n, const double *q, const double
   if (!q || !p || !err || !work) {
     if (failed) *failed = 0;
     return FIVEBAR_STANDARD_ERR_NULL;
+  }
+  /* p is the same for every state: checked once */
+  if (!fivebar_standard_finite_here(p, 47)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_standard_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_PARAMETER;
   }
   for (; k < n; ++k) {
     int status = fivebar_standard_closure_error(q + k * 4, p, err + k * 1, work);
@@ -751,6 +823,15 @@ int fivebar_standard_mass_matrix_batch(size_t n, const double *q, const double *
   if (!q || !p || !Mc || !work) {
     if (failed) *failed = 0;
     return FIVEBAR_STANDARD_ERR_NULL;
+  }
+  /* p is the same for every state: checked once */
+  if (!fivebar_standard_finite_here(p, 47)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_standard_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_PARAMETER;
   }
   for (; k < n; ++k) {
     int status = fivebar_standard_mass_matrix(q + k * 4, p, Mc + k * 4, work);
@@ -791,6 +872,15 @@ int fivebar_standard_spring_matrices_batch(size_t n, const double *q, const doub
     if (failed) *failed = 0;
     return FIVEBAR_STANDARD_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!fivebar_standard_finite_here(p, 47)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_standard_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_PARAMETER;
+  }
   for (; k < n; ++k) {
     int status = fivebar_standard_spring_matrices(q + k * 4, p, K + k * 4, D + k * 4, work);
     if (status != FIVEBAR_STANDARD_OK) {
@@ -827,6 +917,15 @@ int fivebar_standard_energy_batch(size_t n, const double *q, const double *dq, c
   if (!q || !dq || !p || !energy || !work) {
     if (failed) *failed = 0;
     return FIVEBAR_STANDARD_ERR_NULL;
+  }
+  /* p is the same for every state: checked once */
+  if (!fivebar_standard_finite_here(p, 47)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_standard_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_PARAMETER;
   }
   for (; k < n; ++k) {
     int status = fivebar_standard_energy(q + k * 4, dq + k * 4, p, energy + k * 2, work);

@@ -162,6 +162,15 @@ int hexa_elastic_runtime_forward_lda_batch(size_t n, const double *q, const doub
     if (failed) *failed = 0;
     return HEXA_ELASTIC_RUNTIME_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!hexa_elastic_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!hexa_elastic_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_RUNTIME_ERR_PARAMETER;
+  }
   /* Two states per kernel call while both inputs are finite. */
   {
     const double *arg[5], *arg2[5];
@@ -184,8 +193,8 @@ int hexa_elastic_runtime_forward_lda_batch(size_t n, const double *q, const doub
       arg2[2] = tau + (k + 1) * 6;
       arg2[3] = f_ext ? f_ext + (k + 1) * 6 : hexa_elastic_runtime_zero_f_ext;
       arg2[4] = p;
-      if (!hexa_elastic_runtime_finite_here(arg[0], 30) || !hexa_elastic_runtime_finite_here(arg[1], 30) || !hexa_elastic_runtime_finite_here(arg[2], 6) || !hexa_elastic_runtime_finite_here(arg[3], 6) || !hexa_elastic_runtime_finite_here(arg[4], 5) ||
-          !hexa_elastic_runtime_finite_here(arg2[0], 30) || !hexa_elastic_runtime_finite_here(arg2[1], 30) || !hexa_elastic_runtime_finite_here(arg2[2], 6) || !hexa_elastic_runtime_finite_here(arg2[3], 6) || !hexa_elastic_runtime_finite_here(arg2[4], 5)) break;
+      if (!hexa_elastic_runtime_finite_here(arg[0], 30) || !hexa_elastic_runtime_finite_here(arg[1], 30) || !hexa_elastic_runtime_finite_here(arg[2], 6) || !hexa_elastic_runtime_finite_here(arg[3], 6) ||
+          !hexa_elastic_runtime_finite_here(arg2[0], 30) || !hexa_elastic_runtime_finite_here(arg2[1], 30) || !hexa_elastic_runtime_finite_here(arg2[2], 6) || !hexa_elastic_runtime_finite_here(arg2[3], 6)) break;
       hexa_elastic_runtime_kernel_forward_lda_pair(arg, res, arg2, res2, work);
       status = hexa_elastic_runtime_forward_lda_finish(res, ddq + k * 30, f_cut ? f_cut + k * 18 : NULL);
       if (status != HEXA_ELASTIC_RUNTIME_OK) {
@@ -262,6 +271,15 @@ int hexa_elastic_runtime_forward_scdd_batch(size_t n, const double *q, const dou
     if (failed) *failed = 0;
     return HEXA_ELASTIC_RUNTIME_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!hexa_elastic_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!hexa_elastic_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_RUNTIME_ERR_PARAMETER;
+  }
   /* Two states per kernel call while both inputs are finite. */
   {
     const double *arg[5], *arg2[5];
@@ -284,8 +302,8 @@ int hexa_elastic_runtime_forward_scdd_batch(size_t n, const double *q, const dou
       arg2[2] = tau + (k + 1) * 6;
       arg2[3] = f_ext ? f_ext + (k + 1) * 6 : hexa_elastic_runtime_zero_f_ext;
       arg2[4] = p;
-      if (!hexa_elastic_runtime_finite_here(arg[0], 30) || !hexa_elastic_runtime_finite_here(arg[1], 30) || !hexa_elastic_runtime_finite_here(arg[2], 6) || !hexa_elastic_runtime_finite_here(arg[3], 6) || !hexa_elastic_runtime_finite_here(arg[4], 5) ||
-          !hexa_elastic_runtime_finite_here(arg2[0], 30) || !hexa_elastic_runtime_finite_here(arg2[1], 30) || !hexa_elastic_runtime_finite_here(arg2[2], 6) || !hexa_elastic_runtime_finite_here(arg2[3], 6) || !hexa_elastic_runtime_finite_here(arg2[4], 5)) break;
+      if (!hexa_elastic_runtime_finite_here(arg[0], 30) || !hexa_elastic_runtime_finite_here(arg[1], 30) || !hexa_elastic_runtime_finite_here(arg[2], 6) || !hexa_elastic_runtime_finite_here(arg[3], 6) ||
+          !hexa_elastic_runtime_finite_here(arg2[0], 30) || !hexa_elastic_runtime_finite_here(arg2[1], 30) || !hexa_elastic_runtime_finite_here(arg2[2], 6) || !hexa_elastic_runtime_finite_here(arg2[3], 6)) break;
       hexa_elastic_runtime_kernel_forward_scdd_pair(arg, res, arg2, res2, work);
       status = hexa_elastic_runtime_forward_scdd_finish(res, ddq + k * 30, f_cut ? f_cut + k * 18 : NULL);
       if (status != HEXA_ELASTIC_RUNTIME_OK) {
@@ -364,6 +382,15 @@ int hexa_elastic_runtime_forward_scdd_lagged_batch(size_t n, const double *q, co
     if (failed) *failed = 0;
     return HEXA_ELASTIC_RUNTIME_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!hexa_elastic_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!hexa_elastic_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_RUNTIME_ERR_PARAMETER;
+  }
   /* Two states per kernel call while both inputs are finite. */
   {
     const double *arg[6], *arg2[6];
@@ -388,8 +415,8 @@ int hexa_elastic_runtime_forward_scdd_lagged_batch(size_t n, const double *q, co
       arg2[3] = f_ext ? f_ext + (k + 1) * 6 : hexa_elastic_runtime_zero_f_ext;
       arg2[4] = ddq_lagged + (k + 1) * 12;
       arg2[5] = p;
-      if (!hexa_elastic_runtime_finite_here(arg[0], 30) || !hexa_elastic_runtime_finite_here(arg[1], 30) || !hexa_elastic_runtime_finite_here(arg[2], 6) || !hexa_elastic_runtime_finite_here(arg[3], 6) || !hexa_elastic_runtime_finite_here(arg[4], 12) || !hexa_elastic_runtime_finite_here(arg[5], 5) ||
-          !hexa_elastic_runtime_finite_here(arg2[0], 30) || !hexa_elastic_runtime_finite_here(arg2[1], 30) || !hexa_elastic_runtime_finite_here(arg2[2], 6) || !hexa_elastic_runtime_finite_here(arg2[3], 6) || !hexa_elastic_runtime_finite_here(arg2[4], 12) || !hexa_elastic_runtime_finite_here(arg2[5], 5)) break;
+      if (!hexa_elastic_runtime_finite_here(arg[0], 30) || !hexa_elastic_runtime_finite_here(arg[1], 30) || !hexa_elastic_runtime_finite_here(arg[2], 6) || !hexa_elastic_runtime_finite_here(arg[3], 6) || !hexa_elastic_runtime_finite_here(arg[4], 12) ||
+          !hexa_elastic_runtime_finite_here(arg2[0], 30) || !hexa_elastic_runtime_finite_here(arg2[1], 30) || !hexa_elastic_runtime_finite_here(arg2[2], 6) || !hexa_elastic_runtime_finite_here(arg2[3], 6) || !hexa_elastic_runtime_finite_here(arg2[4], 12)) break;
       hexa_elastic_runtime_kernel_forward_scdd_lagged_pair(arg, res, arg2, res2, work);
       status = hexa_elastic_runtime_forward_scdd_lagged_finish(res, ddq + k * 30, f_cut ? f_cut + k * 18 : NULL);
       if (status != HEXA_ELASTIC_RUNTIME_OK) {
@@ -468,6 +495,15 @@ int hexa_elastic_runtime_forward_scdd_stab_batch(size_t n, const double *q, cons
     if (failed) *failed = 0;
     return HEXA_ELASTIC_RUNTIME_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!hexa_elastic_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!hexa_elastic_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_RUNTIME_ERR_PARAMETER;
+  }
   for (; k < n; ++k) {
     int status = hexa_elastic_runtime_forward_scdd_stab(q + k * 30, dq + k * 30, tau + k * 6, f_ext ? f_ext + k * 6 : NULL, baumgarte + k * 2, p, ddq + k * 30, f_cut ? f_cut + k * 18 : NULL, work);
     if (status != HEXA_ELASTIC_RUNTIME_OK) {
@@ -513,6 +549,15 @@ int hexa_elastic_runtime_inverse_batch(size_t n, const double *q, const double *
   if (!q || !dq || !ddq || !p || !tau || !work) {
     if (failed) *failed = 0;
     return HEXA_ELASTIC_RUNTIME_ERR_NULL;
+  }
+  /* p is the same for every state: checked once */
+  if (!hexa_elastic_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!hexa_elastic_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_RUNTIME_ERR_PARAMETER;
   }
   for (; k < n; ++k) {
     int status = hexa_elastic_runtime_inverse(q + k * 30, dq + k * 30, ddq + k * 30, f_ext ? f_ext + k * 6 : NULL, p, tau + k * 6, residual ? residual + k * 6 : NULL, work);
@@ -560,6 +605,15 @@ int hexa_elastic_runtime_regressor_batch(size_t n, const double *q, const double
     if (failed) *failed = 0;
     return HEXA_ELASTIC_RUNTIME_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!hexa_elastic_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!hexa_elastic_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_RUNTIME_ERR_PARAMETER;
+  }
   for (; k < n; ++k) {
     int status = hexa_elastic_runtime_regressor(q + k * 30, dq + k * 30, ddq + k * 30, f_ext ? f_ext + k * 6 : NULL, p, Y + k * 2640, y0 + k * 12, work);
     if (status != HEXA_ELASTIC_RUNTIME_OK) {
@@ -604,6 +658,15 @@ int hexa_elastic_runtime_assemble_batch(size_t n, const double *q_ind, const dou
     if (failed) *failed = 0;
     return HEXA_ELASTIC_RUNTIME_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!hexa_elastic_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!hexa_elastic_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_RUNTIME_ERR_PARAMETER;
+  }
   for (; k < n; ++k) {
     int status = hexa_elastic_runtime_assemble(q_ind + k * 12, dq_ind + k * 12, p, q + k * 30, dq + k * 30, work);
     if (status != HEXA_ELASTIC_RUNTIME_OK) {
@@ -639,6 +702,15 @@ int hexa_elastic_runtime_closure_error_batch(size_t n, const double *q, const do
   if (!q || !p || !err || !work) {
     if (failed) *failed = 0;
     return HEXA_ELASTIC_RUNTIME_ERR_NULL;
+  }
+  /* p is the same for every state: checked once */
+  if (!hexa_elastic_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!hexa_elastic_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_RUNTIME_ERR_PARAMETER;
   }
   for (; k < n; ++k) {
     int status = hexa_elastic_runtime_closure_error(q + k * 30, p, err + k * 1, work);
@@ -677,6 +749,15 @@ int hexa_elastic_runtime_mass_matrix_batch(size_t n, const double *q, const doub
   if (!q || !p || !Mc || !work) {
     if (failed) *failed = 0;
     return HEXA_ELASTIC_RUNTIME_ERR_NULL;
+  }
+  /* p is the same for every state: checked once */
+  if (!hexa_elastic_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!hexa_elastic_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_RUNTIME_ERR_PARAMETER;
   }
   for (; k < n; ++k) {
     int status = hexa_elastic_runtime_mass_matrix(q + k * 30, p, Mc + k * 144, work);
@@ -717,6 +798,15 @@ int hexa_elastic_runtime_spring_matrices_batch(size_t n, const double *q, const 
     if (failed) *failed = 0;
     return HEXA_ELASTIC_RUNTIME_ERR_NULL;
   }
+  /* p is the same for every state: checked once */
+  if (!hexa_elastic_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!hexa_elastic_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_RUNTIME_ERR_PARAMETER;
+  }
   for (; k < n; ++k) {
     int status = hexa_elastic_runtime_spring_matrices(q + k * 30, p, K + k * 144, D + k * 144, work);
     if (status != HEXA_ELASTIC_RUNTIME_OK) {
@@ -753,6 +843,15 @@ int hexa_elastic_runtime_energy_batch(size_t n, const double *q, const double *d
   if (!q || !dq || !p || !energy || !work) {
     if (failed) *failed = 0;
     return HEXA_ELASTIC_RUNTIME_ERR_NULL;
+  }
+  /* p is the same for every state: checked once */
+  if (!hexa_elastic_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!hexa_elastic_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_RUNTIME_ERR_PARAMETER;
   }
   for (; k < n; ++k) {
     int status = hexa_elastic_runtime_energy(q + k * 30, dq + k * 30, p, energy + k * 2, work);

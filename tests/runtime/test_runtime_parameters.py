@@ -159,9 +159,20 @@ def test_the_c_refuses_unphysical_parameters() -> None:
         st = lib.function("forward_lda")(lib.ptr(q), lib.ptr(dq), lib.ptr(np.zeros(m.nu)), ffi.NULL, lib.ptr(p),
                                          lib.ptr(ddq), ffi.NULL, lib.ptr(work))
         assert st == m.status["ERR_PARAMETER"] and np.all(ddq == 7.0)
+        # a batch (its pair loop once ran without the physical check) refuses before any state
+        Q, dQ = np.tile(q, (5, 1)), np.tile(dq, (5, 1))
+        out, failed = np.full((5, m.nq), 7.0), ffi.new("size_t *", 99)
+        for meth in m.direct_methods:
+            st = lib.function(f"forward_{meth}_batch")(5, lib.ptr(Q), lib.ptr(dQ), lib.ptr(np.zeros((5, m.nu))),
+                                                       ffi.NULL, lib.ptr(p), lib.ptr(out), ffi.NULL, lib.ptr(work),
+                                                       failed)
+            assert st == m.status["ERR_PARAMETER"] and failed[0] == 0 and np.all(out == 7.0), meth
         assert lib.function("check_parameters")(ffi.NULL) == m.status["ERR_NULL"]
         p[bad_index] = np.nan
         assert lib.function("check_parameters")(lib.ptr(p)) == m.status["ERR_NONFINITE_INPUT"]
+        st = lib.function("forward_lda_batch")(5, lib.ptr(Q), lib.ptr(dQ), lib.ptr(np.zeros((5, m.nu))), ffi.NULL,
+                                               lib.ptr(p), lib.ptr(out), ffi.NULL, lib.ptr(work), failed)
+        assert st == m.status["ERR_NONFINITE_INPUT"] and failed[0] == 0 and np.all(out == 7.0)
 
 
 def test_c_and_python_agree_on_the_boundary_of_consistency() -> None:
