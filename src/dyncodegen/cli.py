@@ -328,7 +328,20 @@ def parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_opcount)
     _simulate_parser(sub.add_parser("simulate", parents=[recipes], help="fixed-step simulation in C, written to "
                                     "an .npz file"))
+    _identification_parsers(sub, recipes)
     # Listed for --help; main() hands their arguments to the modules' own parsers.
+    sub.add_parser("verify", help="the chapter's verification experiment on the elastic five-bar "
+                   "(figures, CSV, summary); see dyncodegen verify --help", add_help=False)
+    sub.add_parser("lag-study", help="how the lagged SCDD's loop closings behave in simulation; "
+                   "see dyncodegen lag-study --help", add_help=False)
+    s = sub.add_parser("cache", help="show or clear the build cache ($DYNCODEGEN_CACHE)")
+    s.add_argument("action", choices=["clear", "path"])
+    s.set_defaults(func=_cache)
+    return p
+
+
+def _identification_parsers(sub: argparse._SubParsersAction, recipes: argparse.ArgumentParser) -> None:
+    """``excite`` and ``identify`` (docs/identification.md)."""
     s = sub.add_parser("excite", parents=[recipes], help="an excitation trajectory for identification (Fourier "
                        "series optimised for the regressor's condition) and its torques, to an .npz file")
     s.add_argument("recipe", help="a recipe name or a path to a TOML file (rigid recipes)")
@@ -355,14 +368,6 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--consistent", action="store_true", help="also print the physically consistent standard "
                    "parameters")
     s.set_defaults(func=_identify)
-    sub.add_parser("verify", help="the chapter's verification experiment on the elastic five-bar "
-                   "(figures, CSV, summary); see dyncodegen verify --help", add_help=False)
-    sub.add_parser("lag-study", help="how the lagged SCDD's loop closings behave in simulation; "
-                   "see dyncodegen lag-study --help", add_help=False)
-    s = sub.add_parser("cache", help="show or clear the build cache ($DYNCODEGEN_CACHE)")
-    s.add_argument("action", choices=["clear", "path"])
-    s.set_defaults(func=_cache)
-    return p
 
 
 def _simulate_parser(s: argparse.ArgumentParser) -> None:

@@ -45,3 +45,15 @@ def test_json_shape() -> None:
     assert [r["n_ek"] for r in rows] == [1, 2, 3, 4]
     assert all({"n_ek", "lda", "scdd", "lda_ns", "scdd_ns"} <= set(r) for r in rows)
     assert all(r["lda_ns"] > 0 and r["scdd_ns"] > 0 for r in rows)
+
+
+def test_runtime_against_baked_times_both_builds() -> None:
+    """The timings' runtime table: both builds timed on the same states (figures printed, never asserted
+    beyond being measurements: positive and finite)."""
+    import math
+
+    from dyncodegen.recipe import load_recipe
+
+    out = report.runtime_against_baked(load_recipe("fivebar_runtime"), n_batch=50, repeats=3)
+    assert set(out) == {"lda", "scdd"}
+    assert all(v > 0 and math.isfinite(v) for triple in out.values() for v in triple)

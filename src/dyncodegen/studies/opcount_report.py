@@ -170,6 +170,35 @@ def _ns_per_state(recipe: Any, methods: tuple[str, ...], n_batch: int = 2000) ->
     return out
 
 
+def runtime_against_baked(recipe: Any, methods: tuple[str, ...] = ("lda", "scdd"), n_batch: int = 2000,
+                          repeats: int = 15) -> dict[str, tuple[float, float, float]]:
+    """(baked ns, runtime ns, median ratio) per method: the two builds timed alternately, ``repeats``
+    pairs of forward_batch calls on the same states, so that the machine's drift cancels in each ratio
+    (a shared machine moves single figures by 2x); the ns are each side's fastest run."""
+    import numpy as np
+
+    from ..codegen.build import build
+    from ..runtime.mechanism import Mechanism
+
+    twin = baked_twin(recipe)
+    a, b = Mechanism(twin, build(twin)), Mechanism(recipe, build(recipe))
+    rng = np.random.default_rng(7)
+    lo, hi = b.workspace[:, 0], b.workspace[:, 1]
+    Q, dQ = b.assemble_batch(rng.uniform(lo, hi, (n_batch, b.ni)), rng.normal(0, 0.1, (n_batch, b.ni)))
+    TAU = rng.normal(0, 1, (n_batch, b.nu))
+    out = {}
+    for meth in methods:
+        runs: list[list[float]] = [[], []]
+        for _ in range(repeats):
+            for side, m in enumerate((a, b)):
+                t0 = time.perf_counter()
+                m.forward_batch(meth, Q, dQ, TAU)
+                runs[side].append((time.perf_counter() - t0) / n_batch * 1e9)
+        ratio = float(np.median(np.array(runs[1]) / np.array(runs[0])))
+        out[meth] = (min(runs[0]), min(runs[1]), ratio)
+    return out
+
+
 def collect(names: list[str] | None = None, measure: bool = False) -> dict[str, Any]:
     """Everything the report shows; timings (ns) only with ``measure``. The scaling study runs
     for the robots (fivebar, hexa) whose elastic recipe is in the selection."""
@@ -421,7 +450,7 @@ def timings(names: list[str] | None = None, plot: str | None = None) -> str:
              "| recipe | method | ops (CSE, as emitted) | C file KiB | generate s | compile s (all files) | "
              "ns per state |", "|---|---|---|---|---|---|---|"]
     bar = Progress("opcount --timings", total=len(names) + len(SWEEP))
-    twin_ns: dict[str, tuple[dict[str, float], dict[str, float]]] = {}
+    twin_ns: dict[str, dict[str, tuple[float, float, float]]] = {}
     for k, name in enumerate(names):
         bar.update(k, f"{name}: generating")
         recipe = load_recipe(name)
@@ -434,7 +463,7 @@ def timings(names: list[str] | None = None, plot: str | None = None) -> str:
         sm = recipe_model(recipe)
         ns = _ns_per_state(recipe, tuple(recipe.methods))
         if recipe.runtime:
-            twin_ns[name] = (_ns_per_state(baked_twin(recipe), ("lda", "scdd")), ns)
+            twin_ns[name] = runtime_against_baked(recipe)
         for meth in recipe.methods:
             spec = sm.functions[f"forward_{meth}"]
             ops = count(spec.lean if spec.lean is not None else spec.function)["total"]
@@ -451,11 +480,12 @@ def timings(names: list[str] | None = None, plot: str | None = None) -> str:
     if twin_ns:
         lines += ["", "## Runtime parameters against baked ones", "",
                   "ns per state of each recipe with `runtime_parameters` and of the same recipe with every parameter "
-                  "baked in, measured one after the other in this run.", "",
+                  "baked in: the two timed alternately (15 pairs of batch calls on the same states); ns are each "
+                  "side's fastest run, the ratio the median of the pairs' ratios.", "",
                   "| recipe | method | baked ns | runtime ns | runtime / baked |", "|---|---|---|---|---|"]
-        for name, (baked, rt) in twin_ns.items():
-            for meth in ("lda", "scdd"):
-                lines.append(f"| {name} | {meth} | {baked[meth]:.0f} | {rt[meth]:.0f} | {rt[meth] / baked[meth]:.2f} |")
+        for name, per in twin_ns.items():
+            for meth, (baked, rt, ratio) in per.items():
+                lines.append(f"| {name} | {meth} | {baked:.0f} | {rt:.0f} | {ratio:.2f} |")
     for robot, rows in studies.items():
         lines += ["", f"## {robot.upper()}: ns per state against n_ek", "",
                   "| n_ek | lda ns | scdd ns | scdd/lda |", "|---|---|---|---|"]
