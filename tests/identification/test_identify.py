@@ -118,6 +118,22 @@ def test_position_noise_through_differentiation(setup: dict, noise: float, polyo
     assert res.consistent().holds
 
 
+def test_position_noise_on_a_platform_robot() -> None:
+    """The 3-RRR, whose independent coordinates are the platform's x, y (m) and phi (rad): noise of 1e-6 m
+    on the translations and 1e-5 rad on the angle, rates by the default differentiation. Its own recipe is
+    the truth (the excitation's torques are its inverse dynamics)."""
+    from dyncodegen.identification.data import prismatic
+
+    m = dc.load("rrr3")
+    assert list(prismatic(m)) == [True, True, False]
+    s = ex.torques(m, ex.optimise(m, iterations=100).trajectory, DT)
+    sd = np.where(prismatic(m), 1e-6, 1e-5)
+    q = s["q_ind"] + np.random.default_rng(8).normal(size=s["q_ind"].shape) * sd
+    res = identify(m, q, s["tau"], dt=DT)
+    assert _err(res, m.standard_parameters()[1]) < 0.05
+    assert res.consistent().holds
+
+
 def test_elastic_recovery_from_simulation() -> None:
     """The elastic five-bar under the rigid excitation's torques (pieces from undeflected states): its
     25 base parameters, the springs' and dampers' among them, from the simulator's samples."""
