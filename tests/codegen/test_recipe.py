@@ -100,11 +100,24 @@ def test_runtime_parameters_resolve() -> None:
     assert "runtime_parameters" in r.canonical() and "runtime_parameters" not in load_recipe("fivebar").canonical()
 
 
-def test_a_parameter_the_builder_needs_as_a_number_is_named(tmp_path: Path) -> None:
-    """The HEXA's builder places its drives with math.cos of its geometry: those cannot be runtime ones."""
-    text = (recipe_dir() / "hexa.toml").read_text()
-    text = text.replace("[parameters]", 'runtime_parameters = ["psi", "mp"]\n[parameters]')
-    path = write(tmp_path, text)
-    with pytest.raises(RecipeError, match="'psi' cannot be runtime parameters of this mechanism") as exc:
+def test_a_parameter_the_builder_needs_as_a_number_is_named(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A builder that branches on a parameter's value cannot take it as a symbol: that parameter is named.
+    (The shipped builders compute through mechanism.symmath and take every parameter; this one is the
+    five-bar's behind a test on l1's value.)"""
+    from dataclasses import replace
+
+    from dyncodegen import mechanism
+
+    real = mechanism.BUILDERS["fivebar"]
+
+    def build(p, elastic, name="fivebar"):  # noqa: ANN001, ANN202
+        if p["l1"] > 1.0:  # a branch on a number: refused for a symbol
+            raise ValueError("too long")
+        return real.build(p, elastic, name)
+
+    monkeypatch.setitem(mechanism.BUILDERS, "fivebar", replace(real, build=build))
+    text = (recipe_dir() / "fivebar.toml").read_text()
+    path = write(tmp_path, text.replace("[parameters]", 'runtime_parameters = ["l1", "me"]\n[parameters]'))
+    with pytest.raises(RecipeError, match="'l1' cannot be runtime parameters of this mechanism") as exc:
         load_recipe(path).bound_parts()
     assert exc.value.key == "runtime_parameters" and str(path) in str(exc.value)

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import dyncodegen as dc
+from dyncodegen.errors import AssemblyError
 from dyncodegen.mechanism.standard import standard_parameters
 from dyncodegen.recipe import load_recipe, recipe_names
 from helpers import states
@@ -228,3 +229,70 @@ def test_bound_mechanisms_from_threads_equal_serial() -> None:
         for run in got[k]:
             assert np.array_equal(run, serial[k % 2])
     assert not np.array_equal(serial[0], serial[1])
+
+
+def _all_variant(name: str, folder) -> object:
+    """The shipped recipe ``name`` with ``runtime_parameters = "all"``, as a file in ``folder``."""
+    from dyncodegen.recipe import recipe_dir
+
+    text = (recipe_dir() / f"{name}.toml").read_text()
+    path = folder / f"{name}_all.toml"
+    path.write_text(text.replace(f'name = "{name}"', f'name = "{name}_all"\nruntime_parameters = "all"', 1))
+    return load_recipe(path)
+
+
+GEOMETRY = {"rrr3": {"Rb": 0.41, "Rp": 0.13, "l1": 0.27, "l2": 0.24, "m1": 0.7, "Ip": 0.02},
+            "rrr3_elastic": {"Rb": 0.41, "l1": 0.27, "c": 2.0e4, "d": 3.0},
+            "triglide": {"Rb": 0.33, "Rp": 0.09, "L": 0.43, "m_rod": 0.2}}
+
+
+@pytest.mark.parametrize("name", list(GEOMETRY))
+def test_all_on_a_platform_robot_equals_a_rebuilt_baked_one(name: str, tmp_path) -> None:
+    """``"all"`` makes the platform robots' lengths runtime inputs too (their builders compute through
+    ``mechanism.symmath``): the CasADi model with the geometry bound to other values equals the baked
+    recipe rebuilt with them, function by function, at states around the new home pose."""
+    from dyncodegen.codegen.model import recipe_model
+
+    recipe = _all_variant(name, tmp_path)
+    base = load_recipe(name)
+    assert set(GEOMETRY[name]) <= set(recipe.runtime) and "n_ek" not in recipe.runtime
+    values = {**base.parameters, **GEOMETRY[name]}
+    for k, v in GEOMETRY[name].items():  # the values are new ones, not the recipe's
+        assert v != base.parameters[k], k
+    p = [values[n] for n in recipe.runtime]
+    fa, fb = recipe_model(recipe).functions, recipe_model(load_recipe(name, GEOMETRY[name])).functions
+    parts = base.build_parts(values)
+    home, box = np.array(parts.home), np.array(parts.workspace)
+    rng = np.random.default_rng(55)
+    for _ in range(4):
+        qi = home + 0.2 * (box[:, 1] - box[:, 0]) * rng.uniform(-1, 1, len(home))
+        dqi = rng.normal(0.0, 0.3, len(home))
+        qa, dqa = fa["assemble"].function(qi, dqi, p)[:2]
+        qb, dqb = fb["assemble"].function(qi, dqi)[:2]
+        assert np.abs(np.array(qa - qb)).max() < 1e-12 and np.abs(np.array(dqa - dqb)).max() < 1e-12
+        fwd = fa["forward_lda"].function
+        tau, fe = rng.normal(size=fwd.size1_in(2)), rng.normal(size=fwd.size1_in(3))
+        for fn in ("forward_lda", "forward_scdd"):
+            a = np.array(fa[fn].function(qa, dqa, tau, fe, p)[0])
+            b = np.array(fb[fn].function(qb, dqb, tau, fe)[0])
+            assert np.abs(a - b).max() <= 1e-10 * max(1.0, np.abs(b).max()), fn
+        ya = np.array(fa["regressor"].function(qa, dqa, a, fe, p)[0])
+        yb = np.array(fb["regressor"].function(qb, dqb, b, fe)[0])
+        assert np.abs(ya - yb).max() <= 1e-10 * max(1.0, np.abs(yb).max())
+
+
+def test_all_binds_geometry_and_moves_the_home_pose(tmp_path) -> None:
+    """Compiled: the 3-RRR with every parameter at run time, bound to other lengths, has the home pose and
+    workspace of that geometry and assembles there; arms too short to reach get the C's status."""
+    from dyncodegen.runtime.mechanism import load_recipe_object
+
+    m = load_recipe_object(_all_variant("rrr3", tmp_path))
+    other = m.with_parameters(Rb=0.41, l1=0.27)
+    parts = load_recipe("rrr3", {"Rb": 0.41, "l1": 0.27}).mechanism_parts()
+    assert np.array_equal(other.home, parts.home) and np.array_equal(other.workspace, np.array(parts.workspace))
+    q, _ = other.assemble(other.home, np.zeros(other.ni))
+    assert other.closure_error(q) < 1e-12
+    assert m.params["l1"] == load_recipe("rrr3").parameters["l1"]  # the original untouched
+    short = m.with_parameters(l1=0.05, l2=0.05)  # arms that cannot reach the platform: the C says so
+    with pytest.raises(AssemblyError, match="the closure has no solution"):
+        short.assemble(short.home, np.zeros(short.ni))

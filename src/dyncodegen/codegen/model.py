@@ -305,8 +305,9 @@ def _assemble(t: Tree, nc: int, tail: Sequence[tuple[Port, ca.SX]],
     else:
         q, margin = _newton(t, qi, bound)
     W, _, conds = t.projection()
-    Wf = ca.Function("W", [t.q], [W, ca.vertcat(*conds)])
-    Wq, cq = Wf(q)
+    extra = [bound[0]] if bound else []  # the geometry may be a runtime parameter too
+    Wf = ca.Function("W", [t.q, *extra], [W, ca.vertcat(*conds)])
+    Wq, cq = Wf(q, *extra)
     return _function(
         "assemble", [(Port("q_ind", nc, "independent coordinates"), qi),
                      (Port("dq_ind", nc, "independent coordinate rates"), dqi)],

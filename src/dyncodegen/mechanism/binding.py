@@ -8,15 +8,16 @@ A recipe's ``runtime_parameters`` is a list of its parameter names, or one of
 - ``"all"``: every numeric parameter (not the structural counts such as ``n_ek``);
 - ``"standard"``: the standard parameters themselves (``mechanism.standard``), so the C takes pi.
 
-Structural parameters never become runtime ones. A builder that needs a parameter's value as a number
-(to pick a branch, or through ``math``) cannot take it as a symbol; that is found by building and
-reported by name.
+Structural parameters never become runtime ones. The builders compute with ``mechanism.symmath``, so
+lengths and angles can be symbols too; the home pose, the assembly's starting guess and the workspace
+box stay the recipe's numbers. A builder that needs a parameter's value as a number (to pick a branch)
+cannot take it as a symbol; that is found by building and reported by name.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import casadi as ca
@@ -103,6 +104,10 @@ def bind(build: Callable[[Mapping[str, Any]], MechanismDef], params: Mapping[str
         raise ValueError(f"{', '.join(map(repr, culprits or names))} cannot be runtime parameters of this "
                          f"mechanism: its builder needs {'its' if len(culprits) == 1 else 'their'} value as a number "
                          f"({type(exc).__name__}: {str(exc).splitlines()[0][:120] if str(exc) else ''})") from None
+    # The home pose, the assembly's starting guess and the workspace box stay the recipe's numbers (from the
+    # geometry at its values): the C starts Newton there, and Python rebuilds them for values bound later.
+    numeric = build(params)
+    mech = replace(mech, home=numeric.home, home_guess=numeric.home_guess, workspace=numeric.workspace)
     return mech, p, Binding("recipe", names, tuple(by_name[n].unit for n in names),
                             tuple(by_name[n].doc for n in names), tuple(float(params[n]) for n in names),
                             tuple(by_name[n].bound for n in names))

@@ -13,10 +13,12 @@ from __future__ import annotations
 
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
 from .params import ParamSpec
 from .parts import Body, Joint
+from .symmath import numeric
 
 N_EK = ParamSpec("n_ek", "-", "count", "number of elastic coordinates per arm (cantilever points)")
 # The lateral elasticity of planar upper arms at the elbow (five-bar, 3-RRR).
@@ -35,6 +37,18 @@ def stiffness(l: float, c: float, d: float, n_ek: int) -> tuple[tuple[tuple[floa
     """(K, D) over the n_ek deflections; exactly ((c,),) and ((d,),) for one point."""
     if n_ek == 1:
         return ((c,),), ((d,),)
+    if not numeric(l, c, d):  # runtime parameters: the same compliance, inverted symbolically
+        x = [(k + 1) * l / n_ek for k in range(n_ek)]
+        ei = c * l**3 / 3.0
+        F = ca.SX(n_ek, n_ek)
+        for a in range(n_ek):
+            for b in range(n_ek):
+                lo, hi = (x[a], x[b]) if a <= b else (x[b], x[a])
+                F[a, b] = lo**2 * (3 * hi - lo) / (6 * ei)
+        Ks = ca.inv(F)
+        Ks = (Ks + Ks.T) / 2
+        return (tuple(tuple(Ks[a, b] for b in range(n_ek)) for a in range(n_ek)),
+                tuple(tuple((d / c) * Ks[a, b] for b in range(n_ek)) for a in range(n_ek)))
     x = np.arange(1, n_ek + 1) * l / n_ek
     ei = c * l**3 / 3.0
     lo, hi = np.minimum.outer(x, x), np.maximum.outer(x, x)

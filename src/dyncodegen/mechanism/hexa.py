@@ -34,6 +34,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from . import elastic as el
+from . import symmath as sm
 from .params import ParamSpec
 from .parts import Body, Chain, Joint, Mat3, MechanismDef, Platform, Vec3, rotor
 
@@ -80,7 +81,7 @@ def _drive(t: float, s: float, p: Mapping[str, Any]) -> tuple[Vec3, Mat3]:
     er, et = _unit(t), _unit(t + math.pi / 2)
     base = (p["Rb"] * er[0] + s * p["sb"] * et[0], p["Rb"] * er[1] + s * p["sb"] * et[1], 0.0)
     a = t + math.pi + s * p["psi"]
-    x, y = _unit(a), (0.0, 0.0, -1.0)
+    x, y = (sm.cos(a), sm.sin(a), 0.0), (0.0, 0.0, -1.0)
     z = (x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0])
     return base, ((x[0], y[0], z[0]), (x[1], y[1], z[1]), (x[2], y[2], z[2]))
 
@@ -89,7 +90,7 @@ def _attachment(t: float, s: float, p: Mapping[str, Any]) -> Vec3:
     """Platform point (platform axes) of chain (t, s): pair at t + s*60 deg, side nearer to t."""
     ph = t + s * STAGGER
     pr, pt = _unit(ph), _unit(ph + math.pi / 2)
-    centre = math.sqrt(p["Rp"] ** 2 - p["sp"] ** 2)
+    centre = sm.sqrt(p["Rp"] ** 2 - p["sp"] ** 2)
     return (centre * pr[0] - s * p["sp"] * pt[0], centre * pr[1] - s * p["sp"] * pt[1], 0.0)
 
 
@@ -132,19 +133,19 @@ def _home(p: Mapping[str, Any]) -> tuple[float, list[tuple[float, float]]]:
             elbow = [base[r] + p["l1"] * frame[r][0] for r in range(3)]
             a = _attachment(t, s, p)
             h2 = (a[0] - elbow[0]) ** 2 + (a[1] - elbow[1]) ** 2
-            if not h2 < p["l2"] ** 2:
+            if sm.numeric(h2, p["l2"]) and not h2 < p["l2"] ** 2:
                 raise ValueError(f"hexa: the rods (l2 = {p['l2']}) cannot reach the platform with horizontal arms")
-            drop = math.sqrt(p["l2"] ** 2 - h2)
+            drop = sm.sqrt(p["l2"] ** 2 - h2)
             rod = [a[0] - elbow[0], a[1] - elbow[1], -drop]
             loc = [sum(frame[r][c] * rod[r] for r in range(3)) / p["l2"] for c in range(3)]  # arm axes
-            ujs.append((math.atan2(-loc[0], loc[1]), math.asin(max(-1.0, min(1.0, loc[2])))))
+            ujs.append((sm.atan2(-loc[0], loc[1]), sm.asin(sm.clamp(loc[2], -1.0, 1.0))))
             drops.append(drop)
     return -drops[0], ujs
 
 
 def build(p: Mapping[str, Any], elastic: bool, name: str = "hexa") -> MechanismDef:
     """The HEXA's parts from its parameters (floats)."""
-    if not p["sp"] < p["Rp"]:
+    if sm.numeric(p["sp"], p["Rp"]) and not p["sp"] < p["Rp"]:
         raise ValueError(f"{name}: the platform pairs (sp = {p['sp']}) do not fit in the radius Rp = {p['Rp']}")
     sides = [(t, s) for t in PAIRS for s in SIDES]
     chains = tuple(_chain(i + 1, t, s, p, elastic) for i, (t, s) in enumerate(sides))

@@ -17,6 +17,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from . import elastic as el
+from . import symmath as sm
 from .params import ParamSpec
 from .parts import Body, Chain, Joint, MechanismDef, Platform, rotor, slender_rod
 
@@ -64,10 +65,10 @@ def _home_chain(t: float, p: Mapping[str, Any]) -> tuple[float, float]:
     bx, by = p["Rb"] * math.cos(t), p["Rb"] * math.sin(t)
     ax, ay = p["Rp"] * math.cos(t), p["Rp"] * math.sin(t)
     dx, dy = ax - bx, ay - by
-    r = math.hypot(dx, dy)
+    r = sm.hypot(dx, dy)
     cq = (r * r - p["l1"] ** 2 - p["l2"] ** 2) / (2 * p["l1"] * p["l2"])
-    qp = -math.acos(max(-1.0, min(1.0, cq)))
-    qa = math.atan2(dy, dx) - math.atan2(p["l2"] * math.sin(qp), p["l1"] + p["l2"] * math.cos(qp))
+    qp = -sm.acos(sm.clamp(cq, -1.0, 1.0))
+    qa = sm.atan2(dy, dx) - sm.atan2(p["l2"] * sm.sin(qp), p["l1"] + p["l2"] * sm.cos(qp))
     return qa, qp
 
 

@@ -19,6 +19,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+from . import symmath as sm
 from .params import ParamSpec
 from .parts import Body, Chain, Joint, MechanismDef, Platform
 
@@ -77,10 +78,10 @@ def build(p: Mapping[str, Any], elastic: bool, name: str = "triglide") -> Mechan
     disc = ((i_d / 4, 0.0, 0.0), (0.0, i_d / 4, 0.0), (0.0, 0.0, i_d / 2))
     platform = Platform("translational", p["mp"], inertia=disc, attachments=att)
     reach = p["Rb"] - p["Rp"]
-    if not reach < p["L"]:
+    if sm.numeric(reach, p["L"]) and not reach < p["L"]:
         raise ValueError(f"{name}: the rods (L = {p['L']}) cannot reach the platform (Rb - Rp = {reach})")
-    drop = math.sqrt(p["L"] ** 2 - reach**2)
-    tilt = math.atan2(drop, reach)
+    drop = sm.sqrt(p["L"] ** 2 - reach**2)
+    tilt = sm.atan2(drop, reach)
     guess: list[float] = []
     for _ in ANGLES:
         guess += [0.0, 0.0, tilt, 0.0] if elastic else [0.0, tilt, 0.0]

@@ -301,6 +301,15 @@ class Mechanism:
         out._bind(new)
         if rt["mode"] == "recipe":
             out.params = {**self.params, **{n: float(new[k]) for k, n in enumerate(names)}}
+            if any(x["unit"] not in ("kg", "kg m^2") for x in rt["parameters"]):
+                # geometry at run time: the home pose and the workspace box follow the new values (the
+                # builder refuses a geometry it cannot assemble, naming it)
+                try:
+                    parts = out.parts()
+                except (ValueError, ArithmeticError) as exc:
+                    raise ValueError(f"{', '.join(values)}: {exc}") from None
+                out.home = np.array(parts.home, dtype=float)
+                out.workspace = np.array(parts.workspace, dtype=float).reshape(-1, 2)
         return out
 
     def symbolic(self) -> Any:
