@@ -214,6 +214,12 @@ def _env(ws: Path, stage: int) -> dict[str, str]:
     return env
 
 
+def _basetemp(ws: Path) -> list[str]:
+    """A temporary folder of the copy's own: pytest's default one under /tmp is shared, and any other pytest
+    run on the machine removes the oldest of those folders, under a mutant's tests."""
+    return ["--basetemp", str(ws / ".pytest-tmp")]
+
+
 def _deselect() -> list[str]:
     return [a for r in REGRESSION for a in ("--deselect", r) if "::" in r] + \
            [a for r in REGRESSION for a in ("--ignore", r) if "::" not in r]
@@ -222,7 +228,7 @@ def _deselect() -> list[str]:
 def _pytest(ws: Path, stage: int, args: list[str], first: bool = True) -> tuple[int, str, float]:
     """pytest in the copy; ``first``: stop at the first failure."""
     cmd = [sys.executable, "-m", "pytest", *(["-x"] if first else []), "-q", "-rfE", "-p", "no:cacheprovider",
-           *_deselect(), *args]
+           *_basetemp(ws), *_deselect(), *args]
     t = time.perf_counter()
     try:
         proc = subprocess.run(cmd, cwd=ws, env=_env(ws, stage), capture_output=True, text=True, timeout=TIMEOUT)
@@ -259,7 +265,8 @@ def _killer(out: str) -> str:
 
 def baseline(ws: Path) -> list[str]:
     """The stage-1 tests that pass on the unmutated copy (node ids, in STAGE1's order)."""
-    cmd = [sys.executable, "-m", "pytest", "-q", "-rA", "-p", "no:cacheprovider", *_deselect(), *STAGE1]
+    cmd = [sys.executable, "-m", "pytest", "-q", "-rA", "-p", "no:cacheprovider", *_basetemp(ws), *_deselect(),
+           *STAGE1]
     proc = subprocess.run(cmd, cwd=ws, env=_env(ws, 1), capture_output=True, text=True)
     passed = re.findall(r"^PASSED (\S+)", proc.stdout, re.M)
     failed = re.findall(r"^(?:FAILED|ERROR) (\S+)", proc.stdout, re.M)
