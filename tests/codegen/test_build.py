@@ -79,8 +79,8 @@ def test_compile_error_shows_compiler_output(tmp_path: Path) -> None:
 
 
 def test_large_sources_get_lighter_flags_and_objects_keep_their_order(tmp_path: Path) -> None:
-    """Above LARGE_SOURCE bytes a file compiles at -O2 without the pre-RA scheduling (the rest of FLAGS
-    kept); the largest is compiled first, and the objects come back in the order given."""
+    """Above LARGE_SOURCE bytes a file off the hot path compiles at -O2 without the pre-RA scheduling (the
+    rest of FLAGS kept); the largest is compiled first, and the objects come back in the order given."""
     small, big = tmp_path / "a_small.c", tmp_path / "b_big.c"
     small.write_text("int f(void) { return 1; }\n")
     big.write_text("/*" + " " * b.LARGE_SOURCE + "*/\nint g(void) { return 2; }\n")
@@ -88,6 +88,9 @@ def test_large_sources_get_lighter_flags_and_objects_keep_their_order(tmp_path: 
     light = b.flags_for(big, b.FLAGS)
     assert "-O2" in light and "-O3" not in light and not set(b.LARGE_DROP) & set(light)
     assert set(b.FLAGS) - set(light) == {"-O3", *b.LARGE_DROP}
+    hot = tmp_path / "m_forward_lda.c"  # a forward kernel keeps every flag at any size
+    hot.write_text(big.read_text())
+    assert b.flags_for(hot, b.FLAGS) == b.FLAGS
     objs = b.compile_sources([small, big], tmp_path / "obj", b.FLAGS)
     assert [o.name for o in objs] == ["a_small.o", "b_big.o"] and all(o.is_file() for o in objs)
 

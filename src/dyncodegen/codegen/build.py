@@ -62,18 +62,19 @@ from ..recipe import Recipe
 # HEXA file compiles in 4.9 s instead of 3.2 s).
 FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-ffp-contract=fast", "-fschedule-insns", "-fsched-pressure",
          "-std=c99", "-fPIC")
-# A source file above LARGE_SOURCE bytes is compiled at -O2 without the pre-register-allocation scheduling
-# (LARGE_DROP): on one straight-line body of that length those passes are superlinear. Measured with gcc
-# 12.2, the HEXA elastic regressor (818 KB, 2,640 outputs) took 119 s at FLAGS and 23 s so, on a loaded
-# machine. The shipped recipes' kernels on the hot path (forward, simulate) stay below it and keep FLAGS;
-# a larger model (the HEXA at n_ek = 2 and up) trades some speed of its largest kernels for minutes of gcc.
+# A source file above LARGE_SOURCE bytes that is off the simulation's hot path (not a forward kernel, not
+# the simulator) is compiled at -O2 without the pre-register-allocation scheduling (LARGE_DROP): on one
+# straight-line body of that length those passes are superlinear. Measured with gcc 12.2 on a loaded
+# machine, the HEXA elastic regressor (818 KB, 2,640 outputs) took 119 s at FLAGS and 23 s so. The forward
+# kernels keep FLAGS at any size: at n_ek = 3 and 4 the lighter flags cost the HEXA's lda 2.5x per state.
 LARGE_SOURCE = 600_000
 LARGE_DROP = ("-fschedule-insns", "-fsched-pressure")
+HOT = ("_forward_", "_simulate")
 
 
 def flags_for(source: Path, flags: tuple[str, ...]) -> tuple[str, ...]:
     """The flags one source file is compiled with (LARGE_SOURCE)."""
-    if source.stat().st_size <= LARGE_SOURCE:
+    if source.stat().st_size <= LARGE_SOURCE or any(h in source.name for h in HOT):
         return flags
     return tuple("-O2" if f == "-O3" else f for f in flags if f not in LARGE_DROP)
 
@@ -142,7 +143,7 @@ def build_key(recipe: Recipe, flags: tuple[str, ...] = FLAGS) -> tuple[str, dict
     _, cc_version = compiler()
     facts = {"recipe": recipe.canonical(), "generator": generator_digest(), "casadi": casadi.__version__,
              "dyncodegen": __version__, "compiler": cc_version, "flags": list(flags),
-             "large_source": [LARGE_SOURCE, *LARGE_DROP],
+             "large_source": [LARGE_SOURCE, *LARGE_DROP, *HOT],
              "python": sys.version, "platform": platform.platform()}
     return hashlib.sha256(json.dumps(facts, sort_keys=True).encode()).hexdigest(), facts
 
