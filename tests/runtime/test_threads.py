@@ -31,8 +31,12 @@ def _calls(m, seed: int = 0) -> list[tuple[str, Callable[[], object]]]:
     ddq = m.forward("lda", q, dq, tau, fe)
     # batches long enough that the C calls of different threads overlap (cffi releases the GIL)
     QB, dQB, TAUB, FEB = (np.tile(a, (BATCH // len(a), 1)) for a in (Q, dQ, TAU, FE))
+    ddQB = m.forward_batch("lda", QB, dQB, TAUB, FEB)
     calls: list[tuple[str, Callable[[], object]]] = [
         ("assemble", lambda: m.assemble(Q[3][ind], dQ[3][ind])),
+        ("assemble_batch", lambda: m.assemble_batch(QB[:, ind], dQB[:, ind])),
+        ("regressor", lambda: m.regressor(q, dq, ddq, fe)),
+        ("regressor_batch", lambda: m.regressor_batch(QB, dQB, ddQB, FEB)),
         ("inverse", lambda: m.inverse(q, dq, ddq, fe, return_residual=True)),
         ("closure_error", lambda: m.closure_error(Q[5])),
         ("mass_matrix", lambda: m.mass_matrix(Q[6])),
