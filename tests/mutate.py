@@ -24,6 +24,7 @@ baseline run of the unmutated copy: only those that pass there count.
     python tests/mutate.py --every 5       # a fifth of the operator mutants, and the hand-written ones
     python tests/mutate.py --list          # the mutants, without running them
     python tests/mutate.py --only scdd     # mutants whose id contains 'scdd'
+    python tests/mutate.py --only "scdd.py:68,scdd.py:69"   # any of several
     python tests/mutate.py --hand          # the hand-written ones only
 
 A hand-written mutant runs both stages to the end and names every test it fails; an operator mutant
@@ -325,7 +326,8 @@ def run(mutant: Mutant, ws: Path, selected: list[str], stage2: bool) -> dict[str
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--list", action="store_true", help="print the mutants and stop")
-    ap.add_argument("--only", default="", help="run the mutants whose id contains this text")
+    ap.add_argument("--only", default="", help="run the mutants whose id contains this text (several: "
+                    "comma-separated, any of them)")
     ap.add_argument("--hand", action="store_true", help="the hand-written mutants only")
     ap.add_argument("--every", type=int, default=1, help="every k-th operator mutant only (a quicker sample)")
     ap.add_argument("--no-stage2", action="store_true", help="stop at stage 1 (no compile)")
@@ -334,7 +336,8 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     ops = [] if a.hand else [m for rel in CORE for m in operator_mutants(rel)][:: max(1, a.every)]
     mutants = hand_mutants() + ops
-    mutants = [m for m in mutants if a.only in m.ident]
+    wanted = [w.strip() for w in a.only.split(",")]
+    mutants = [m for m in mutants if any(w in m.ident for w in wanted)]
     if a.list:
         for m in mutants:
             print(m.ident)
