@@ -360,44 +360,6 @@ int hexa_elastic_runtime_check_parameters(const double *p);
 int hexa_elastic_runtime_forward_lda(const double *q, const double *dq, const double *tau, const double *f_ext, const double *p, double *ddq, double *f_cut, double *work);
 int hexa_elastic_runtime_forward_lda_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *p, double *ddq, double *f_cut, double *work, size_t *failed);
 
-/* exact SCDD: chain-wise solves, one solve on the platform, no lag.
- *   q         [HEXA_ELASTIC_RUNTIME_NQ] in   tree coordinates
- *   dq        [HEXA_ELASTIC_RUNTIME_NQ] in   tree coordinate rates
- *   tau       [HEXA_ELASTIC_RUNTIME_NU] in   drive torques/forces on the actuated coordinates
- *   f_ext     [HEXA_ELASTIC_RUNTIME_NF] in   external force on the end effector/platform (NULL: none, zeros)
- *   p         [HEXA_ELASTIC_RUNTIME_NP] in   runtime parameters, in the order of the header's list
- *   ddq       [HEXA_ELASTIC_RUNTIME_NQ] out  tree accelerations
- *   f_cut     [HEXA_ELASTIC_RUNTIME_NCUT] out  force each chain exerts on the end effector, stacked (NULL: not wanted)
- * Returns HEXA_ELASTIC_RUNTIME_OK, or HEXA_ELASTIC_RUNTIME_ERR_NULL, HEXA_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT, HEXA_ELASTIC_RUNTIME_ERR_SINGULAR, HEXA_ELASTIC_RUNTIME_ERR_NONFINITE_OUTPUT. */
-int hexa_elastic_runtime_forward_scdd(const double *q, const double *dq, const double *tau, const double *f_ext, const double *p, double *ddq, double *f_cut, double *work);
-int hexa_elastic_runtime_forward_scdd_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *p, double *ddq, double *f_cut, double *work, size_t *failed);
-
-/* the chapter's SCDD (steps 1-5), closed through lagged independent accelerations.
- *   q         [HEXA_ELASTIC_RUNTIME_NQ] in   tree coordinates
- *   dq        [HEXA_ELASTIC_RUNTIME_NQ] in   tree coordinate rates
- *   tau       [HEXA_ELASTIC_RUNTIME_NU] in   drive torques/forces on the actuated coordinates
- *   f_ext     [HEXA_ELASTIC_RUNTIME_NF] in   external force on the end effector/platform (NULL: none, zeros)
- *   ddq_lagged [12] in   lagged independent accelerations (the loop's input)
- *   p         [HEXA_ELASTIC_RUNTIME_NP] in   runtime parameters, in the order of the header's list
- *   ddq       [HEXA_ELASTIC_RUNTIME_NQ] out  tree accelerations
- *   f_cut     [HEXA_ELASTIC_RUNTIME_NCUT] out  force each chain exerts on the end effector, stacked (NULL: not wanted)
- * Returns HEXA_ELASTIC_RUNTIME_OK, or HEXA_ELASTIC_RUNTIME_ERR_NULL, HEXA_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT, HEXA_ELASTIC_RUNTIME_ERR_SINGULAR, HEXA_ELASTIC_RUNTIME_ERR_NONFINITE_OUTPUT. */
-int hexa_elastic_runtime_forward_scdd_lagged(const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, const double *p, double *ddq, double *f_cut, double *work);
-int hexa_elastic_runtime_forward_scdd_lagged_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, const double *p, double *ddq, double *f_cut, double *work, size_t *failed);
-
-/* exact SCDD with Baumgarte stabilisation c'' + 2 alpha c' + beta^2 c = 0 of the chain ends' closure.
- *   q         [HEXA_ELASTIC_RUNTIME_NQ] in   tree coordinates
- *   dq        [HEXA_ELASTIC_RUNTIME_NQ] in   tree coordinate rates
- *   tau       [HEXA_ELASTIC_RUNTIME_NU] in   drive torques/forces on the actuated coordinates
- *   f_ext     [HEXA_ELASTIC_RUNTIME_NF] in   external force on the end effector/platform (NULL: none, zeros)
- *   baumgarte [2] in   Baumgarte gains [alpha, beta] in 1/s
- *   p         [HEXA_ELASTIC_RUNTIME_NP] in   runtime parameters, in the order of the header's list
- *   ddq       [HEXA_ELASTIC_RUNTIME_NQ] out  tree accelerations
- *   f_cut     [HEXA_ELASTIC_RUNTIME_NCUT] out  force each chain exerts on the end effector, stacked (NULL: not wanted)
- * Returns HEXA_ELASTIC_RUNTIME_OK, or HEXA_ELASTIC_RUNTIME_ERR_NULL, HEXA_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT, HEXA_ELASTIC_RUNTIME_ERR_SINGULAR, HEXA_ELASTIC_RUNTIME_ERR_NONFINITE_OUTPUT. */
-int hexa_elastic_runtime_forward_scdd_stab(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, const double *p, double *ddq, double *f_cut, double *work);
-int hexa_elastic_runtime_forward_scdd_stab_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, const double *p, double *ddq, double *f_cut, double *work, size_t *failed);
-
 /* inverse dynamics of the closed mechanism.
  *   q         [HEXA_ELASTIC_RUNTIME_NQ] in   tree coordinates
  *   dq        [HEXA_ELASTIC_RUNTIME_NQ] in   tree coordinate rates
@@ -510,8 +472,8 @@ int hexa_elastic_runtime_energy_batch(size_t n, const double *q, const double *d
  * own 1200 (HEXA_ELASTIC_RUNTIME_SIM_OFF_* in hexa_elastic_runtime_simulate.c lay them out). */
 #define HEXA_ELASTIC_RUNTIME_SIMULATE_WORK_SIZE 5008
 #define HEXA_ELASTIC_RUNTIME_METHOD_LDA 0
-#define HEXA_ELASTIC_RUNTIME_METHOD_SCDD 1
-#define HEXA_ELASTIC_RUNTIME_METHOD_SCDD_LAGGED 2
+#define HEXA_ELASTIC_RUNTIME_METHOD_SCDD 1 /* not generated for this recipe */
+#define HEXA_ELASTIC_RUNTIME_METHOD_SCDD_LAGGED 2 /* not generated for this recipe */
 #define HEXA_ELASTIC_RUNTIME_INTEGRATOR_RK4 0
 #define HEXA_ELASTIC_RUNTIME_INTEGRATOR_IMEX_EULER 1
 #define HEXA_ELASTIC_RUNTIME_LAG_PREVIOUS 0

@@ -19,19 +19,6 @@ void hexa_elastic_runtime_kernel_forward_lda_sc(const double *const *arg, double
     const double *cs, double *w);
 void hexa_elastic_runtime_kernel_forward_lda_pair(const double *const *arg, double *const *res, const double *const *arg2,
     double *const *res2, double *w);
-void hexa_elastic_runtime_kernel_forward_scdd(const double *const *arg, double *const *res, double *w);
-void hexa_elastic_runtime_kernel_forward_scdd_sc(const double *const *arg, double *const *res, const double *sn,
-    const double *cs, double *w);
-void hexa_elastic_runtime_kernel_forward_scdd_pair(const double *const *arg, double *const *res, const double *const *arg2,
-    double *const *res2, double *w);
-void hexa_elastic_runtime_kernel_forward_scdd_lagged(const double *const *arg, double *const *res, double *w);
-void hexa_elastic_runtime_kernel_forward_scdd_lagged_sc(const double *const *arg, double *const *res, const double *sn,
-    const double *cs, double *w);
-void hexa_elastic_runtime_kernel_forward_scdd_lagged_pair(const double *const *arg, double *const *res, const double *const *arg2,
-    double *const *res2, double *w);
-void hexa_elastic_runtime_kernel_forward_scdd_stab(const double *const *arg, double *const *res, double *w);
-void hexa_elastic_runtime_kernel_forward_scdd_stab_sc(const double *const *arg, double *const *res, const double *sn,
-    const double *cs, double *w);
 void hexa_elastic_runtime_kernel_inverse(const double *const *arg, double *const *res, double *w);
 void hexa_elastic_runtime_kernel_regressor(const double *const *arg, double *const *res, double *w);
 void hexa_elastic_runtime_kernel_assemble(const double *const *arg, double *const *res, double *w);
@@ -43,12 +30,6 @@ void hexa_elastic_runtime_kernel_energy(const double *const *arg, double *const 
 /* The forward functions with sin and cos of q given (sn[k], cs[k]; only the k of
  * hexa_elastic_runtime_simulate.c's trig list are read): the same checks as the public entry points; for the tree-state simulator. */
 int hexa_elastic_runtime_forward_lda_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *p, double *ddq, double *f_cut, const double *sn,
-    const double *cs, double *work);
-int hexa_elastic_runtime_forward_scdd_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *p, double *ddq, double *f_cut, const double *sn,
-    const double *cs, double *work);
-int hexa_elastic_runtime_forward_scdd_lagged_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, const double *p, double *ddq, double *f_cut, const double *sn,
-    const double *cs, double *work);
-int hexa_elastic_runtime_forward_scdd_stab_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, const double *p, double *ddq, double *f_cut, const double *sn,
     const double *cs, double *work);
 
 #endif /* HEXA_ELASTIC_RUNTIME_INTERNAL_H */

@@ -163,73 +163,6 @@ static int hexa_elastic_runtime_sim_solve(double *A, double *b, int n) {
   return 0;
 }
 
-/* One pass of the lagged SCDD from c->lag_x; the new independent accelerations go to out. */
-static int hexa_elastic_runtime_lag_pass(hexa_elastic_runtime_ctx *c, const double *tau, double *ddq, double *f_cut, double *out) {
-  int k, status = c->sn ? hexa_elastic_runtime_forward_scdd_lagged_sc(c->q, c->dq, tau, c->f_ext, c->lag_x, c->p, ddq, f_cut, c->sn, c->cs, c->work)
-                        : hexa_elastic_runtime_forward_scdd_lagged(c->q, c->dq, tau, c->f_ext, c->lag_x, c->p, ddq, f_cut, c->work);
-  if (status != HEXA_ELASTIC_RUNTIME_OK) return status;
-  for (k = 0; k < HEXA_ELASTIC_RUNTIME_NI; ++k) out[k] = ddq[hexa_elastic_runtime_independent[k]];
-  return HEXA_ELASTIC_RUNTIME_OK;
-}
-
-/* Largest change between the lagged input and the output, relative to 1 + |output|. */
-static double hexa_elastic_runtime_lag_change(const double *in, const double *out) {
-  double d = 0.0, s = 0.0;
-  int k;
-  for (k = 0; k < HEXA_ELASTIC_RUNTIME_NI; ++k) {
-    if (fabs(out[k] - in[k]) > d) d = fabs(out[k] - in[k]);
-    if (fabs(out[k]) > s) s = fabs(out[k]);
-  }
-  return d / (1.0 + s);
-}
-
-/* The lagged SCDD closed as the options say: through the previous evaluation's output, by
- * (relaxed) fixed-point iteration, or by one Newton step on the affine map (exact for it). */
-static int hexa_elastic_runtime_lagged(hexa_elastic_runtime_ctx *c, const double *tau, double *ddq, double *f_cut) {
-  const hexa_elastic_runtime_sim_options *o = c->opt;
-  double *out = c->lag_base;
-  int k, j, it, status;
-  memcpy(c->lag_x, c->lag, HEXA_ELASTIC_RUNTIME_NI * sizeof(double));
-  if (o->lag == HEXA_ELASTIC_RUNTIME_LAG_PREVIOUS) {
-    if ((status = hexa_elastic_runtime_lag_pass(c, tau, ddq, f_cut, out)) != HEXA_ELASTIC_RUNTIME_OK) return status;
-    c->lag_iterations = 1.0;
-    c->lag_residual = hexa_elastic_runtime_lag_change(c->lag_x, out);
-  } else if (o->lag == HEXA_ELASTIC_RUNTIME_LAG_NEWTON) {
-    double *rhs = c->lag_rhs;
-    if ((status = hexa_elastic_runtime_lag_pass(c, tau, ddq, NULL, out)) != HEXA_ELASTIC_RUNTIME_OK) return status;
-    for (j = 0; j < HEXA_ELASTIC_RUNTIME_NI; ++j) { /* column j of the map: g(lag + e_j) - g(lag) */
-      c->lag_x[j] += 1.0;
-      if ((status = hexa_elastic_runtime_lag_pass(c, tau, ddq, NULL, rhs)) != HEXA_ELASTIC_RUNTIME_OK) return status;
-      c->lag_x[j] -= 1.0;
-      for (k = 0; k < HEXA_ELASTIC_RUNTIME_NI; ++k) c->lag_a[k + j * HEXA_ELASTIC_RUNTIME_NI] = -(rhs[k] - out[k]);
-      c->lag_a[j + j * HEXA_ELASTIC_RUNTIME_NI] += 1.0;
-    }
-    /* (I - A) x = g(lag) - A lag */
-    for (k = 0; k < HEXA_ELASTIC_RUNTIME_NI; ++k) {
-      double s = out[k];
-      for (j = 0; j < HEXA_ELASTIC_RUNTIME_NI; ++j) s += (c->lag_a[k + j * HEXA_ELASTIC_RUNTIME_NI] - (k == j ? 1.0 : 0.0)) * c->lag_x[j];
-      rhs[k] = s;
-    }
-    if (hexa_elastic_runtime_sim_solve(c->lag_a, rhs, HEXA_ELASTIC_RUNTIME_NI)) return HEXA_ELASTIC_RUNTIME_ERR_SINGULAR;
-    memcpy(c->lag_x, rhs, HEXA_ELASTIC_RUNTIME_NI * sizeof(double));
-    if ((status = hexa_elastic_runtime_lag_pass(c, tau, ddq, f_cut, out)) != HEXA_ELASTIC_RUNTIME_OK) return status;
-    c->lag_iterations = 2.0 + HEXA_ELASTIC_RUNTIME_NI;
-    c->lag_residual = hexa_elastic_runtime_lag_change(c->lag_x, out);
-  } else {
-    double w = o->lag == HEXA_ELASTIC_RUNTIME_LAG_RELAXED ? o->lag_relax : 1.0;
-    for (it = 1;; ++it) {
-      if ((status = hexa_elastic_runtime_lag_pass(c, tau, ddq, f_cut, out)) != HEXA_ELASTIC_RUNTIME_OK) return status;
-      c->lag_residual = hexa_elastic_runtime_lag_change(c->lag_x, out);
-      if (c->lag_residual <= o->lag_tol) break;
-      if (it >= o->lag_max_iter || !isfinite(c->lag_residual)) return HEXA_ELASTIC_RUNTIME_ERR_NO_CONVERGENCE;
-      for (k = 0; k < HEXA_ELASTIC_RUNTIME_NI; ++k) c->lag_x[k] += w * (out[k] - c->lag_x[k]);
-    }
-    c->lag_iterations = (double)it;
-  }
-  memcpy(c->lag, out, HEXA_ELASTIC_RUNTIME_NI * sizeof(double));
-  return HEXA_ELASTIC_RUNTIME_OK;
-}
-
 /* sin and cos of y's trig coordinates by the angle-addition formula from those of y0:
  * sin(y0 + d) = sin y0 cos d + cos y0 sin d, with the series of sin d and cos d to d^9 and d^10
  * (truncation below 3e-19 for |d| <= 0.1); a larger increment falls back to libm. sn may be s0. */
@@ -290,15 +223,6 @@ static int hexa_elastic_runtime_accel(hexa_elastic_runtime_ctx *c, const double 
     case HEXA_ELASTIC_RUNTIME_METHOD_LDA:
       return c->sn ? hexa_elastic_runtime_forward_lda_sc(c->q, c->dq, tau, c->f_ext, c->p, c->ddq, f_cut, c->sn, c->cs, c->work)
                    : hexa_elastic_runtime_forward_lda(c->q, c->dq, tau, c->f_ext, c->p, c->ddq, f_cut, c->work);
-    case HEXA_ELASTIC_RUNTIME_METHOD_SCDD:
-      if (o->state == HEXA_ELASTIC_RUNTIME_STATE_TREE && (o->baumgarte[0] != 0.0 || o->baumgarte[1] != 0.0)) {
-        return c->sn ? hexa_elastic_runtime_forward_scdd_stab_sc(c->q, c->dq, tau, c->f_ext, o->baumgarte, c->p, c->ddq, f_cut, c->sn, c->cs, c->work)
-                     : hexa_elastic_runtime_forward_scdd_stab(c->q, c->dq, tau, c->f_ext, o->baumgarte, c->p, c->ddq, f_cut, c->work);
-      }
-      return c->sn ? hexa_elastic_runtime_forward_scdd_sc(c->q, c->dq, tau, c->f_ext, c->p, c->ddq, f_cut, c->sn, c->cs, c->work)
-                   : hexa_elastic_runtime_forward_scdd(c->q, c->dq, tau, c->f_ext, c->p, c->ddq, f_cut, c->work);
-    case HEXA_ELASTIC_RUNTIME_METHOD_SCDD_LAGGED:
-      return hexa_elastic_runtime_lagged(c, tau, c->ddq, f_cut);
     default:
       return HEXA_ELASTIC_RUNTIME_ERR_ARGUMENT;
   }
@@ -366,7 +290,7 @@ int hexa_elastic_runtime_simulate(const hexa_elastic_runtime_sim_options *opt, s
   rhs = work + HEXA_ELASTIC_RUNTIME_SIM_OFF_RHS, lag_keep = work + HEXA_ELASTIC_RUNTIME_SIM_OFF_LAG_KEEP;
   mark = work + HEXA_ELASTIC_RUNTIME_SIM_OFF_MARK, saved = work + HEXA_ELASTIC_RUNTIME_SIM_OFF_OPTIONS;
   tree = opt->state == HEXA_ELASTIC_RUNTIME_STATE_TREE;
-  if (opt->method != HEXA_ELASTIC_RUNTIME_METHOD_LDA && opt->method != HEXA_ELASTIC_RUNTIME_METHOD_SCDD && opt->method != HEXA_ELASTIC_RUNTIME_METHOD_SCDD_LAGGED) return HEXA_ELASTIC_RUNTIME_ERR_ARGUMENT;
+  if (opt->method != HEXA_ELASTIC_RUNTIME_METHOD_LDA) return HEXA_ELASTIC_RUNTIME_ERR_ARGUMENT;
   if (!(dt > 0.0) || !isfinite(dt) || record_every == 0 || n_tau == 0 || !(n_tau == 1 || n_tau == n_steps)) {
     return HEXA_ELASTIC_RUNTIME_ERR_ARGUMENT;
   }
@@ -376,11 +300,7 @@ int hexa_elastic_runtime_simulate(const hexa_elastic_runtime_sim_options *opt, s
       (opt->method == HEXA_ELASTIC_RUNTIME_METHOD_LDA && tree) ||
       !(opt->baumgarte[0] >= 0.0) || !(opt->baumgarte[1] >= 0.0) || !isfinite(opt->baumgarte[0]) ||
       !isfinite(opt->baumgarte[1]) || ((opt->baumgarte[0] != 0.0 || opt->baumgarte[1] != 0.0) &&
-      !(tree && opt->method == HEXA_ELASTIC_RUNTIME_METHOD_SCDD))) {
-    return HEXA_ELASTIC_RUNTIME_ERR_ARGUMENT;
-  }
-  if (opt->method == HEXA_ELASTIC_RUNTIME_METHOD_SCDD_LAGGED && (opt->lag < HEXA_ELASTIC_RUNTIME_LAG_PREVIOUS || opt->lag > HEXA_ELASTIC_RUNTIME_LAG_NEWTON ||
-      opt->lag_max_iter < 1 || !(opt->lag_tol >= 0.0) || !(opt->lag_relax > 0.0 && opt->lag_relax <= 2.0))) {
+      !(tree && 0))) {
     return HEXA_ELASTIC_RUNTIME_ERR_ARGUMENT;
   }
   if (!hexa_elastic_runtime_finite(tau, n_tau * HEXA_ELASTIC_RUNTIME_NU) || (f_ext && !hexa_elastic_runtime_finite(f_ext, HEXA_ELASTIC_RUNTIME_NF))) {
@@ -411,7 +331,7 @@ int hexa_elastic_runtime_simulate(const hexa_elastic_runtime_sim_options *opt, s
     if (mark[0] != HEXA_ELASTIC_RUNTIME_SIM_MARK || !hexa_elastic_runtime_same_options(saved, opt)) return HEXA_ELASTIC_RUNTIME_ERR_ARGUMENT;
   } else {
     /* Start: assemble the tree from the independent state; the lagged loop starts from the exact
-     * accelerations there (scdd). */
+     * accelerations there (lda). */
     mark[0] = 0.0;
     *c.trig_n = 0.0;
     if ((status = hexa_elastic_runtime_assemble(q_ind0, dq_ind0, p, c.q, c.dq, work)) != HEXA_ELASTIC_RUNTIME_OK) return status;
@@ -421,11 +341,6 @@ int hexa_elastic_runtime_simulate(const hexa_elastic_runtime_sim_options *opt, s
     } else {
       memcpy(y, q_ind0, HEXA_ELASTIC_RUNTIME_NI * sizeof(double));
       memcpy(y + HEXA_ELASTIC_RUNTIME_NI, dq_ind0, HEXA_ELASTIC_RUNTIME_NI * sizeof(double));
-    }
-    if (opt->method == HEXA_ELASTIC_RUNTIME_METHOD_SCDD_LAGGED) {
-      status = hexa_elastic_runtime_forward_scdd(c.q, c.dq, tau, f_ext, p, c.ddq, NULL, work);
-      if (status != HEXA_ELASTIC_RUNTIME_OK) return status;
-      for (k = 0; k < HEXA_ELASTIC_RUNTIME_NI; ++k) c.lag[k] = c.ddq[hexa_elastic_runtime_independent[k]];
     }
     if (opt->integrator == HEXA_ELASTIC_RUNTIME_INTEGRATOR_IMEX_EULER) {
       if ((status = hexa_elastic_runtime_spring_matrices(c.q, p, K, D, work)) != HEXA_ELASTIC_RUNTIME_OK) return status;

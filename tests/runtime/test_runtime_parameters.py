@@ -41,11 +41,14 @@ def _same(a: dc.runtime.Mechanism, b: dc.runtime.Mechanism, seed: int, tol: floa
         if y.size:  # a rigid model's residual is empty
             assert np.abs(x - y).max() <= tol * max(1.0, np.abs(y).max()), what
 
-    for meth in b.direct_methods:
+    assert a.direct_methods == b.direct_methods or a.direct_methods == ["lda"]  # hexa_elastic_runtime: lda only
+    for meth in a.direct_methods:
         close(a.forward_batch(meth, Q, dQ, TAU, FE), b.forward_batch(meth, Q, dQ, TAU, FE), meth)
     for k in range(3):
         ddq = b.forward("lda", Q[k], dQ[k], TAU[k], FE[k])
-        close(a.forward("scdd", Q[k], dQ[k], TAU[k], FE[k]), ddq, "scdd single")
+        for meth in a.direct_methods:
+            close(a.forward(meth, Q[k], dQ[k], TAU[k], FE[k]), b.forward(meth, Q[k], dQ[k], TAU[k], FE[k]),
+                  f"{meth} single")
         for x, y in zip(a.inverse(Q[k], dQ[k], ddq, FE[k], return_residual=True),
                         b.inverse(Q[k], dQ[k], ddq, FE[k], return_residual=True), strict=True):
             close(x, y, "inverse")
