@@ -1,6 +1,7 @@
 """Random states inside a mechanism's workspace, and the error measure of the issues: the tests' names
 for ``dyncodegen.studies.sampling``, which the benchmarks use as well. ``BAKED``: the recipes whose
-parameters are baked into the C, the subject of the checks run on every recipe.
+parameters are baked into the C, the subject of the checks run on every recipe; ``CLOSED``: those of them
+with a closure (a serial arm has no scdd, and nothing to close).
 
 A recipe with ``runtime_parameters`` has the same parts as its baked twin, and
 ``tests/runtime/test_runtime_parameters.py`` holds every one of its functions equal to the twin's to 1e-12
@@ -15,5 +16,7 @@ from dyncodegen.recipe import load_recipe, recipe_names
 from dyncodegen.studies.sampling import independent_states, rate_scale, rel_err, states
 
 BAKED = [n for n in recipe_names() if not load_recipe(n).runtime]
+# the baked recipes with a closure (the methods and checks of closed loops apply); the others are serial
+CLOSED = [n for n in BAKED if not load_recipe(n).mechanism_parts().serial]
 
-__all__ = ["BAKED", "independent_states", "rate_scale", "rel_err", "states"]
+__all__ = ["BAKED", "CLOSED", "independent_states", "rate_scale", "rel_err", "states"]

@@ -22,7 +22,7 @@ from .mechanism.binding import Binding, bind
 from .mechanism.binding import resolve as resolve_runtime
 from .mechanism.params import FRICTION, ParamSpec
 from .mechanism.parts import MechanismDef, with_friction
-from .methods import METHODS
+from .methods import METHODS, refusal
 from .resources import shipped
 
 RECIPES_ENV = "DYNCODEGEN_RECIPES"  # colon-separated folders of the user's own recipes, searched first
@@ -216,6 +216,8 @@ def parse(data: Mapping[str, Any], path: Path | None, overrides: Mapping[str, An
     elastic = data["elastic"]
     if not isinstance(elastic, bool):
         raise RecipeError(where, "elastic", f"must be true or false, got {elastic!r}")
+    if elastic and not BUILDERS[kind].elastic:
+        raise RecipeError(where, "elastic", f"the {kind} has no elastic variant: set elastic = false")
     methods = _methods(where, data["methods"])
     desc = data.get("description", "")
     if not isinstance(desc, str):
@@ -230,7 +232,18 @@ def parse(data: Mapping[str, Any], path: Path | None, overrides: Mapping[str, An
             runtime = resolve_runtime(data["runtime_parameters"], specs)
         except ValueError as exc:
             raise RecipeError(where, "runtime_parameters", str(exc)) from None
-    return Recipe(name, kind, elastic, methods, params, desc, path, specs, runtime)
+    recipe = Recipe(name, kind, elastic, methods, params, desc, path, specs, runtime)
+    _check_methods_apply(recipe)
+    return recipe
+
+
+def _check_methods_apply(recipe: Recipe) -> None:
+    """Refuse, before any code is made, a method the mechanism cannot use (``methods.refusal``)."""
+    mech = recipe.mechanism_parts()
+    for m in recipe.methods:
+        why = refusal(m, mech)
+        if why is not None:
+            raise RecipeError(recipe.path if recipe.path is not None else "<recipe>", "methods", why)
 
 
 def _methods(where: object, value: Any) -> list[str]:

@@ -13,12 +13,14 @@ column of Y_t is compared, and the sum Y_t pi against Pinocchio's rnea plus the 
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import casadi as ca
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from dyncodegen.mechanism.parts import FRICTION_EPS, MechanismDef
+from dyncodegen.mechanism.parts import FRICTION_EPS, Body, MechanismDef, geared
 from dyncodegen.recipe import load_recipe
 from dyncodegen.runtime.export import export
 from dyncodegen.symbolic.regressor import standard_tree, tree_regressor
@@ -29,8 +31,10 @@ pytestmark = [pytest.mark.pin]
 PIN_ORDER = {"m": 0, "mx": 1, "my": 2, "mz": 3, "Ixx": 4, "Ixy": 5, "Iyy": 6, "Ixz": 7, "Iyz": 8, "Izz": 9}
 
 
-def _expected(mech: MechanismDef, ex, R: np.ndarray, specs, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-    """Y_t's columns from Pinocchio's regressor R (rows in our coordinate order) and the closed forms."""
+def _expected(mech: MechanismDef, ex, R: np.ndarray, specs, q: np.ndarray, dq: np.ndarray,
+              geared_column: dict[str, np.ndarray] | None = None) -> np.ndarray:
+    """Y_t's columns from Pinocchio's regressor R (rows in our coordinate order) and the closed forms;
+    a geared rotor's ``Ia`` column is given (``_geared_columns``)."""
     model, names = ex.model, mech.coordinates
     pf = mech.platform
     out = np.zeros((len(names), len(specs)))
@@ -44,6 +48,9 @@ def _expected(mech: MechanismDef, ex, R: np.ndarray, specs, q: np.ndarray, dq: n
         if field in ("fv", "fc"):  # friction on a drive: dq, or the smoothed sign tanh(dq / eps)
             a = names.index(frame)
             out[a, col] = dq[a] if field == "fv" else np.tanh(dq[a] / FRICTION_EPS)
+            continue
+        if field == "Ia" and geared_column is not None and frame in geared_column:
+            out[:, col] = geared_column[frame]
             continue
         if field == "Ia":  # a rotor about the joint's axis a: Pinocchio's inertia columns times a a'
             jid = model.getJointId(frame)
@@ -61,6 +68,34 @@ def _expected(mech: MechanismDef, ex, R: np.ndarray, specs, q: np.ndarray, dq: n
     return out
 
 
+def _without_geared_rotors(mech: MechanismDef) -> MechanismDef:
+    """The mechanism without its geared rotors: Pinocchio's regressor has no mimic joints, so the other
+    columns come from this tree (the same joints and ids: the rotors' joints come after the chain's)."""
+    chains = tuple(replace(ch, joints=tuple(replace(j, bodies=tuple(b for b in j.bodies if not (
+        isinstance(b, Body) and geared(b)))) for j in ch.joints)) for ch in mech.chains)
+    return replace(mech, chains=chains)
+
+
+def _geared_columns(mech: MechanismDef, ex, q_pin: np.ndarray, v_pin: np.ndarray, a_pin: np.ndarray
+                    ) -> dict[str, np.ndarray]:
+    """A geared rotor's ``Ia`` column: Pinocchio's rnea (which has mimic joints) of the exported model with
+    every inertia zero but that rotor's, a unit inertia about its axis, and no gravity."""
+    out = {}
+    for ch in mech.chains:
+        for j in ch.joints:
+            for b in j.bodies:
+                if not (isinstance(b, Body) and geared(b)):
+                    continue
+                model = ex.model.copy()
+                model.gravity = pin.Motion.Zero()
+                for k in range(len(model.inertias)):
+                    model.inertias[k] = pin.Inertia.Zero()
+                a = np.array(j.axis, dtype=float)
+                model.inertias[model.getJointId(f"{j.name}.{b.name}")] = pin.Inertia(0.0, np.zeros(3), np.outer(a, a))
+                out[j.name] = ex.from_pin_v(pin.rnea(model, model.createData(), q_pin, v_pin, a_pin))
+    return out
+
+
 def _check(mech: MechanismDef, seed: int) -> None:
     t, pi, specs = standard_tree(mech)
     ddq_s = ca.SX.sym("ddq", t.nq)
@@ -75,8 +110,10 @@ def _check(mech: MechanismDef, seed: int) -> None:
         Y = np.array(f(q, dq, ddq))
         q_pin, v_pin = ex.to_pin(q, dq)
         a_pin = ex.to_pin(q, ddq)[1]
-        R = pin.computeJointTorqueRegressor(ex.model, ex.data, q_pin, v_pin, a_pin)[ex.v_index]
-        want = _expected(mech, ex, R, specs, q, dq)
+        plain = export(_without_geared_rotors(mech)) if ex.mimic else ex
+        R = pin.computeJointTorqueRegressor(plain.model, plain.data, q_pin, v_pin, a_pin)[ex.v_index]
+        geared_column = _geared_columns(mech, ex, q_pin, v_pin, a_pin) if ex.mimic else None
+        want = _expected(mech, ex, R, specs, q, dq, geared_column)
         scale = max(1.0, np.abs(want).max())
         assert np.abs(Y - want).max() <= 1e-12 * scale, f"{mech.name}: worst column " \
             f"{specs[int(np.abs(Y - want).max(axis=0).argmax())].name}"

@@ -8,7 +8,7 @@ import pytest
 
 import dyncodegen as dc
 from dyncodegen.recipe import load_recipe
-from helpers import BAKED, rel_err, states
+from helpers import BAKED, CLOSED, rel_err, states
 
 RECIPES = BAKED  # the runtime variants equal their baked twins (tests/helpers.py)
 ELASTIC = [r for r in RECIPES if load_recipe(r).elastic]
@@ -26,8 +26,9 @@ def test_methods_agree_and_inverse(name: str) -> None:
     m = mech(name)
     Q, dQ, TAU, FE = states(m, 60, seed=11)
     a, fa = m.forward_batch("lda", Q, dQ, TAU, FE, return_forces=True)
-    b, fb = m.forward_batch("scdd", Q, dQ, TAU, FE, return_forces=True)
-    assert rel_err(a, b) < 1e-9 and rel_err(fa, fb) < 1e-9
+    if name in CLOSED:  # a serial arm has lda alone (tests/peers/test_arm2_reference.py checks it)
+        b, fb = m.forward_batch("scdd", Q, dQ, TAU, FE, return_forces=True)
+        assert rel_err(a, b) < 1e-9 and rel_err(fa, fb) < 1e-9
     for k in range(60):
         tau, res = m.inverse(Q[k], dQ[k], a[k], FE[k], return_residual=True)
         assert np.abs(tau - TAU[k]).max() < 1e-8 * max(1.0, np.abs(TAU[k]).max())
@@ -35,7 +36,7 @@ def test_methods_agree_and_inverse(name: str) -> None:
             assert np.abs(res).max() < 1e-8 * max(1.0, m.params["c"] * 5e-5)
 
 
-@pytest.mark.parametrize("name", RECIPES)
+@pytest.mark.parametrize("name", CLOSED)
 def test_accelerations_satisfy_closure(name: str) -> None:
     """Along q(t) = q + t dq + t^2/2 ddq the closure error grows like t^3, not t^2."""
     m = mech(name)
@@ -132,7 +133,7 @@ def test_workspace_corners_assemble(name: str) -> None:
         assert m.closure_error(q) < 1e-10
 
 
-@pytest.mark.parametrize("name", [r for r in RECIPES if not load_recipe(r).mechanism == "fivebar"])
+@pytest.mark.parametrize("name", [r for r in CLOSED if not load_recipe(r).mechanism == "fivebar"])
 def test_far_pose_refused(name: str) -> None:
     """Far outside the workspace the Newton assembly does not converge: a clear error."""
     from dyncodegen.errors import AssemblyError

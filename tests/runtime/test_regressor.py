@@ -53,7 +53,7 @@ def test_y0_is_the_loads_share(name: str) -> None:
     m = mech(name)
     Q, dQ, TAU, FE = states(m, 5, seed=32)
     for k in range(5):
-        ddq = m.forward("scdd", Q[k], dQ[k], TAU[k], FE[k])
+        ddq = m.forward("lda", Q[k], dQ[k], TAU[k], FE[k])
         Y, y0 = m.regressor(Q[k], dQ[k], ddq, FE[k])
         Y_free, y0_free = m.regressor(Q[k], dQ[k], ddq)
         assert np.array_equal(Y, Y_free) and not y0_free.any()

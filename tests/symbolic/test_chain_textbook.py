@@ -7,13 +7,15 @@
    symbols of M, gravity from the gradient of the potential (gravity along -y). M, h,
    the tip r, J, J' dq and both energies must agree to 1e-12 relative.
 2. The two-link arm with geared motors of Sciavicco-Siciliano (data and eq. (17) of
-   shared seed 001), against the textbook's closed forms A11, A12, A22, H1, H2. The
-   seed's OCR drops subscripts, exponents and minus signs; the formulas were read from
-   it with the book's well-known structure (Sciavicco-Siciliano, two-link planar arm
-   of the Lagrange formulation), which its garbled text matches term by term.
+   shared seed 001), built with geared rotors, against the textbook's closed forms A11,
+   A12, A22, H1, H2. The seed's OCR drops subscripts, exponents and minus signs; the
+   formulas were read from it with the book's well-known structure (Sciavicco-Siciliano,
+   two-link planar arm of the Lagrange formulation), which its garbled text matches term
+   by term.
 3. Properties of M (symmetric, positive definite) and a finite-difference check that the
    velocity part of h is Mdot dq - 1/2 d(dq^T M dq)/dq, also on a non-planar chain
-   (planar arms cannot exercise w x I w, dw/dt or the rotation of I into the world).
+   (planar arms cannot exercise w x I w, dw/dt or the rotation of I into the world), with
+   and without geared rotors on skew axes (their gyroscopic terms).
 
 Relative error of an array: max |ours - reference| / max |reference|, per state.
 """
@@ -21,7 +23,7 @@ Relative error of an array: max |ours - reference| / max |reference|, per state.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from math import cos, sin
 
 import casadi as ca
@@ -29,7 +31,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from dyncodegen.mechanism.parts import Body, Chain, Joint
+from dyncodegen.mechanism.parts import Body, Chain, Joint, rotor
 from dyncodegen.symbolic.chain import chain_model
 
 N_STATES = 20
@@ -291,74 +293,54 @@ def _izz(value: float) -> tuple:
     return ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, value))
 
 
-def textbook_chain(rotor2_on_link1: float, rotor2_on_link2: float) -> Chain:
-    """The seed's arm from our parts; rotor 2 as z-inertias on link 1 (Y) and link 2 (Z).
+def textbook_chain() -> Chain:
+    """The seed's arm from our parts, with geared rotors (``parts.rotor``).
 
-    Rotor 1 sits on the fixed base and turns at k_r1 dq1: a body on joint 1 at the axis
-    with z-inertia k_r1^2 I_m1 (its mass m_m1 stays on the axis) is exact. Motor 2 is a
-    point mass m_m2 at the elbow on link 1. Rotor 2 turns at dq1 + k_r2 dq2; without
-    gears it can only be split into a z-inertia Y turning with link 1 and Z with link 2.
+    Rotor 1 sits on the fixed base and turns at k_r1 dq1; motor 2 is a point mass m_m2 at the elbow on
+    link 1, and its rotor turns at dq1 + k_r2 dq2 (link 1's rate plus k_r2 times the joint's): the
+    coupling k_r2 I_m2 in A12 that no rigid body on link 1 or link 2 can give (A12 and A22 would get the
+    same rotor term) comes from the gear.
     """
     p = TB
     link1 = Body("link1", p["m_l1"], (p["l1"], 0.0, 0.0), _izz(p["I_l1"]))
-    rotor1 = Body("rotor1", p["m_m1"], (0.0, 0.0, 0.0), _izz(p["k_r1"] ** 2 * p["I_m1"]))
-    motor2 = Body("motor2", p["m_m2"], (p["a1"], 0.0, 0.0), _izz(rotor2_on_link1))
+    motor2 = Body("motor2", p["m_m2"], (p["a1"], 0.0, 0.0))
     link2 = Body("link2", p["m_l2"], (p["l2"], 0.0, 0.0), _izz(p["I_l2"]))
-    rotor2 = Body("rotor2", 0.0, (0.0, 0.0, 0.0), _izz(rotor2_on_link2))
     return Chain("siciliano", (
-        Joint("q1", "revolute", "actuated", bodies=(link1, rotor1, motor2)),
-        Joint("q2", "revolute", "actuated", origin=(p["a1"], 0.0, 0.0), bodies=(link2, rotor2)),
+        Joint("q1", "revolute", "actuated", bodies=(rotor("rotor1", p["I_m1"], p["k_r1"]), link1, motor2)),
+        Joint("q2", "revolute", "actuated", origin=(p["a1"], 0.0, 0.0),
+              bodies=(rotor("rotor2", p["I_m2"], p["k_r2"]), link2)),
     ), tip=(p["a2"], 0.0, 0.0))
 
 
-_K, _IM = TB["k_r2"], TB["I_m2"]
-GAP = (_K**2 - _K) * _IM  # 99 kg m^2: the rotor-2/link-1 coupling no rigid split can give
-# (Y, Z, entries of M that must agree, ours - textbook on the others)
-ROTOR_SPLITS = {
-    "diagonal": ((1 - _K**2) * _IM, _K**2 * _IM, ((0, 0), (1, 1)), {(0, 1): GAP, (1, 0): GAP}),
-    "first_row": ((1 - _K) * _IM, _K * _IM, ((0, 0), (0, 1), (1, 0)), {(1, 1): -GAP}),
-}
-
-
-@pytest.mark.parametrize("split", sorted(ROTOR_SPLITS))
-def test_siciliano_arm_with_motors(split: str) -> None:
-    """Our parts against the textbook closed forms of the seed's geared two-link arm.
-
-    Comparable exactly (1e-12 relative): the whole configuration dependence of M, every
-    link and motor-mass term (m_m2 a1^2, k_r1^2 I_m1), H1 and H2 in full (Coriolis,
-    centrifugal, gravity with m_m2 at the elbow; the rotor inertias are constant and
-    all spin axes are parallel, so they add nothing to H), the potential energy, and the
-    tip r, J, J' dq.
-
-    Not comparable: the rotor of motor 2 contributes I_m2 (dq1 + k_r2 dq2)^2 / 2, i.e.
-    I_m2, k_r2 I_m2, k_r2^2 I_m2 to A11, A12, A22. A rigid body on link 1 (Y) and on
-    link 2 (Z) gives Y + Z, Z, Z: A12 and A22 always receive the same rotor term, so the
-    textbook's A22 - A12 = -m_l2 a1 l2 c2 + (k_r2^2 - k_r2) I_m2 cannot be reproduced
-    (any rigid split gives -m_l2 a1 l2 c2) and one entry is off by exactly
-    GAP = (k_r2^2 - k_r2) I_m2 = 99 kg m^2. "diagonal" (Z = k_r2^2 I_m2, the reflected
-    inertia on the joint side) matches A11, A22 and misses A12; "first_row" matches A11,
-    A12 and misses A22. Both need Y < 0, a correction rather than a physical body. The
-    test asserts that offset exactly (M - offset and the kinetic energy minus its share
-    to 1e-12) instead of widening any tolerance.
-    """
-    y, z, equal, offset = ROTOR_SPLITS[split]
-    chain = textbook_chain(y, z)
+def test_siciliano_arm_with_geared_motors() -> None:
+    """Our parts against the textbook closed forms of the seed's geared two-link arm, to 1e-12 relative:
+    M in full (I_m2 in A11, k_r2 I_m2 in A12, k_r2^2 I_m2 in A22), H1 and H2 (Coriolis, centrifugal,
+    gravity with m_m2 at the elbow; the spin axes are parallel, so the rotors add nothing to H), both
+    energies, and the tip r, J, J' dq."""
+    chain = textbook_chain()
     ours = OurModel(chain)
-    delta = np.zeros((2, 2))
-    for ij, v in offset.items():
-        delta[ij] = v
     worst: dict[str, float] = {}
     for q, dq in random_states(chain, seed=2):
         a, b = ours(q, dq), textbook(q, dq)
-        errs = {k: _rel(a[k], b[k]) for k in ("h", "r", "J", "Jdot_dq", "potential")}
-        errs.update({f"A{i + 1}{j + 1}": _rel(a["M"][i, j], b["M"][i, j]) for i, j in equal})
-        errs["M - offset"] = _rel(a["M"] - delta, b["M"])
-        errs["kinetic - offset"] = _rel(a["kinetic"] - 0.5 * dq @ delta @ dq, b["kinetic"])
-        for k, v in errs.items():
-            worst[k] = max(worst.get(k, 0.0), v)
-    print(f"\nsiciliano/{split}: max relative errors " + ", ".join(f"{k}={v:.2e}" for k, v in worst.items()))
+        for k in OUTPUTS:
+            worst[k] = max(worst.get(k, 0.0), _rel(a[k], b[k]))
+    print("\nsiciliano: max relative errors " + ", ".join(f"{k}={v:.2e}" for k, v in worst.items()))
     bad = {k: v for k, v in worst.items() if not v <= RTOL}
-    assert not bad, f"{split}: relative error above {RTOL}: {bad}"
+    assert not bad, f"relative error above {RTOL}: {bad}"
+
+
+def test_geared_rotor_is_not_a_rigid_body() -> None:
+    """The gear is what makes the coupling: the same rotors as rigid bodies turning with their joints
+    (gear 1, inertia k_r^2 I_m) miss A12's k_r2 I_m2 and add k_r2^2 I_m2 there instead, so the textbook's
+    A12 is off by (k_r2^2 - k_r2) I_m2 = 99 kg m^2."""
+    p = TB
+    plain = Chain("plain", tuple(replace(j, bodies=tuple(
+        rotor(b.name, b.gear ** 2 * b.inertia[2][2]) if b.armature else b for b in j.bodies))
+        for j in textbook_chain().joints), tip=(p["a2"], 0.0, 0.0))
+    ours = OurModel(plain)
+    for q, dq in random_states(plain, seed=2):
+        M = ours(q, dq)["M"]
+        assert abs(M[0, 1] - textbook(q, dq)["M"][0, 1] - (p["k_r2"] ** 2 - p["k_r2"]) * p["I_m2"]) < 1e-9
 
 
 # --------------------------------------------------------------------------- properties
@@ -374,9 +356,10 @@ def _rot_x(angle: float) -> tuple:
     return ((1.0, 0.0, 0.0), (0.0, c, -s), (0.0, s, c))
 
 
-def spatial_chain() -> Chain:
-    """A non-planar RRPR chain with skew axes, so w x I w and dw/dt are exercised."""
-    return Chain("spatial", (
+def spatial_chain(geared: bool = False) -> Chain:
+    """A non-planar RRPR chain with skew axes, so w x I w and dw/dt are exercised; ``geared`` adds geared
+    rotors on the skew revolute joints q2 and q4, whose axes the joints before turn (gyroscopic terms)."""
+    chain = Chain("spatial", (
         Joint("q1", "revolute", "actuated",
               bodies=(Body("b1", 2.0, (0.1, 0.05, 0.2), _inertia(0.05, 0.04, 0.03, 0.005, -0.004, 0.003)),)),
         Joint("q2", "revolute", "passive", axis=_unit((0.3, 1.0, 0.2)), origin=(0.1, 0.2, 0.3),
@@ -388,13 +371,23 @@ def spatial_chain() -> Chain:
         Joint("q4", "revolute", "passive", axis=(1.0, 0.0, 0.0), origin=(0.0, 0.15, 0.25),
               bodies=(Body("b4", 0.6, (0.05, 0.12, 0.08), _inertia(0.006, 0.004, 0.005, 0.0008, -0.0006, 0.0004)),)),
     ), tip=(0.1, 0.2, 0.05))
+    if not geared:
+        return chain
+    joints = list(chain.joints)
+    for k, gear in ((1, 30.0), (3, -12.0)):
+        a = np.array(joints[k].axis)
+        tensor = tuple(tuple(float(v) for v in row) for row in 2e-4 * np.outer(a, a))
+        joints[k] = replace(joints[k], bodies=(Body("rotor", 0.0, inertia=tensor, armature=True, gear=gear),
+                                               *joints[k].bodies))
+    return replace(chain, joints=tuple(joints))
 
 
 PROPERTY_MODELS: dict[str, Callable[[], Chain]] = {
     "rr": rr_chain,
     "rpr": rpr_chain,
     "spatial": spatial_chain,
-    "siciliano": lambda: textbook_chain(*ROTOR_SPLITS["diagonal"][:2]),
+    "siciliano": textbook_chain,
+    "spatial_geared": lambda: spatial_chain(geared=True),
 }
 
 

@@ -108,4 +108,5 @@ def test_standard_mechanism_is_the_recipes(name: str) -> None:
         q, dq = rng.normal(size=(2, t0.nq))
         for a, b in zip(f0(q, dq), f1(q, dq, [float(v) for v in values]), strict=True):
             a, b = a.full(), b.full()
-            assert np.abs(a - b).max() <= 1e-13 * max(1.0, np.abs(a).max())
+            assert a.shape == b.shape  # a serial arm's C has no rows
+            assert a.size == 0 or np.abs(a - b).max() <= 1e-13 * max(1.0, np.abs(a).max())

@@ -209,6 +209,8 @@ def _independent_spring(t: Tree) -> tuple[ca.SX, ca.SX]:
 def _closure_distance(t: Tree) -> ca.SX:
     m = t.mech.dim
     d = [ca.norm_2(t.c[k * m:(k + 1) * m]) for k in range(t.c.numel() // m)]
+    if not d:  # a serial mechanism: nothing to close
+        return ca.SX(0.0)
     out = d[0]
     for e in d[1:]:
         out = ca.fmax(out, e)

@@ -36,13 +36,28 @@ class Body:
     com: Vec3 = ZERO3
     inertia: Mat3 = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     armature: bool = False  # a drive's rotor: inertia about the joint axis only (see ``rotor``)
+    gear: Any = 1.0  # a rotor's turns per unit of the joint's coordinate, relative to the frame before it
 
 
-def rotor(name: str, inertia: Any) -> Body:
+def rotor(name: str, inertia: Any, gear: Any = 1.0) -> Body:
     """A drive's rotor on a joint turning about its frame's z axis (the default ``Joint.axis``): the
     armature inertia about that axis, no mass. Its standard parameter is the joint's ``Ia``, kept out
-    of the frame's inertia tensor (a rotor's inertia about the axis alone is not a rigid body's)."""
-    return Body(name, 0.0, ZERO3, ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, inertia)), armature=True)
+    of the frame's inertia tensor (a rotor's inertia about the axis alone is not a rigid body's).
+
+    ``gear`` is the reduction k_r: the rotor sits on the link before the joint (its stator there) and
+    turns at k_r dq about the joint's axis relative to that link, so its angular velocity is
+    w_before + k_r dq z (a prismatic joint's screw: k_r in rad/m). With k_r = 1 on a revolute joint it
+    turns with the joint's own frame. Its kinetic energy I_m (w_before . z + k_r dq)^2 / 2 gives
+    k_r^2 I_m on the joint's diagonal and the coupling k_r I_m with the joints before (Sciavicco and
+    Siciliano's geared drives, the second seed's eq. 17). The rotor's mass is a ``Body`` on the joint
+    before, at this joint's origin."""
+    return Body(name, 0.0, ZERO3, ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, inertia)), armature=True,
+                gear=gear)
+
+
+def geared(body: Body) -> bool:
+    """Whether a rotor turns otherwise than with its joint's frame: a gear other than the number 1."""
+    return body.armature and not (isinstance(body.gear, (int, float)) and body.gear == 1)
 
 
 @dataclass(frozen=True)
@@ -213,6 +228,11 @@ class MechanismDef:
     notes: dict[str, str] = field(default_factory=dict)
 
     @property
+    def serial(self) -> bool:
+        """Whether it is a serial mechanism: one chain whose tip is a point, so no closure at all."""
+        return len(self.chains) == 1 and self.platform.kind == "point"
+
+    @property
     def coordinates(self) -> list[str]:
         """Names of all tree coordinates: chain by chain, then the platform's own."""
         return [j.name for c in self.chains for j in c.joints] + list(self.platform.coordinates)
@@ -292,6 +312,7 @@ def validate(mech: MechanismDef) -> None:
             if np.abs(R.T @ R - np.eye(3)).max() > 1e-9 or np.linalg.det(R) < 0:
                 fail(where, "rotation is not a proper rotation matrix")
             bodies += [(f"{where}.{b.name}", b) for b in j.bodies]
+            _check_rotors(where, j, fail)
         n_e = len(ch.indices("elastic"))
         for label, mat in (("stiffness", ch.stiffness), ("damping", ch.damping)):
             if n_e and (len(mat) != n_e or any(len(row) != n_e for row in mat)):
@@ -302,3 +323,23 @@ def validate(mech: MechanismDef) -> None:
         inertia = np.array(b.inertia, dtype=float)
         if np.abs(inertia - inertia.T).max() > 1e-12 * max(1.0, np.abs(inertia).max()):
             fail(where, "inertia tensor is not symmetric")
+
+
+def _check_rotors(where: str, joint: Joint, fail: Callable[[str, str], None]) -> None:
+    """A joint's rotors: massless (a rotor's mass is a body on the link before), one gear ratio, and a
+    geared one axisymmetric about the joint's axis (it turns against its stator's axes)."""
+    import numpy as np
+
+    rotors = [b for b in joint.bodies if isinstance(b, Body) and b.armature]
+    numeric = [b for b in rotors if all(isinstance(v, (int, float)) for v in (b.gear, b.mass))]
+    if len({b.gear for b in numeric}) > 1:
+        fail(where, "its rotors have different gear ratios; give one rotor per gear")
+    for b in numeric:
+        if b.mass != 0:
+            fail(f"{where}.{b.name}", "a rotor has no mass of its own: put its mass in a Body on the link before")
+        inertia = b.inertia
+        if geared(b) and all(isinstance(v, (int, float)) for row in inertia for v in row):
+            a = np.array(joint.axis, dtype=float)
+            tensor = np.array(inertia, dtype=float)
+            if np.abs(tensor - (a @ tensor @ a) * np.outer(a, a)).max() > 1e-12 * max(1.0, np.abs(tensor).max()):
+                fail(f"{where}.{b.name}", "a geared rotor's inertia must be about the joint's axis only")

@@ -11,7 +11,9 @@ Two levels of parameters (docs/parameters.md):
     point masses) are lumped into these ten;
   - after its frame's ten, a drive's rotor inertia about the joint axis (``<joint>.Ia``, from the
     ``Body.armature`` parts): kept apart, since a rotor's inertia about its axis alone is not a rigid
-    body's and would make the frame's tensor fail the triangle inequalities;
+    body's and would make the frame's tensor fail the triangle inequalities. A geared rotor's ``Ia`` is
+    its own inertia I_m; the gear ratio is a known coefficient of its column (k_r^2 on the joint,
+    k_r in the coupling with the joints before);
   - the mass of a point end effector (it has no frame of its own);
   - per chain with elastic coordinates, every entry of its stiffness and damping matrices, row by row
     (``K[a,b]``: the force on coordinate a per unit of coordinate b; ``D[a,b]`` per unit rate). Both
@@ -87,13 +89,21 @@ def armature(joint: Joint) -> Any | None:
                for b in rotors)
 
 
+def gear(joint: Joint) -> Any:
+    """The gear ratio of the joint's rotors (``parts.rotor``): one per joint, so that their inertias add
+    into one ``Ia`` (``parts.validate`` refuses rotors of different gears on one joint)."""
+    gears = [b.gear for b in joint.bodies if isinstance(b, Body) and b.armature]
+    return gears[0] if gears else 1.0
+
+
 def _rotor(joint: Joint, inertia: Any) -> Body:
-    """A rotor of armature inertia ``inertia`` about the joint's axis a: inertia a a' in the joint's frame."""
+    """A rotor of armature inertia ``inertia`` about the joint's axis a: inertia a a' in the joint's frame,
+    with the joint's gear ratio (the ratio is a coefficient of ``Ia``'s column, not a parameter)."""
     a = joint.axis
     zero = 0.0 if isinstance(inertia, (int, float)) else ca.SX(0)
     tensor = tuple(tuple(inertia * a[i] * a[j] if a[i] != 0 and a[j] != 0 else zero for j in range(3))
                    for i in range(3))
-    return Body(f"rotor_{joint.name}", 0.0, (0.0, 0.0, 0.0), tensor, armature=True)
+    return Body(f"rotor_{joint.name}", 0.0, (0.0, 0.0, 0.0), tensor, armature=True, gear=gear(joint))
 
 
 def _frames(mech: MechanismDef) -> list[tuple[str, Sequence[Body | Inertial]]]:

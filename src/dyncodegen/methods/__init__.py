@@ -9,12 +9,26 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from ..mechanism.parts import MechanismDef
 from ..symbolic.closure import Tree
 from . import lda, scdd, scdd_lagged
 
 Outputs = dict[str, object]
 METHODS: dict[str, Callable[[Tree], Outputs]] = {"lda": lda.forward, "scdd": scdd.forward,
                                                  "scdd_lagged": scdd_lagged.forward}
+# Methods that need a closure: a serial mechanism (one chain, a point at its tip) has none, and its forward
+# dynamics is lda's, M ddq = tau - h with W = 1 (docs/mechanisms.md).
+NEEDS_CLOSURE = ("scdd", "scdd_lagged")
+
+
+def refusal(method: str, mech: MechanismDef) -> str | None:
+    """Why ``method`` does not apply to ``mech``, or None when it does (checked before any code is made)."""
+    if method in NEEDS_CLOSURE and mech.serial:
+        return (f"{method} does not apply to the serial {mech.name}: with no closure there is nothing to solve "
+                f"simultaneously, and lda is its forward dynamics (W = 1, M ddq = tau - h)")
+    return None
+
+
 DOCS: dict[str, str] = {
     "lda": "Lagrange-D'Alembert: projection onto the independent coordinates, one solve of size n_c",
     "scdd": "exact SCDD: chain-wise solves, one solve on the platform, no lag",

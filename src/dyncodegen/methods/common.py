@@ -9,7 +9,14 @@ from ..symbolic.closure import Tree
 
 
 def cut_forces_from_chains(tree: Tree, ddq: ca.SX) -> tuple[ca.SX, list[ca.SX]]:
-    """f_i from each chain's actuated and passive rows: J_ap^T f_i = (tau - M ddq - h)_ap."""
+    """f_i from each chain's actuated and passive rows: J_ap^T f_i = (tau - M ddq - h)_ap.
+
+    A serial mechanism's one chain holds the point at its tip alone: its force on it is what the
+    point's own equation needs, M_X ddX + h_X - f_ext, with no solve (and none that a stretched arm
+    would make singular)."""
+    if tree.mech.serial:
+        ddX = ca.mtimes(tree.P, ddq) + tree.Pdot_dq
+        return ca.mtimes(tree.M_X, ddX) + tree.h_X - tree.f_ext, []
     forces, conds = [], []
     for cm, sl in zip(tree.chains, tree.slices, strict=True):
         tau_i = ca.SX.zeros(cm.chain.n, 1)

@@ -14,6 +14,13 @@ Coordinates: ours are ``mech.coordinates`` (chains' joints, then the platform's)
 1-dof Pinocchio joint, so ``q_index[k]`` / ``v_index[k]`` give its Pinocchio q / v index.
 Only numeric parts can be exported (no CasADi symbols). Singular inertias (rods, point
 masses, massless rotors) are passed to Pinocchio unchanged: it accepts them.
+
+A geared rotor (``parts.rotor`` with a gear other than 1, on a revolute joint) becomes a joint of its
+own on the link before, placed as its drive joint, turned into a Pinocchio mimic joint of the drive with
+the gear as scaling: so the coupling k_r I_m with the joints before is there, which ``model.armature``
+(k_r^2 I_m on the diagonal alone) would miss. Pinocchio 4.1 supports mimic joints in ``crba`` and
+``rnea`` but not in ``aba`` or ``constraintDynamics``: ``forward`` then solves M ddq = tau - h itself,
+and a closed mechanism with geared rotors is refused.
 """
 
 from __future__ import annotations
@@ -24,7 +31,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ..mechanism.parts import Body, Chain, Inertial, Joint, MechanismDef
+from ..mechanism.parts import Body, Chain, Inertial, Joint, MechanismDef, geared
 
 __all__ = ["LOAD_ROWS", "PinocchioExport", "export"]
 
@@ -157,21 +164,29 @@ class PinocchioExport:
         self.tip_frames: list[int] = []
         tip_joints: list[int] = []
         tip_points: list[np.ndarray] = []
+        mimics: list[tuple[int, int, float]] = []
         for chain in mech.chains:
-            jid = self._add_chain(model, chain)
+            jid = self._add_chain(model, chain, mimics)
             tip = _vec(chain.tip, f"chain {chain.name} tip")
             tip_joints.append(jid)
             tip_points.append(tip)
             self.tip_frames.append(model.addFrame(
                 pin.Frame(f"{chain.name}.tip", jid, pin.SE3(np.eye(3), tip), pin.FrameType.OP_FRAME)))
         holds = self._add_platform(model, tip_joints, tip_points)
+        if mimics and holds:
+            raise ValueError(f"{mech.name}: geared rotors on a closed mechanism cannot be exported: Pinocchio "
+                             f"{pin.__version__} has no constrained dynamics with mimic joints")
+        for primary, rotor_joint, ratio in mimics:
+            model = pin.transformJointIntoMimic(model, primary, rotor_joint, ratio, 0.0)
+        self.mimic = bool(mimics)
         self.constraint_models = _closures(model, holds)
         self.model = model
         self.data = model.createData()
         self.constraint_datas = pin.StdVec_RigidConstraintData()
         for cm in self.constraint_models:
             self.constraint_datas.append(cm.createData())
-        pin.initConstraintDynamics(model, self.data, self.constraint_models, self.constraint_datas)
+        if not self.mimic:
+            pin.initConstraintDynamics(model, self.data, self.constraint_models, self.constraint_datas)
         self.prox = pin.ProximalSettings(1e-12, 1e-10, 20)
         self._index_maps()
         self._passive_terms()
@@ -211,15 +226,28 @@ class PinocchioExport:
         return holds
 
     @staticmethod
-    def _add_chain(model: pin.Model, chain: Chain) -> int:
-        """Add a chain's joints from the universe; the id of its last joint (0 if none)."""
+    def _add_chain(model: pin.Model, chain: Chain, mimics: list[tuple[int, int, float]] | None = None) -> int:
+        """Add a chain's joints from the universe; the id of its last joint (0 if none). Geared rotors
+        become joints on the link before, added after the chain's (a mimic joint must come after the
+        joint it mimics), and (drive, rotor joint, gear) goes to ``mimics``."""
         ids: list[int] = []
+        rotors: list[tuple[int, Joint, Body]] = []
         for k, joint in enumerate(chain.joints):
             parent = 0 if chain.parent(k) < 0 else ids[chain.parent(k)]
             jid = model.addJoint(parent, _joint_model(joint), _placement(joint), joint.name)
             ids.append(jid)
             for body in joint.bodies:
+                if isinstance(body, Body) and geared(body):
+                    rotors.append((k, joint, body))
+                    continue
                 model.appendBodyToJoint(jid, _part_inertia(body), pin.SE3.Identity())
+        for k, joint, body in rotors:
+            if joint.kind != "revolute" or mimics is None:
+                raise ValueError(f"joint {joint.name}: a geared rotor on a {joint.kind} joint cannot be exported")
+            parent = 0 if chain.parent(k) < 0 else ids[chain.parent(k)]
+            rid = model.addJoint(parent, _joint_model(joint), _placement(joint), f"{joint.name}.{body.name}")
+            model.appendBodyToJoint(rid, _part_inertia(body), pin.SE3.Identity())
+            mimics.append((ids[k], rid, _num(body.gear, f"rotor {body.name} gear")))
         return ids[-1] if ids else 0
 
     def _index_maps(self) -> None:
@@ -312,7 +340,12 @@ class PinocchioExport:
         tau_pin[self._actuated_v] += tau
         if f_ext is not None:
             tau_pin += self._external(q_pin, f_ext)
-        if len(self.constraint_models):
+        if self.mimic:  # no aba with mimic joints: M ddq = tau - h, both from the algorithms that have them
+            M = pin.crba(self.model, self.data, q_pin)
+            M = np.triu(M) + np.triu(M, 1).T
+            h = pin.rnea(self.model, self.data, q_pin, v_pin, np.zeros(self.model.nv))
+            a = np.linalg.solve(M, tau_pin - h)
+        elif len(self.constraint_models):
             a = pin.constraintDynamics(self.model, self.data, q_pin, v_pin, tau_pin, self.constraint_models,
                                        self.constraint_datas, self.prox)
         else:

@@ -13,7 +13,7 @@ from typing import NamedTuple
 
 import casadi as ca
 
-from ..mechanism.parts import FRICTION_EPS, Body, Chain, frictionless
+from ..mechanism.parts import FRICTION_EPS, Body, Chain, frictionless, geared
 
 
 @dataclass
@@ -65,6 +65,17 @@ class _Lumped(NamedTuple):
     I: ca.SX
 
 
+class _Geared(NamedTuple):
+    """A geared rotor on a joint (``parts.rotor``): its inertia (world axes), gear ratio, and the angular
+    velocity and velocity-product angular acceleration of the frame before the joint, which carries it.
+    It turns at w_b + gear dq z."""
+
+    I: ca.SX
+    gear: object
+    w_b: ca.SX
+    al_b: ca.SX
+
+
 def _mat3(m: object) -> ca.SX:
     return ca.SX(ca.vertcat(*[ca.horzcat(*row) for row in m]))  # type: ignore[attr-defined]
 
@@ -98,7 +109,7 @@ def chain_model(chain: Chain, gravity: tuple, q: ca.SX, dq: ca.SX, dim: int) -> 
     tip_r = ca.mtimes(R, ca.vertcat(*chain.tip))
     p_tip = frames[-1][0] + tip_r
     M, potential = _mass_matrix(chain, frames, g)
-    h = _backward_pass(chain, frames, g) + _friction(chain, dq)
+    h = _backward_pass(chain, frames, g, dq) + _friction(chain, dq)
     # Cut point: Jacobian and velocity-product acceleration.
     J3 = ca.SX.zeros(3, chain.n)
     for j in chain.ancestors(chain.n - 1):
@@ -126,6 +137,7 @@ def _forward_pass(chain: Chain, q: ca.SX, dq: ca.SX) -> tuple[list, ca.SX]:
         z = ca.mtimes(R, ca.vertcat(*joint.axis))
         a = a + ca.cross(al, d) + ca.cross(w, ca.cross(w, d))
         p = p + d
+        w_b, al_b, R_b = w, al, R
         if joint.kind == "prismatic":
             # the slide moves the origin to p + z q, with z turning at w
             zq = z * q[k]
@@ -137,6 +149,10 @@ def _forward_pass(chain: Chain, q: ca.SX, dq: ca.SX) -> tuple[list, ca.SX]:
         R = ca.mtimes(R, _rotation(joint.kind, ca.vertcat(*joint.axis), q[k]))
         bodies: list = []
         for body in joint.bodies:
+            if isinstance(body, Body) and geared(body):  # axisymmetric: its stator's axes will do
+                Iw = ca.mtimes(ca.mtimes(R_b, _mat3(body.inertia)), R_b.T)
+                bodies.append(_Geared(Iw, body.gear, w_b, al_b))
+                continue
             Iw = ca.mtimes(ca.mtimes(R, _mat3(body.inertia)), R.T)
             if isinstance(body, Body):
                 bodies.append((body.mass, ca.mtimes(R, ca.vertcat(*body.com)), Iw))
@@ -159,6 +175,9 @@ def _mass_matrix(chain: Chain, frames: list, g: ca.SX) -> tuple[ca.SX, ca.SX]:
             if isinstance(body, _Lumped):
                 M += _lumped_mass(chain, frames, k, body)
                 potential -= ca.dot(g, body.m * pk + body.h)
+                continue
+            if isinstance(body, _Geared):
+                M += _geared_mass(chain, frames, k, body)
                 continue
             m, r, Iw = body
             c = pk + r
@@ -193,7 +212,36 @@ def _lumped_mass(chain: Chain, frames: list, k: int, body: _Lumped) -> ca.SX:
     return M
 
 
-def _backward_pass(chain: Chain, frames: list, g: ca.SX) -> ca.SX:
+def _rotor_columns(chain: Chain, frames: list, k: int, gear: object) -> list[tuple[int, ca.SX]]:
+    """A geared rotor's angular velocity per unit rate of each joint it moves with: the revolute
+    joints before k by their axes, joint k by gear times its axis."""
+    cols = [(j, frames[j][1]) for j in chain.ancestors(k)[:-1] if chain.joints[j].kind == "revolute"]
+    return cols + [(k, gear * frames[k][1])]
+
+
+def _geared_mass(chain: Chain, frames: list, k: int, body: _Geared) -> ca.SX:
+    """The rotor's mass matrix w_i' I w_j over the columns of ``_rotor_columns``."""
+    M = ca.SX.zeros(chain.n, chain.n)
+    cols = _rotor_columns(chain, frames, k, body.gear)
+    for ii, (i, wi) in enumerate(cols):
+        for j, wj in cols[: ii + 1]:
+            e = ca.dot(wi, ca.mtimes(body.I, wj))
+            M[i, j] += e
+            if i != j:
+                M[j, i] += e
+    return M
+
+
+def _geared_moment(frames: list, k: int, body: _Geared, dq: ca.SX) -> ca.SX:
+    """The moment a geared rotor needs at ddq = 0: I al + w x I w, with w = w_b + gear dq z and
+    al = al_b + gear dq w_b x z (its axis turns with the frame before the joint)."""
+    z = frames[k][1]
+    w = body.w_b + body.gear * dq[k] * z
+    al = body.al_b + body.gear * dq[k] * ca.cross(body.w_b, z)
+    return ca.mtimes(body.I, al) + ca.cross(w, ca.mtimes(body.I, w))
+
+
+def _backward_pass(chain: Chain, frames: list, g: ca.SX, dq: ca.SX) -> ca.SX:
     """h: the wrench (force f, moment nm about the joint's origin) of each subtree, handed to the
     parent with its moment moved to the parent's origin, projected on the joint's axis."""
     n = chain.n
@@ -202,7 +250,14 @@ def _backward_pass(chain: Chain, frames: list, g: ca.SX) -> ca.SX:
     nm = [ca.SX.zeros(3, 1) for _ in range(n)]
     for k in reversed(range(n)):
         pk, z, wk, alk, ak, bodies = frames[k]
+        par = chain.parent(k)
         for body in bodies:
+            if isinstance(body, _Geared):  # on the frame before: its moment goes there, gear z . N to q_k
+                moment = _geared_moment(frames, k, body, dq)
+                h[k] += body.gear * ca.dot(z, moment)
+                if par >= 0:
+                    nm[par] = nm[par] + moment
+                continue
             if isinstance(body, _Lumped):  # about the origin: linear in m, h, I
                 ag = ak - g
                 f[k] = f[k] + body.m * ag + ca.cross(alk, body.h) + ca.cross(wk, ca.cross(wk, body.h))
@@ -214,8 +269,7 @@ def _backward_pass(chain: Chain, frames: list, g: ca.SX) -> ca.SX:
             N = ca.mtimes(Iw, alk) + ca.cross(wk, ca.mtimes(Iw, wk))
             f[k] = f[k] + F
             nm[k] = nm[k] + N + ca.cross(r, F)
-        h[k] = ca.dot(z, f[k]) if chain.joints[k].kind == "prismatic" else ca.dot(z, nm[k])
-        par = chain.parent(k)
+        h[k] += ca.dot(z, f[k]) if chain.joints[k].kind == "prismatic" else ca.dot(z, nm[k])
         if par >= 0:
             f[par] = f[par] + f[k]
             nm[par] = nm[par] + nm[k] + ca.cross(pk - frames[par][0], f[k])

@@ -90,7 +90,10 @@ class Tree:
         return Q + ca.mtimes(self.E.T, self.f_ext)
 
     def projection(self) -> tuple[ca.SX, ca.SX, list[ca.SX]]:
-        """W (nq x nc), w0 (the ddq offset from velocity products) and the conditions."""
+        """W (nq x nc), w0 (the ddq offset from velocity products) and the conditions (none for a serial
+        mechanism, where W = 1 and w0 = 0)."""
+        if not self.dep:
+            return ca.SX.eye(self.nq), ca.SX.zeros(self.nq, 1), []
         Cd = self.C[:, self.dep]
         Cc = self.C[:, self.ind]
         nc = len(self.ind)
@@ -188,6 +191,9 @@ def _constraints(tree: Tree) -> None:
         parts.append(cm.r - tree.a[i])
         jac.append(_embed(sl, nq, cm.J) - ca.mtimes(tree.G[i], tree.P))
         vp.append(cm.Jdot_dq - ca.mtimes(tree.G[i], tree.Pdot_dq) - tree.g_vp[i])
+    if not parts:  # a serial mechanism (one chain, a point at its tip): no closure
+        tree.c, tree.C, tree.Cdot_dq = ca.SX(0, 1), ca.SX(0, nq), ca.SX(0, 1)
+        return
     tree.c = ca.vertcat(*parts)
     tree.C = ca.vertcat(*jac)
     tree.Cdot_dq = ca.vertcat(*vp)
