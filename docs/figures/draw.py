@@ -1,5 +1,6 @@
-"""Draw the home poses of the 3-RRR and the TRIGLIDE, to scale, from the formulas of docs/mechanisms.md and the
-recipes' numbers (gen/rrr3.toml, gen/triglide.toml): docs/figures/rrr3.png and docs/figures/triglide.png.
+"""Draw the home poses of the 3-RRR, the TRIGLIDE and the pantograph leg, to scale, from the formulas of
+docs/mechanisms.md and the recipes' numbers (gen/rrr3.toml, gen/triglide.toml, gen/pantograph.toml):
+docs/figures/rrr3.png, docs/figures/triglide.png and docs/figures/pantograph_home.png.
 
 Standalone (numpy, matplotlib, tomllib): it uses nothing of dyncodegen, so the figure shows what the doc says.
 Run from the repository's root: ``python docs/figures/draw.py``.
@@ -129,6 +130,79 @@ def triglide() -> None:
     plt.close(fig)
 
 
+def pantograph() -> None:
+    """The leg's plane at home (u outwards along the leg frame's x, w up), and the hip from above."""
+    p = _params("pantograph")
+    a, b, k, d, e = p["a"], p["b"], p["k"], p["d"], p["e"]
+    r = 0.02  # home
+    H = np.array([r, -d])
+    F = k * H  # F - V = k (H - V), V at the origin of the plane
+    dist = float(np.hypot(*F))
+    upper = math.atan2(-F[1], F[0]) - math.acos((a * a + dist * dist - b * b) / (2 * a * dist))
+    knee = math.acos((dist * dist - a * a - b * b) / (2 * a * b))
+
+    def bar(angle: float) -> np.ndarray:  # angles grow downwards from +u
+        return np.array([math.cos(angle), -math.sin(angle)])
+
+    V = np.zeros(2)
+    K = a * bar(upper)
+    N = (a / k) * bar(upper)
+    M = K + (b / k) * bar(upper + knee)
+    fig, (side, top) = plt.subplots(1, 2, figsize=(10, 5.6), gridspec_kw={"width_ratios": [1.2, 1]})
+    for (P, Q), color, label in (((V, K), "tab:blue", "upper bar V-K"), ((K, F), "tab:orange", "lower bar K-F"),
+                                 ((N, H), "tab:green", "short bar N-H"), ((H, M), "tab:purple", "bar H-M")):
+        side.plot(*np.array([P, Q]).T, "-", color=color, lw=4, solid_capstyle="round", label=label)
+    side.plot([-0.06, 0.12], [-d, -d], "k--", lw=1)
+    side.text(0.125, -d, "slider r", fontsize=8, va="center")
+    side.plot(*H, "ks", ms=9)
+    side.plot([0, F[0]], [0, F[1]], ":", color="gray", lw=1)
+    for name, P, off in (("V", V, (-0.025, 0.01)), ("N", N, (-0.03, -0.005)), ("K", K, (0.012, 0.0)),
+                         ("M", M, (0.012, 0.0)), ("H", H, (-0.03, -0.02)), ("F (foot)", F, (0.012, -0.005))):
+        side.plot(*P, "ko", ms=4)
+        side.text(P[0] + off[0], P[1] + off[1], name, fontsize=9)
+    side.text(-0.13, -0.47, f"F - V = k (H - V), k = {k:g}: the foot {k * d:.2f} m below V, {k * r:.2f} m out\n"
+              f"q_vk = q_hm = {math.degrees(upper):.1f}°, q_kf = q_nh = {math.degrees(knee):.1f}° (down: > 0)",
+              fontsize=8)
+    _arrow(side, np.array([-0.12, 0.02]), np.array([0.05, 0.0]), "+x (out)")
+    _arrow(side, np.array([-0.12, 0.02]), np.array([0.0, 0.05]), "+z")
+    side.set_title(f"the leg's plane (y = e) at home: theta = 0, r = {r} m\na = {a}, b = {b}, d = {d} m; "
+                   "gravity along -z; V on the locked slider r3", fontsize=9)
+    side.set_xlabel("x in the leg frame (m)")
+    side.set_ylabel("z (m)")
+    side.legend(loc="upper right", fontsize=8)
+    side.set_aspect("equal")
+    side.set_xlim(-0.15, 0.25)
+    side.set_ylim(-0.5, 0.1)
+    side.grid(alpha=0.3)
+    # from above: the hip axis at the origin, the leg's plane offset by e, turned by theta
+    for theta, style in ((0.0, "-"), (0.5, "--")):
+        c, s = math.cos(theta), math.sin(theta)
+        R = np.array([[c, -s], [s, c]])
+        ends = np.array([[-0.02, e], [F[0] + 0.05, e]]) @ R.T
+        top.plot(*ends.T, style, color="tab:orange", lw=2, label=f"leg plane, theta = {theta:g} rad")
+        foot = np.array([F[0], e]) @ R.T
+        top.plot(*foot, "ko", ms=4)
+    top.plot(0, 0, "k+", ms=12)
+    top.text(0.005, -0.012, "hip axis (z)", fontsize=8)
+    top.annotate("", xy=(0.0, e), xytext=(0.0, 0.0), arrowprops={"arrowstyle": "<->"})
+    top.text(-0.012, e / 2, "e", fontsize=9)
+    top.set_xlabel("x (m)")
+    top.set_ylabel("y (m)")
+    _arrow(top, np.array([-0.05, -0.05]), np.array([0.04, 0.0]), "+x")
+    _arrow(top, np.array([-0.05, -0.05]), np.array([0.0, 0.04]), "+y")
+    top.set_title(f"from above (+z towards the viewer): the plane offset e = {e} m\nfrom the hip axis, "
+                  "turned by the hip drive theta", fontsize=9)
+    top.legend(loc="upper left", fontsize=8)
+    top.set_aspect("equal")
+    top.set_xlim(-0.08, 0.18)
+    top.set_ylim(-0.08, 0.16)
+    top.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(HERE / "pantograph_home.png", dpi=90)
+    plt.close(fig)
+
+
 if __name__ == "__main__":
     rrr3()
     triglide()
+    pantograph()

@@ -59,7 +59,7 @@ def _expected(mech: MechanismDef, ex, R: np.ndarray, specs, q: np.ndarray, dq: n
             out[:, col] = R[:, 10 * (jid - 1):10 * jid] @ rotor.toDynamicParameters()
             continue
         if pf.kind == "point" and frame == pf.name:
-            jid = model.getJointId(mech.chains[0].joints[-1].name)
+            jid = model.getJointId(mech.chains[0].joints[mech.chains[0].tip_frame].name)
             unit = pin.Inertia(1.0, np.array(mech.chains[0].tip, dtype=float), np.zeros((3, 3)))
             out[:, col] = R[:, 10 * (jid - 1):10 * jid] @ unit.toDynamicParameters()
             continue

@@ -8,7 +8,7 @@ import pytest
 
 import dyncodegen as dc
 from dyncodegen.recipe import load_recipe
-from helpers import BAKED, CLOSED, rel_err, states
+from helpers import BAKED, CLOSED, SCDD, rel_err, states
 
 RECIPES = BAKED  # the runtime variants equal their baked twins (tests/helpers.py)
 ELASTIC = [r for r in RECIPES if load_recipe(r).elastic]
@@ -26,7 +26,7 @@ def test_methods_agree_and_inverse(name: str) -> None:
     m = mech(name)
     Q, dQ, TAU, FE = states(m, 60, seed=11)
     a, fa = m.forward_batch("lda", Q, dQ, TAU, FE, return_forces=True)
-    if name in CLOSED:  # a serial arm has lda alone (tests/peers/test_arm2_reference.py checks it)
+    if name in SCDD:  # arm2 and the pantograph have lda alone (their own reference tests check it)
         b, fb = m.forward_batch("scdd", Q, dQ, TAU, FE, return_forces=True)
         assert rel_err(a, b) < 1e-9 and rel_err(fa, fb) < 1e-9
     for k in range(60):
@@ -42,7 +42,7 @@ def test_accelerations_satisfy_closure(name: str) -> None:
     m = mech(name)
     Q, dQ, TAU, FE = states(m, 10, seed=12)
     for k in range(10):
-        ddq = m.forward("scdd", Q[k], dQ[k], TAU[k], FE[k])
+        ddq = m.forward("scdd" if name in SCDD else "lda", Q[k], dQ[k], TAU[k], FE[k])
         t1, t2 = 5e-5, 1e-4
         errs = [m.closure_error(Q[k] + t * dQ[k] + 0.5 * t * t * ddq) for t in (t1, t2)]
         bump = 0.01 * max(1.0, np.abs(ddq).max())
@@ -140,6 +140,6 @@ def test_far_pose_refused(name: str) -> None:
 
     m = mech(name)
     far = m.home.copy()
-    far[0] += 5.0  # metres away: no chain reaches
+    far += 5.0  # metres (and radians) away: no chain reaches
     with pytest.raises(AssemblyError, match="closure has no solution"):
         m.assemble(far, np.zeros(m.ni))

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 import dyncodegen as dc
-from helpers import CLOSED, rel_err, states
+from helpers import SCDD, rel_err, states
 
 
-@pytest.mark.parametrize("name", CLOSED)
+@pytest.mark.parametrize("name", SCDD)
 def test_fixed_point_and_affine(name: str) -> None:
     m = dc.load(name)
     ind = [m.coordinates.index(n) for n in m.independent]

@@ -207,8 +207,8 @@ def _independent_spring(t: Tree) -> tuple[ca.SX, ca.SX]:
 
 
 def _closure_distance(t: Tree) -> ca.SX:
-    m = t.mech.dim
-    d = [ca.norm_2(t.c[k * m:(k + 1) * m]) for k in range(t.c.numel() // m)]
+    starts = [sum(t.groups[:k]) for k in range(len(t.groups))]
+    d = [ca.norm_2(t.c[a:a + n]) for a, n in zip(starts, t.groups, strict=True)]
     if not d:  # a serial mechanism: nothing to close
         return ca.SX(0.0)
     out = d[0]

@@ -109,7 +109,8 @@ class Joint:
 class Chain:
     """A serial chain from the base to its cut point on the end effector/platform.
 
-    ``tip`` is the cut point in the frame of the last joint. ``stiffness`` and
+    ``tip`` is the cut point in the frame of joint ``tip_joint`` (None: the last joint); a branched
+    chain may carry it on any link, e.g. a pantograph's foot on its lower bar. ``stiffness`` and
     ``damping`` are square matrices over the chain's elastic coordinates, in the order
     the elastic joints appear (generalized force ``-K q_e - D dq_e``).
     """
@@ -119,6 +120,12 @@ class Chain:
     tip: Vec3 = ZERO3
     stiffness: tuple[tuple[Any, ...], ...] = ()
     damping: tuple[tuple[Any, ...], ...] = ()
+    tip_joint: int | None = None
+
+    @property
+    def tip_frame(self) -> int:
+        """Index of the joint whose frame carries the tip."""
+        return self.n - 1 if self.tip_joint is None else self.tip_joint
 
     @property
     def n(self) -> int:
@@ -141,6 +148,28 @@ class Chain:
     def indices(self, role: Role) -> list[int]:
         """Positions (within the chain) of the coordinates with the given role."""
         return [k for k, j in enumerate(self.joints) if j.role == role]
+
+
+@dataclass(frozen=True)
+class Loop:
+    """A loop closed inside a chain: the point ``point_a`` fixed in joint ``joint_a``'s frame is held at
+    the point ``point_b`` of joint ``joint_b``'s frame (-1: the chain's base), for instance the end of a
+    bar pinned to an intermediate point of another bar of the same chain. Chains branch with
+    ``Joint.parent``, so a joint before a branch (a hip) is shared by everything after it.
+
+    The constraint is written in the axes of joint ``frame``'s frame (-1: world) and keeps the rows
+    ``axes`` of it: a planar loop in a moving plane keeps its two in-plane rows, since the third is zero
+    whatever the coordinates and would make the closure Jacobian singular.
+    """
+
+    name: str
+    chain: int
+    joint_a: int
+    point_a: Vec3
+    joint_b: int
+    point_b: Vec3
+    frame: int = -1
+    axes: tuple[int, ...] = (0, 1, 2)
 
 
 PlatformKind = Literal["point", "translational", "planar", "spatial"]
@@ -226,10 +255,16 @@ class MechanismDef:
     home_guess: tuple[float, ...] = ()
     workspace: tuple[tuple[float, float], ...] = ()
     notes: dict[str, str] = field(default_factory=dict)
+    loops: tuple[Loop, ...] = ()
 
     @property
     def serial(self) -> bool:
-        """Whether it is a serial mechanism: one chain whose tip is a point, so no closure at all."""
+        """Whether it is a serial mechanism: one chain whose tip is a point, and no loops: no closure at all."""
+        return self.single_chain and not self.loops
+
+    @property
+    def single_chain(self) -> bool:
+        """One chain whose tip is a point: nothing closes at the platform (loops inside the chain may)."""
         return len(self.chains) == 1 and self.platform.kind == "point"
 
     @property
@@ -313,10 +348,13 @@ def validate(mech: MechanismDef) -> None:
                 fail(where, "rotation is not a proper rotation matrix")
             bodies += [(f"{where}.{b.name}", b) for b in j.bodies]
             _check_rotors(where, j, fail)
+        if not 0 <= ch.tip_frame < ch.n:
+            fail(f"{ch.name}.tip_joint", f"{ch.tip_joint} is not a joint of the chain (0..{ch.n - 1})")
         n_e = len(ch.indices("elastic"))
         for label, mat in (("stiffness", ch.stiffness), ("damping", ch.damping)):
             if n_e and (len(mat) != n_e or any(len(row) != n_e for row in mat)):
                 fail(ch.name, f"{label} must be {n_e}x{n_e} over its elastic coordinates")
+    _check_loops(mech, fail)
     for where, b in bodies:
         if not all(isinstance(v, (int, float)) for row in b.inertia for v in row):
             continue  # symbols (runtime parameters): symmetric by construction
@@ -343,3 +381,19 @@ def _check_rotors(where: str, joint: Joint, fail: Callable[[str, str], None]) ->
             tensor = np.array(inertia, dtype=float)
             if np.abs(tensor - (a @ tensor @ a) * np.outer(a, a)).max() > 1e-12 * max(1.0, np.abs(tensor).max()):
                 fail(f"{where}.{b.name}", "a geared rotor's inertia must be about the joint's axis only")
+
+
+def _check_loops(mech: MechanismDef, fail: Callable[[str, str], None]) -> None:
+    """Each loop names a chain, two of its joints (or its base) and a frame, and rows 0..2 once each."""
+    for lp in mech.loops:
+        where = f"loop {lp.name}"
+        if not 0 <= lp.chain < len(mech.chains):
+            fail(where, f"chain {lp.chain} is not one of the {len(mech.chains)} chains")
+        n = mech.chains[lp.chain].n
+        for key, k, low in (("joint_a", lp.joint_a, 0), ("joint_b", lp.joint_b, -1), ("frame", lp.frame, -1)):
+            if not low <= k < n:
+                fail(f"{where}.{key}", f"{k} is not a joint of chain {mech.chains[lp.chain].name} ({low}..{n - 1})")
+        if lp.joint_a == lp.joint_b:
+            fail(where, "both points are on the same link: nothing closes")
+        if not lp.axes or len(set(lp.axes)) != len(lp.axes) or not set(lp.axes) <= {0, 1, 2}:
+            fail(f"{where}.axes", f"expected distinct rows among 0, 1, 2, got {lp.axes}")

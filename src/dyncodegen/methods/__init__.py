@@ -26,6 +26,10 @@ def refusal(method: str, mech: MechanismDef) -> str | None:
     if method in NEEDS_CLOSURE and mech.serial:
         return (f"{method} does not apply to the serial {mech.name}: with no closure there is nothing to solve "
                 f"simultaneously, and lda is its forward dynamics (W = 1, M ddq = tau - h)")
+    if method in NEEDS_CLOSURE and mech.loops:
+        return (f"{method} does not apply to {mech.name}: it solves chain by chain and meets at the platform, "
+                f"but {mech.name}'s loops close inside a chain ({', '.join(lp.name for lp in mech.loops)}); "
+                "lda projects onto the independent coordinates whatever closes where")
     return None
 
 

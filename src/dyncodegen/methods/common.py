@@ -14,7 +14,7 @@ def cut_forces_from_chains(tree: Tree, ddq: ca.SX) -> tuple[ca.SX, list[ca.SX]]:
     A serial mechanism's one chain holds the point at its tip alone: its force on it is what the
     point's own equation needs, M_X ddX + h_X - f_ext, with no solve (and none that a stretched arm
     would make singular)."""
-    if tree.mech.serial:
+    if tree.mech.single_chain:  # serial, or closed by loops inside its one chain
         ddX = ca.mtimes(tree.P, ddq) + tree.Pdot_dq
         return ca.mtimes(tree.M_X, ddX) + tree.h_X - tree.f_ext, []
     forces, conds = [], []

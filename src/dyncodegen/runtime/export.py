@@ -165,14 +165,21 @@ class PinocchioExport:
         tip_joints: list[int] = []
         tip_points: list[np.ndarray] = []
         mimics: list[tuple[int, int, float]] = []
+        joint_ids: list[list[int]] = []
         for chain in mech.chains:
-            jid = self._add_chain(model, chain, mimics)
+            ids = self._add_chain(model, chain, mimics)
+            joint_ids.append(ids)
+            jid = ids[chain.tip_frame] if ids else 0
             tip = _vec(chain.tip, f"chain {chain.name} tip")
             tip_joints.append(jid)
             tip_points.append(tip)
             self.tip_frames.append(model.addFrame(
                 pin.Frame(f"{chain.name}.tip", jid, pin.SE3(np.eye(3), tip), pin.FrameType.OP_FRAME)))
         holds = self._add_platform(model, tip_joints, tip_points)
+        for lp in mech.loops:  # the loops inside a chain: each holds its two points (planar: one row redundant)
+            ids = joint_ids[lp.chain]
+            holds.append((ids[lp.joint_a], _vec(lp.point_a, f"loop {lp.name} point_a"),
+                          ids[lp.joint_b] if lp.joint_b >= 0 else 0, _vec(lp.point_b, f"loop {lp.name} point_b")))
         if mimics and holds:
             raise ValueError(f"{mech.name}: geared rotors on a closed mechanism cannot be exported: Pinocchio "
                              f"{pin.__version__} has no constrained dynamics with mimic joints")
@@ -213,7 +220,7 @@ class PinocchioExport:
         if len(pf.attachments) != len(mech.chains):
             raise ValueError(f"{mech.name}: {len(pf.attachments)} platform attachments for "
                              f"{len(mech.chains)} chains")
-        pj = self._add_chain(model, pf.as_chain())
+        pj = self._add_chain(model, pf.as_chain())[-1]
         self.platform_frame = model.addFrame(pin.Frame(pf.name, pj, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
         self.load_frame = self.platform_frame
         self.target_frames = []
@@ -226,8 +233,8 @@ class PinocchioExport:
         return holds
 
     @staticmethod
-    def _add_chain(model: pin.Model, chain: Chain, mimics: list[tuple[int, int, float]] | None = None) -> int:
-        """Add a chain's joints from the universe; the id of its last joint (0 if none). Geared rotors
+    def _add_chain(model: pin.Model, chain: Chain, mimics: list[tuple[int, int, float]] | None = None) -> list[int]:
+        """Add a chain's joints from the universe; their ids, in the chain's order. Geared rotors
         become joints on the link before, added after the chain's (a mimic joint must come after the
         joint it mimics), and (drive, rotor joint, gear) goes to ``mimics``."""
         ids: list[int] = []
@@ -248,7 +255,7 @@ class PinocchioExport:
             rid = model.addJoint(parent, _joint_model(joint), _placement(joint), f"{joint.name}.{body.name}")
             model.appendBodyToJoint(rid, _part_inertia(body), pin.SE3.Identity())
             mimics.append((ids[k], rid, _num(body.gear, f"rotor {body.name} gear")))
-        return ids[-1] if ids else 0
+        return ids
 
     def _index_maps(self) -> None:
         model = self.model

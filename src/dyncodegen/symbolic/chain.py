@@ -32,18 +32,38 @@ class ChainModel:
     kinetic: ca.SX
     potential: ca.SX
     frames: list = field(default_factory=list, repr=False)
-    R_last: ca.SX = None  # type: ignore[assignment]
+    rotations: list = field(default_factory=list, repr=False)  # per joint, its frame's rotation (world)
+
+    @property
+    def R_last(self) -> ca.SX:
+        return self.rotations[-1]
 
     def point(self, local: tuple, dim: int = 3) -> tuple[ca.SX, ca.SX, ca.SX]:
         """Position, Jacobian and velocity-product acceleration of a point fixed in the last
         joint's frame (given in that frame)."""
-        rr = ca.mtimes(self.R_last, ca.vertcat(*local))
-        p, _z, w, al, a, _b = self.frames[-1]
+        return self.point_on(self.chain.n - 1, local, dim)
+
+    def point_on(self, k: int, local: tuple, dim: int = 3) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """The same for a point fixed in joint k's frame (k = -1: the chain's base, which does not move)."""
+        if k < 0:
+            return ca.vertcat(*local)[:dim], ca.SX.zeros(dim, self.chain.n), ca.SX.zeros(dim, 1)
+        rr = ca.mtimes(self.rotations[k], ca.vertcat(*local))
+        p, _z, w, al, a, _b = self.frames[k]
+        x = p + rr
         J = ca.SX.zeros(3, self.chain.n)
-        for j in self.chain.ancestors(self.chain.n - 1):
-            J[:, j] = _column(self.chain, self.frames, j, p + rr)[0]
+        for j in self.chain.ancestors(k):
+            J[:, j] = _column(self.chain, self.frames, j, x)[0]
         acc = a + ca.cross(al, rr) + ca.cross(w, ca.cross(w, rr))
-        return (p + rr)[:dim], J[:dim, :], acc[:dim]
+        return x[:dim], J[:dim, :], acc[:dim]
+
+    def angular_jacobian(self, k: int) -> ca.SX:
+        """3 x n: joint k's frame's angular velocity per unit rate of each joint (zero for k = -1)."""
+        out = ca.SX.zeros(3, self.chain.n)
+        if k >= 0:
+            for j in self.chain.ancestors(k):
+                if self.chain.joints[j].kind == "revolute":
+                    out[:, j] = self.frames[j][1]
+        return out
 
     def twist_jacobian(self) -> ca.SX:
         """6 x n: linear velocity of the last frame's origin, then its angular velocity."""
@@ -105,27 +125,22 @@ def chain_model(chain: Chain, gravity: tuple, q: ca.SX, dq: ca.SX, dim: int) -> 
     velocity and velocity-product acceleration.
     """
     g = ca.vertcat(*gravity)
-    frames, R = _forward_pass(chain, q, dq)
-    tip_r = ca.mtimes(R, ca.vertcat(*chain.tip))
-    p_tip = frames[-1][0] + tip_r
+    frames, rotations = _forward_pass(chain, q, dq)
     M, potential = _mass_matrix(chain, frames, g)
     h = _backward_pass(chain, frames, g, dq) + _friction(chain, dq)
-    # Cut point: Jacobian and velocity-product acceleration.
-    J3 = ca.SX.zeros(3, chain.n)
-    for j in chain.ancestors(chain.n - 1):
-        J3[:, j] = _column(chain, frames, j, p_tip)[0]
-    _pl, _zl, wl, all_, al_, _b = frames[-1]
-    acc_tip = al_ + ca.cross(all_, tip_r) + ca.cross(wl, ca.cross(wl, tip_r))
     kinetic = 0.5 * ca.dot(dq, ca.mtimes(M, dq))
     spring, elastic_energy = _spring(chain, q, dq)
-    return ChainModel(chain, q, dq, M, h, spring, p_tip[:dim], J3[:dim, :], acc_tip[:dim], kinetic,
-                      potential + elastic_energy, frames, R)
+    model = ChainModel(chain, q, dq, M, h, spring, None, None, None, kinetic, potential + elastic_energy,
+                       frames, rotations)
+    # the cut point (on the tip's link): position, Jacobian and velocity-product acceleration
+    model.r, model.J, model.Jdot_dq = model.point_on(chain.tip_frame, chain.tip, dim)
+    return model
 
 
-def _forward_pass(chain: Chain, q: ca.SX, dq: ca.SX) -> tuple[list, ca.SX]:
+def _forward_pass(chain: Chain, q: ca.SX, dq: ca.SX) -> tuple[list, list]:
     """Per joint (world frame): origin, axis, angular velocity and acceleration, the origin's
-    velocity-product acceleration, and its bodies as (m, r from origin, I world); and the last
-    joint's rotation."""
+    velocity-product acceleration, and its bodies as (m, r from origin, I world); and per joint
+    its frame's rotation."""
     zero = ca.SX.zeros(3, 1)
     base = (ca.SX.eye(3), zero, zero, zero, zero)  # R, origin, w, alpha, a of the chain's base
     states = []  # per joint, the frame after it: R, p, w, alpha, a
@@ -160,7 +175,7 @@ def _forward_pass(chain: Chain, q: ca.SX, dq: ca.SX) -> tuple[list, ca.SX]:
                 bodies.append(_Lumped(body.mass, ca.mtimes(R, ca.vertcat(*body.first_moment)), Iw))
         states.append((R, p, w, al, a))
         frames.append((p, z, w, al, a, bodies))
-    return frames, states[-1][0]
+    return frames, [st[0] for st in states]
 
 
 def _mass_matrix(chain: Chain, frames: list, g: ca.SX) -> tuple[ca.SX, ca.SX]:

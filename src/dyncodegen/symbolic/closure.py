@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 
-from ..mechanism.parts import MechanismDef, validate
+from ..mechanism.parts import Loop, MechanismDef, validate
 from . import linalg
 from .chain import ChainModel, chain_model
 
@@ -57,6 +57,7 @@ class Tree:
     ind: list[int]
     dep: list[int]
     constrained: list[int] = field(default_factory=list)
+    groups: list[int] = field(default_factory=list)  # rows of c per closure: each held chain, then each loop
     c: ca.SX = field(default=None)  # type: ignore[assignment]
     C: ca.SX = field(default=None)  # type: ignore[assignment]
     Cdot_dq: ca.SX = field(default=None)  # type: ignore[assignment]
@@ -191,9 +192,38 @@ def _constraints(tree: Tree) -> None:
         parts.append(cm.r - tree.a[i])
         jac.append(_embed(sl, nq, cm.J) - ca.mtimes(tree.G[i], tree.P))
         vp.append(cm.Jdot_dq - ca.mtimes(tree.G[i], tree.Pdot_dq) - tree.g_vp[i])
+        tree.groups.append(int(parts[-1].numel()))
+    for lp in tree.mech.loops:
+        c, C, vp_ = _loop(tree.chains[lp.chain], lp)
+        parts.append(c)
+        jac.append(_embed(tree.slices[lp.chain], nq, C))
+        vp.append(vp_)
+        tree.groups.append(len(lp.axes))
     if not parts:  # a serial mechanism (one chain, a point at its tip): no closure
         tree.c, tree.C, tree.Cdot_dq = ca.SX(0, 1), ca.SX(0, nq), ca.SX(0, 1)
         return
     tree.c = ca.vertcat(*parts)
     tree.C = ca.vertcat(*jac)
     tree.Cdot_dq = ca.vertcat(*vp)
+
+
+def _loop(cm: ChainModel, lp: Loop) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """A loop's c, C (over the chain's coordinates) and C' dq, in the axes of its frame f.
+
+    With d = x_a - x_b (world) and R, w, al the frame's rotation, angular velocity and velocity-product
+    angular acceleration: c = R' d, c' = R' (d' + d x w), and the velocity-product part of c'' is
+    R' (d''_vp - al x d - 2 w x d' + w x (w x d)); the rows ``axes`` are kept. d x w adds d's
+    cross-product matrix times the frame's angular Jacobian to C, so C is c's exact Jacobian also off
+    the closed pose (where Newton's assembly works)."""
+    xa, Ja, aa = cm.point_on(lp.joint_a, lp.point_a)
+    xb, Jb, ab = cm.point_on(lp.joint_b, lp.point_b)
+    d, Jd = xa - xb, Ja - Jb
+    rows = list(lp.axes)
+    if lp.frame < 0:
+        return d[rows], Jd[rows, :], (aa - ab)[rows]
+    R, (_p, _z, w, al, _a, _b) = cm.rotations[lp.frame], cm.frames[lp.frame]
+    Rt = R.T
+    C = ca.mtimes(Rt, Jd + ca.mtimes(ca.skew(d), cm.angular_jacobian(lp.frame)))
+    dd = ca.mtimes(Jd, cm.dq)
+    vp = ca.mtimes(Rt, aa - ab - ca.cross(al, d) - 2.0 * ca.cross(w, dd) + ca.cross(w, ca.cross(w, d)))
+    return ca.mtimes(Rt, d)[rows], C[rows, :], vp[rows]
