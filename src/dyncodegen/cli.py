@@ -251,6 +251,36 @@ def _identify(args: argparse.Namespace) -> int:
     return 0
 
 
+def _seed2(args: argparse.Namespace) -> int:
+    from .progress import Progress
+    from .runtime.mechanism import load
+    from .studies.seed2 import report
+
+    try:
+        noise = tuple(float(x) for x in args.noise.split(","))
+    except ValueError:
+        raise ValueError(f"--noise: expected comma-separated numbers (rad or m), got {args.noise!r}") from None
+    opts = report.Options(method=args.method, noise=noise, samples=args.samples, epochs=args.epochs,
+                          seconds=args.seconds, control_seconds=args.control_seconds, seed=args.seed,
+                          figures=not args.no_figures)
+    report.check_options(opts)
+    if opts.figures:
+        from .extras import require
+
+        require("seed2's figures", "matplotlib")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out: {out} exists and is not a folder")
+    m = load(args.recipe)
+    with Progress("seed2") as bar:
+        def log(text: str) -> None:
+            bar.clear()
+            print(text, flush=True)
+
+        report.run(m, out, opts, log=log, progress=lambda what: bar.update(0, what))
+    return 0
+
+
 def _cache(args: argparse.Namespace) -> int:
     from .codegen.build import cache_root, clear_cache
 
@@ -368,6 +398,22 @@ def _identification_parsers(sub: argparse._SubParsersAction, recipes: argparse.A
     s.add_argument("--consistent", action="store_true", help="also print the physically consistent standard "
                    "parameters")
     s.set_defaults(func=_identify)
+    s = sub.add_parser("seed2", parents=[recipes], help="the second seed's experiments (arm2, pantograph): its "
+                       "method (differentiation, ANFIS, extraction of A and H) and the regressor route, a "
+                       "computed-torque controller; CSV, figures and summary.md into --out")
+    s.add_argument("recipe", help="arm2 or pantograph (or a recipe of the same mechanism)")
+    s.add_argument("--method", default="both", choices=("anfis", "regressor", "both"), help="default both")
+    s.add_argument("--noise", default="0,1e-5,1e-4", help="position-noise levels, comma-separated (rad or m; "
+                   "default 0,1e-5,1e-4)")
+    s.add_argument("--samples", type=int, default=4096, help="random states (the seed's 4096), and samples per "
+                   "noise level")
+    s.add_argument("--epochs", type=int, default=40, help="ANFIS training epochs per joint (default 40)")
+    s.add_argument("--seconds", type=float, default=20.0, help="simulated time series in s (default 20)")
+    s.add_argument("--control-seconds", type=float, default=4.0, help="tracking run in s (default 4)")
+    s.add_argument("--seed", type=int, default=0, help="seed of the data (default 0); training draws nothing")
+    s.add_argument("--no-figures", action="store_true", help="CSV and summary only (no matplotlib needed)")
+    s.add_argument("--out", required=True, help="the folder to write into (made if missing)")
+    s.set_defaults(func=_seed2)
 
 
 def _simulate_parser(s: argparse.ArgumentParser) -> None:

@@ -88,7 +88,7 @@ def test_bad_input() -> None:
     with pytest.raises(ValueError, match="epochs"):
         anfis.fit(X, X[:, 0], epochs=0)
     with pytest.raises(ValueError, match="NaN"):
-        anfis.fit(np.where(X > 0.99, np.nan, X), X[:, 0])
+        anfis.fit(np.where(X == X[3, 1], np.nan, X), X[:, 0])
     m = anfis.fit(X, X[:, 0], epochs=1)
     with pytest.raises(ValueError, match=r"X: expected shape \(N, 2\)"):
         m(np.zeros((3, 3)))

@@ -14,7 +14,8 @@ The model, for d inputs x (scaled to [0, 1] by the training data's range):
 - the output is sum_r wbar_r (p_r . x + q_r), wbar_r = w_r / sum w: the consequents p_r, q_r enter linearly.
 
 Training, each epoch (Jang 1993, "ANFIS: adaptive-network-based fuzzy inference system"):
-1. forward: with the premises (a, b, c) fixed, the consequents by least squares over all samples;
+1. forward: with the premises (a, b, c) fixed, the consequents by least squares over all samples
+   (minimum norm, the directions below RCOND of the largest singular value dropped: see RCOND);
 2. backward: with the consequents fixed, one gradient step on the premises of the squared error, of length
    kappa in the scaled units; kappa grows by 10 % after four decreases of the error in a row and shrinks by
    10 % after two up-down alternations (Jang's heuristic rule). After the step each membership keeps
@@ -35,6 +36,12 @@ MAX_INPUTS = 10           # 2^10 rules: beyond, the rule base explodes
 MAX_DESIGN = 60_000_000   # entries of the least-squares matrix (samples x rules x (inputs + 1)), ~0.5 GB
 MIN_WIDTH = 1e-3          # smallest b - a and c - b, in scaled units
 GROW, SHRINK = 1.1, 0.9   # Jang's step-size factors
+# The consequents' least squares keeps the directions whose singular value is at least RCOND of the
+# largest. At the initial hats the rule base is exactly rank-deficient (on the arm's 6 inputs, 256 of the
+# 448 columns are independent) and it stays nearly so as the premises move: the near-null directions fit
+# the training samples' noise with huge, cancelling coefficients and wreck the validation error (on the
+# arm's joint 2, 4e8 N m without the cut, 42 with it, against 29 in training).
+RCOND = 1e-6
 
 
 def _bits(d: int) -> np.ndarray:
@@ -101,9 +108,9 @@ class Anfis:
             raise ValueError("X: NaN or inf among the inputs")
         return (X - self.lo) / self.span
 
-    def __call__(self, X: Any) -> np.ndarray:
+    def __call__(self, X: Any, name: str = "X") -> np.ndarray:
         x = self.scale(X)
-        wbar = _normalised(x, self.premises, _membership(x, self.premises)[0])
+        wbar = _normalised(x, self.premises, _membership(x, self.premises)[0], name)
         return np.einsum("nr,nr->n", wbar, _affine(x) @ self.consequents.T)
 
 
@@ -121,12 +128,12 @@ def _firing(mu: np.ndarray) -> np.ndarray:
     return w
 
 
-def _normalised(x: np.ndarray, premises: np.ndarray, mu: np.ndarray) -> np.ndarray:
+def _normalised(x: np.ndarray, premises: np.ndarray, mu: np.ndarray, name: str = "X") -> np.ndarray:
     w = _firing(mu)
     S = w.sum(axis=1)
     if not (S > 0).all():
         k = int(np.argmax(~(S > 0)))
-        raise ValueError(f"X: row {k} lies outside every rule's support (scaled inputs {np.round(x[k], 3)}; "
+        raise ValueError(f"{name}: row {k} lies outside every rule's support (scaled inputs {np.round(x[k], 3)}; "
                          "the training data spanned 0..1)")
     return w / S[:, None]
 
@@ -138,10 +145,19 @@ def _design(x: np.ndarray, wbar: np.ndarray) -> np.ndarray:
 
 
 def _consequents(x: np.ndarray, wbar: np.ndarray, y: np.ndarray) -> np.ndarray:
-    from scipy.linalg import lstsq
-
-    coef = lstsq(_design(x, wbar), y, lapack_driver="gelsy", check_finite=False)[0]
-    return coef.reshape(wbar.shape[1], x.shape[1] + 1)
+    """Least squares: the best single linear model first, then the rules' departures from it, of minimum
+    norm over the directions whose singular value is at least RCOND of the largest (through the normal
+    matrix's eigen-decomposition, whose eigenvalues are their squares). A map the single model holds is
+    so fitted exactly; the cut only keeps the rules from departing along near-null directions."""
+    xa = _affine(x)
+    base = np.linalg.lstsq(xa, y, rcond=None)[0]   # one linear model for all rules (sum wbar = 1) ...
+    Phi = _design(x, wbar)
+    lam, V = np.linalg.eigh(Phi.T @ Phi)
+    keep = lam > lam[-1] * RCOND**2
+    Vk = V[:, keep]
+    r = y - xa @ base
+    coef = Vk @ ((Vk.T @ (Phi.T @ r)) / lam[keep])  # ... and each rule's departure from it
+    return coef.reshape(wbar.shape[1], x.shape[1] + 1) + base
 
 
 def _gradient(x: np.ndarray, y: np.ndarray, premises: np.ndarray, cons: np.ndarray) -> tuple[float, np.ndarray]:
@@ -226,7 +242,7 @@ def fit(X: Any, y: Any, epochs: int = 50, X_val: Any = None, y_val: Any = None, 
         E, g = _gradient(x, y, premises, cons)
         train = float(np.sqrt(2 * E / N))
         model.premises, model.consequents = premises, cons
-        v = _rmse(model(val[0]), val[1]) if val is not None else float("nan")
+        v = _rmse(model(val[0], "X_val"), val[1]) if val is not None else float("nan")
         model.history.append((train, v))
         score = v if val is not None else train
         if best is None or score < best[0]:
