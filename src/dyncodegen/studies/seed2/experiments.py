@@ -40,8 +40,8 @@ class Spec:
 
 
 SPECS: dict[str, Spec] = {
-    "arm2": Spec(rates=(2.0, 2.0), accels=(5.0, 5.0), step=(2.5, 2.5)),
-    "pantograph": Spec(rates=(1.5, 0.15), accels=(6.0, 0.6), step=(3.0, 0.3)),
+    "arm2": Spec(rates=(2.0, 2.0), accels=(5.0, 5.0), step=(2.5, 2.5), period=10.0),
+    "pantograph": Spec(rates=(1.5, 0.15), accels=(6.0, 0.6), step=(3.0, 0.3), period=8.0),
 }
 
 
@@ -65,15 +65,22 @@ def state_samples(m: Any, spec: Spec, n: int, seed: int = 0) -> dict[str, np.nda
 
 
 def trajectory(m: Any, spec: Spec, seed: int = 0) -> ex.Fourier:
-    """A Fourier trajectory that sweeps the workspace box (``fill`` of it), its rates within the spec's."""
+    """A Fourier trajectory within ``fill`` of the workspace box, of the rates' and of the accelerations'
+    ranges (its bounds, the sums over the harmonics, are scaled to them), so that a map trained on the
+    random states can be queried along it."""
     rng = np.random.default_rng(seed)
     lo, hi = m.workspace[:, 0], m.workspace[:, 1]
     centre, half = (lo + hi) / 2, spec.fill * (hi - lo) / 2
     L, w = spec.harmonics, 2 * math.pi / spec.period
     a = rng.normal(size=(m.ni, L))
     b = rng.normal(size=(m.ni, L))
-    reach = (np.hypot(a, b) / (np.arange(1, L + 1) * w)).sum(axis=1)
-    scale = (half / reach)[:, None]
+    l = np.arange(1, L + 1)
+    size = np.hypot(a, b)
+    # the bounds of q - c, q' and q'' (sum over the harmonics), each kept within `fill` of its range
+    bounds = np.column_stack([(size / (l * w)).sum(axis=1) / half,
+                              size.sum(axis=1) / (spec.fill * np.asarray(spec.rates)),
+                              (size * l * w).sum(axis=1) / (spec.fill * np.asarray(spec.accels))])
+    scale = (1.0 / bounds.max(axis=1))[:, None]
     return ex.Fourier(spec.period, centre, a * scale, b * scale)
 
 

@@ -170,8 +170,13 @@ def run(m: Any, out: Path, opts: Options, log: Callable[[str], None] = print,
         res["regressor_A_rel"] = _rel(A_reg, A_model)
         res["regressor_H_rel"] = float(np.abs(H_reg - H_model).max() / np.abs(H_model).max())
         a_rows += _a_rows(grid, A_reg, A_model, names, "regressor")
+        big = E.state_samples(m, spec, 10_000, opts.seed + 3)
+        t1 = time.perf_counter()
+        E.regressor_route(m, big)
+        res["regressor_10k_seconds"] = time.perf_counter() - t1
         log(f"  regressor, exact rates: A off by {res['regressor_A_rel']:.2e} of its largest entry "
-            f"({len(ident.base)} base parameters, {res['regressor_seconds']:.2f} s)")
+            f"({len(ident.base)} base parameters, {res['regressor_seconds']:.2f} s; 10,000 samples in "
+            f"{res['regressor_10k_seconds']:.2f} s)")
     if a_rows:
         _write_csv(out / "A.csv", a_rows)
     # the time series covers less than the random states: A is compared where its samples are (positions

@@ -63,7 +63,8 @@ def write(m: Any, res: dict[str, Any], o: Any) -> str:
                   f"Least squares on the closed loop's regressor (`identify`, issue 13) from the same random states "
                   f"with their exact rates: {len(ident.base)} base parameters in {res['regressor_seconds']:.2f} s; A "
                   f"rebuilt from them is off by {res['regressor_A_rel']:.2e} of its largest entry, H by "
-                  f"{res['regressor_H_rel']:.2e}.", ""]
+                  f"{res['regressor_H_rel']:.2e}. On 10,000 samples `identify` takes "
+                  f"{res['regressor_10k_seconds']:.2f} s (assembly, the regressor in C, the least squares).", ""]
     lines += ["## Both routes with the seed's rates from noisy positions", "",
               "The time series of the simulator, positions with white noise, rates and accelerations by the "
               "parabolas (11)-(12), subsampled to the same number of samples; the largest error of A relative to "
