@@ -85,15 +85,32 @@ def trajectory(m: Any, spec: Spec, seed: int = 0) -> ex.Fourier:
 
 
 def time_series(m: Any, spec: Spec, seconds: float, seed: int = 0) -> dict[str, np.ndarray]:
-    """Our C simulator along the trajectory, sampled at 1 kHz: one continuous run, the drives under the
-    computed-torque controller with the true model (``track``, as the seed moved its leg with a
-    controller to collect data), each sample's torque held for its millisecond. Positions and rates are
-    the simulator's at the samples; accelerations are ``forward``'s there under the held torque."""
-    run = track(m, trajectory(m, spec, seed), true_model(m), Gains(), seconds)
-    A = m.forward_batch("lda", run["Q"][:-1], run["dQ"][:-1], run["tau"])
+    """Our C simulator along the trajectory, sampled at 1 kHz: one continuous run, the drives under
+    computed torque with the true model (the seed moved its leg with a controller to collect data), the
+    controller updated every RK4 step (1/SUBSTEPS ms) so that the torque, and with it the acceleration,
+    steps only a little between updates. Each sample holds the simulator's positions and rates, the torque
+    it applies from that instant, and ``forward``'s acceleration there under that torque."""
+    traj = trajectory(m, spec, seed)
+    gains = Gains()
+    h = DT / SUBSTEPS
+    n = int(round(seconds / DT)) * SUBSTEPS
+    qd, dqd, ddqd = traj.evaluate(np.arange(n + 1) * h)
+    inverse = extraction.exact_torques(m)
     ind = [m.coordinates.index(c) for c in m.independent]
-    return {"t": run["t"][:-1], "q": run["Q"][:-1, ind], "dq": run["dQ"][:-1, ind], "ddq": A[:, ind],
-            "tau": run["tau"]}
+    q, dq = qd[0].copy(), dqd[0].copy()
+    Q, dQ, T = [], [], []
+    for k in range(n):
+        cmd = ddqd[k] + gains.kd * (dqd[k] - dq) + gains.kp * (qd[k] - q)
+        tau = inverse(q[None], dq[None], cmd[None])[0]
+        res = m.simulate("lda", q, dq, tau, h, h)
+        if k % SUBSTEPS == 0:
+            Q.append(res.q[0])
+            dQ.append(res.dq[0])
+            T.append(tau)
+        q, dq = res.q[-1][ind], res.dq[-1][ind]
+    Q, dQ, T = np.array(Q), np.array(dQ), np.array(T)
+    A = m.forward_batch("lda", Q, dQ, T)
+    return {"t": np.arange(len(Q)) * DT, "q": Q[:, ind], "dq": dQ[:, ind], "ddq": A[:, ind], "tau": T}
 
 
 def noisy(q: np.ndarray, sigma: float, seed: int = 0) -> np.ndarray:

@@ -152,6 +152,10 @@ def run(m: Any, out: Path, opts: Options, log: Callable[[str], None] = print,
         res["anfis_fallback_rel"] = _rel(tab["A_fallback"], A_model)
         res["anfis_asymmetry"] = float(np.abs(tab["A"][:, 0, 1] - tab["A"][:, 1, 0]).max())
         res["anfis_H_rel"] = float(np.abs(tab["H"] - tab["H_model"]).max() / np.abs(tab["H_model"]).max())
+        # H from each query with the fallback's A, eqs. (34)-(35) for j = a, b, c: how far they spread
+        ext = E.extraction.extract(fit.torques, grid, zero, E.queries(spec))
+        spread = E.extraction.H_spread(ext.H_of(tab["A_fallback"]))
+        res["anfis_H_spread"] = float(spread.max() / np.abs(tab["H_model"]).max())
         steps = []
         for scale in (0.1, 0.3, 1.0, 2.0):
             t = E.extraction_table(m, fit.torques, grid, zero, E.queries(spec, scale))
@@ -270,7 +274,8 @@ def results(m: Any, res: dict[str, Any], o: Options) -> dict[str, Any]:
         fit = res["anfis"]
         out["anfis"] = {"train_rmse": fit.train_rmse, "val_rmse": fit.val_rmse,
                         "best_epoch": [mm.best_epoch for mm in fit.models]}
-        for k in ("anfis_A_rel", "anfis_fallback_rel", "anfis_asymmetry", "anfis_H_rel", "query_steps"):
+        for k in ("anfis_A_rel", "anfis_fallback_rel", "anfis_asymmetry", "anfis_H_rel", "anfis_H_spread",
+                  "query_steps"):
             out[k] = res[k]
     if "regressor" in res:
         out["regressor_A_rel"], out["regressor_H_rel"] = res["regressor_A_rel"], res["regressor_H_rel"]

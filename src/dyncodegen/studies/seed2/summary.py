@@ -51,7 +51,9 @@ def write(m: Any, res: dict[str, Any], o: Any) -> str:
                   f"differ by up to {res['anfis_asymmetry']:.3g} (the symmetry check); the fallback (33) from the "
                   "better-fitting joint "
                   f"gives {res['anfis_fallback_rel']:.3g}; H from (34)-(35) is off by {res['anfis_H_rel']:.3g} of its "
-                  "largest value. The seed's own Table 1 values were lost in the text extraction, so A is compared "
+                  f"largest value, and with the fallback's A its values from the n + 1 queries spread by up to "
+                  f"{res['anfis_H_spread']:.3g} of it (with the full solve's A they agree by construction). "
+                  "The seed's own Table 1 values were lost in the text extraction, so A is compared "
                   "with our model only (`A.csv`, `A.png`).", "",
                   "How the query accelerations matter (`query_steps.csv`): on an exact model any regular set gives A "
                   "exactly (tests/identification/test_extraction.py); a learned map is affine in theta'' only "
@@ -77,7 +79,11 @@ def write(m: Any, res: dict[str, Any], o: Any) -> str:
               "its own Savitzky-Golay fit, degree 4 over 0.2 s, on the whole series. The regressor route fits the "
               "physics itself, linear in the parameters, so only the data's errors limit it (noisy accelerations "
               "bias least squares towards zero, an errors-in-variables effect); the ANFIS route is limited first by "
-              "what two triangular memberships per input can fit.", ""]
+              "what two triangular memberships per input can fit. On a time series it is limited by the data too: "
+              "along one trajectory each position comes with one rate and one acceleration, so the map may fit "
+              "the samples closely (the validation RMSE above) and still never have seen two accelerations at one "
+              "state, which is what the differences (13)-(16) ask of it. The seed moved its leg at random to "
+              "collect data; the random states above are that case.", ""]
     lines += ["## Computed torque on the simulator", "",
               "Tracking a trajectory over the workspace for "
               f"{o.control_seconds:g} s: tau = A(q) (ddq_d + Kd e' + Kp e) + H(q, q'), Kp = w^2, Kd = 2 w, "
