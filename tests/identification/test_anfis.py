@@ -94,3 +94,11 @@ def test_bad_input() -> None:
         m(np.zeros((3, 3)))
     with pytest.raises(ValueError, match="outside every rule's support"):
         m(np.array([[0.5, 5.0]]))
+
+
+def test_jangs_step_size_rule() -> None:
+    """x1.1 after four decreases in a row, x0.9 after two up-down alternations, counted afresh after each change."""
+    assert anfis._adapt(1.0, [5, 4, 3, 2, 1], 0) == (pytest.approx(1.1), 4)
+    assert anfis._adapt(1.0, [5, 4, 3, 2, 1], 1) == (1.0, 1)  # fewer than five errors since the last change
+    assert anfis._adapt(1.0, [1, 2, 1, 2, 1], 0) == (pytest.approx(0.9), 4)
+    assert anfis._adapt(1.0, [1, 2, 3, 2, 1], 0) == (1.0, 0)

@@ -12,7 +12,7 @@ from dyncodegen.identification.differentiation import CURVATURE_9, SLOPE_5, cent
 
 
 def test_weights_are_the_seeds() -> None:
-    # eq. (11) is the five-point least-squares parabola's slope; savgol_coeffs lists weights last sample first
+    # eq. (11) is the five-point least-squares parabola's slope (use='dot': weights in sample order)
     assert np.allclose(SLOPE_5, savgol_coeffs(5, 2, deriv=1, use="dot"), atol=1e-15)
     assert np.allclose(SLOPE_5 * 10, [-2, -1, 0, 1, 2])
     # eq. (12) as the seed prints it: (4, 4, 1, -4, -10, -4, 1, 4, 4) / 100

@@ -78,6 +78,11 @@ def test_fallback_uses_the_better_joint() -> None:
     t0 = curved(th, dth, np.zeros_like(th))[:, 1]
     t2 = curved(th, dth, np.broadcast_to(queries[2], th.shape).copy())[:, 1]
     assert np.abs(A[:, 1, 1] - (t0 - t2) / -0.5).max() < 1e-12  # a_0 - a_2 = (0, -0.5), its A21 term is zero
+    # which joint is trusted matters (queries off the axes, so each row sees the other joint's curvature)
+    skew = extract(curved, th, dth, np.array([[0.0, 0.0], [0.5, 0.2], [0.1, 0.5]]))
+    B1, B2 = fallback(skew, rmse=[0.1, 1.0]), fallback(skew, rmse=[1.0, 0.1])
+    assert np.abs(B1[:, 0, :] - skew.A[:, 0, :]).max() < 1e-12 and np.abs(B2[:, 1, :] - skew.A[:, 1, :]).max() < 1e-12
+    assert np.array_equal(B2[:, 0, 1], B2[:, 1, 0]) and np.abs(B1 - B2).max() > 1e-3
     # on the exact map the fallback is A itself, whichever joint is trusted
     exact = extract(affine, th, dth, queries)
     for r in ([1.0, 0.1], [0.1, 1.0]):

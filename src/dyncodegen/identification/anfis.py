@@ -40,7 +40,7 @@ GROW, SHRINK = 1.1, 0.9   # Jang's step-size factors
 # largest. At the initial hats the rule base is exactly rank-deficient (on the arm's 6 inputs, 256 of the
 # 448 columns are independent) and it stays nearly so as the premises move: the near-null directions fit
 # the training samples' noise with huge, cancelling coefficients and wreck the validation error (on the
-# arm's joint 2, 4e8 N m without the cut, 42 with it, against 29 in training).
+# arm's joint 2 after 8 epochs on 3072 samples, 4e8 N m without the cut, 42 with it, against 29 in training).
 RCOND = 1e-6
 
 
@@ -94,7 +94,7 @@ class Anfis:
     premises: np.ndarray           # (d, 2, 3) a, b, c of each input's low and high membership (scaled)
     consequents: np.ndarray        # (2^d, d + 1): p_r (d) and q_r of each rule (scaled inputs)
     history: list[tuple[float, float]] = field(default_factory=list)  # per epoch: train, validation RMSE
-    best_epoch: int = 0
+    best_epoch: int = 0  # the kept epoch, counted from 0 (the progress callback counts from 1)
 
     @property
     def n_inputs(self) -> int:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -27,16 +27,14 @@ ModelAH = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]  # (
 class Spec:
     """The ranges the data cover, per independent coordinate: positions are the recipe's workspace box;
     rates and accelerations are drawn uniformly in +-``rates``, +-``accels``. ``step``: the query
-    accelerations' size for the extraction (a_0 = 0, a_i = step_i e_i). ``grid``: the positions at which
-    A is tabulated against the model (the seed's Table 1 sweeps theta2 at a fixed theta1)."""
+    accelerations' size for the extraction (a_0 = 0, a_i = step_i e_i)."""
 
     rates: tuple[float, ...]
     accels: tuple[float, ...]
     step: tuple[float, ...]
     period: float = 4.0        # s, the time series' Fourier trajectory
     harmonics: int = 3
-    fill: float = 0.8          # of the workspace box the trajectory may use
-    notes: dict[str, str] = field(default_factory=dict)
+    fill: float = 0.8          # of the workspace box, the rates' and the accelerations' ranges a trajectory uses
 
 
 SPECS: dict[str, Spec] = {

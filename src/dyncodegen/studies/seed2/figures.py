@@ -111,7 +111,7 @@ def _routes(plt: Any, res: dict[str, Any], out: Path) -> None:
         if key in rows[0]:
             ax.loglog(x, [r[key] for r in rows], style, label=label)
     ax.set_xlabel("position noise (rad or m; 0 drawn at 1e-7)")
-    ax.set_ylabel("max |A - A_model| / max |A_model|")
+    ax.set_ylabel("max |A_ij - A_ij,model| / sqrt(A_ii A_jj)")
     ax.grid(alpha=0.3, which="both")
     ax.legend()
     ax.set_title("A from noisy positions (parabola rates)", fontsize=10)

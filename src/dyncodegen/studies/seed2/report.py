@@ -97,8 +97,11 @@ def _a_rows(theta: np.ndarray, A: np.ndarray, A_model: np.ndarray, names: list[s
 
 
 def _rel(A: np.ndarray, A_model: np.ndarray) -> float:
-    """The largest error of A over the grid, relative to the model's largest entry."""
-    return float(np.abs(A - A_model).max() / np.abs(A_model).max())
+    """The largest error of A over the grid and its entries, each relative to sqrt(A_ii A_jj) of the model:
+    dimensionless also where the entries' units differ (kg m^2, kg m, kg on the leg), and an off-diagonal
+    entry's error is not hidden by a large diagonal."""
+    d = np.sqrt(np.abs(np.einsum("nii->ni", A_model)))
+    return float((np.abs(A - A_model) / (d[:, :, None] * d[:, None, :])).max())
 
 
 def run(m: Any, out: Path, opts: Options, log: Callable[[str], None] = print,
@@ -144,7 +147,11 @@ def run(m: Any, out: Path, opts: Options, log: Callable[[str], None] = print,
         _write_csv(out / "anfis.csv", rows)
         log("  ANFIS: RMSE " + ", ".join(f"joint {r['joint']} {r['train_rmse']:.3g} / {r['validation_rmse']:.3g}"
                                          f" ({r['seconds']:.1f} s)" for r in rows))
-        tab = E.extraction_table(m, fit.torques, grid, zero, E.queries(spec), rmse=fit.val_rmse)
+        # the fallback trusts the joint with the smaller validation RMSE relative to its torques' RMS (the
+        # joints' torques may be in different units: N m and N on the leg)
+        scores = [r["validation_rmse"] / r["torque_rms"] for r in rows]
+        res["fallback_scores"] = scores
+        tab = E.extraction_table(m, fit.torques, grid, zero, E.queries(spec), rmse=scores)
         res["table"] = tab
         a_rows += _a_rows(grid, tab["A"], A_model, names, "anfis")
         a_rows += _a_rows(grid, tab["A_fallback"], A_model, names, "anfis fallback (33)")
@@ -178,7 +185,7 @@ def run(m: Any, out: Path, opts: Options, log: Callable[[str], None] = print,
         t1 = time.perf_counter()
         E.regressor_route(m, big)
         res["regressor_10k_seconds"] = time.perf_counter() - t1
-        log(f"  regressor, exact rates: A off by {res['regressor_A_rel']:.2e} of its largest entry "
+        log(f"  regressor, exact rates: A off by {res['regressor_A_rel']:.2e} (entrywise, relative) "
             f"({len(ident.base)} base parameters, {res['regressor_seconds']:.2f} s; 10,000 samples in "
             f"{res['regressor_10k_seconds']:.2f} s)")
     if a_rows:
