@@ -37,3 +37,20 @@ def test_lagged_input_checked(fivebar: dc.runtime.Mechanism) -> None:
         fivebar.forward("lda", q, dq, [0, 0], ddq_lagged=[0, 0])
     with pytest.raises(ValueError, match="ddq_lagged: expected a vector of length 2"):
         fivebar.forward("scdd_lagged", q, dq, [0, 0], ddq_lagged=[0, 0, 0])
+
+
+@pytest.mark.parametrize("m", [2, 3])
+def test_force_direction_is_what_the_passive_joints_cannot_feel(m: int) -> None:
+    """The chapter's lagged SCDD splits a chain's cut force along s with J_p' s = 0: the force the
+    passive joints transmit without moving. At the loop's fixed point the accelerations do not depend on
+    s (so the compiled checks above cannot see a wrong one); this checks it directly."""
+    import casadi as ca
+
+    from dyncodegen.methods.scdd_lagged import force_direction
+
+    rng = np.random.default_rng(40 + m)
+    for _ in range(5):
+        J = rng.normal(size=(m, m - 1))
+        s = np.array(ca.DM(force_direction(ca.SX(ca.DM(J)), m))).ravel()
+        assert np.linalg.norm(s) > 1e-3
+        assert np.abs(J.T @ s).max() <= 1e-14 * np.linalg.norm(s) * np.abs(J).max()
