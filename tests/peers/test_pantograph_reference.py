@@ -67,6 +67,16 @@ def test_the_leg_at_home(leg: tuple) -> None:
     assert abs(A[0, 1]) > 0.05 and A[1, 1] > 10 * m.params["ms"]
 
 
+def test_the_leg_turned_a_quarter(leg: tuple) -> None:
+    """At theta = pi/2 (outside the sampled box, a pose the leg can take) the leg's plane is normal to world
+    x: loops written in world rows x and z would lose a row there; written in the leg frame's, they hold."""
+    m, ref = leg
+    q, dq = m.assemble(np.array([np.pi / 2, 0.03]), np.array([0.4, -0.05]))
+    assert rel_err(q, ref.assemble(q[:2])) < 1e-12
+    tau, fe = np.array([0.3, -2.0]), np.array([1.0, -0.5, 2.0])
+    assert rel_err(m.forward("lda", q, dq, tau, fe), ref.forward(q, dq, tau, fe)) <= TOL
+
+
 def test_scdd_is_refused_and_bad_loops_are_named(tmp_path) -> None:
     text = load_recipe("pantograph").path.read_text()
     path = tmp_path / "leg.toml"
