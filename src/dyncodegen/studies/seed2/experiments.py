@@ -225,7 +225,8 @@ def base_torques(m: Any, ident: Any) -> extraction.TorqueMap:
     """The identified model as a torque map: tau = Y_b(q, q', q'') pi_b with the estimated base parameters,
     the regressor's base columns at the tree states of each sample (assembly). It is affine in q'', so the
     extraction gives its A exactly; this is A "rebuilt from the base parameters" without going through a
-    standard-parameter estimate (the consistent one cannot reach slender rods' singular pseudo-inertias)."""
+    standard-parameter estimate (the consistent one, ``Identification.mechanism()``, stops at 3.4e-5 of A
+    on the pantograph from exact data)."""
     from ...identification.data import Motion, tree_states
 
     cols, x = ident.basis.columns, ident.base
