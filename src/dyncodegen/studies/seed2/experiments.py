@@ -189,11 +189,11 @@ def queries(spec: Spec, scale: float = 1.0) -> np.ndarray:
 
 
 def extraction_table(m: Any, torques: extraction.TorqueMap, theta: np.ndarray, dtheta: np.ndarray,
-                     q_acc: np.ndarray, rmse: list[float] | None = None) -> dict[str, np.ndarray]:
+                     q_acc: np.ndarray, rmse: list[float] | None = None) -> dict[str, Any]:
     """A from the map at each (theta, theta') beside the model's A; with ``rmse``, also the fallback (33)."""
     ext = extraction.extract(torques, theta, dtheta, q_acc)
     model = np.array([m.mass_matrix(q) for q in extraction_tree(m, theta)])
-    out = {"theta": theta, "A": ext.A, "A_model": model, "H": ext.H,
+    out = {"theta": theta, "A": ext.A, "A_model": model, "H": ext.H, "extraction": ext,
            "H_model": extraction.exact_torques(m)(theta, dtheta, np.zeros_like(theta))}
     if rmse is not None:
         out["A_fallback"] = extraction.fallback(ext, rmse)

@@ -160,8 +160,7 @@ def run(m: Any, out: Path, opts: Options, log: Callable[[str], None] = print,
         res["anfis_asymmetry"] = float(np.abs(tab["A"][:, 0, 1] - tab["A"][:, 1, 0]).max())
         res["anfis_H_rel"] = float(np.abs(tab["H"] - tab["H_model"]).max() / np.abs(tab["H_model"]).max())
         # H from each query with the fallback's A, eqs. (34)-(35) for j = a, b, c: how far they spread
-        ext = E.extraction.extract(fit.torques, grid, zero, E.queries(spec))
-        spread = E.extraction.H_spread(ext.H_of(tab["A_fallback"]))
+        spread = E.extraction.H_spread(tab["extraction"].H_of(tab["A_fallback"]))
         res["anfis_H_spread"] = float(spread.max() / np.abs(tab["H_model"]).max())
         steps = []
         for scale in (0.1, 0.3, 1.0, 2.0):
