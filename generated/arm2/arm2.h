@@ -106,6 +106,14 @@ extern "C" {
 #ifndef ARM2_COND_MAX
 #define ARM2_COND_MAX 1e9
 #endif
+/* Largest accepted estimate of kkt's C M^-1 C' in its Baumgarte-stabilised variant (forward_kkt_stab, what
+ * the simulator integrates on the tree state): near a rank loss of the closure Jacobian C, assembly branches
+ * meet and which one a motion takes is no longer decided by the state to working accuracy, although each
+ * solve still is (docs/singularities.md: a symmetric five-bar release passed its spread pose at 3.5e5 and
+ * ended 4.5 rad from the reference; regular motions stay below 120). Override with -DARM2_RANK_MAX=... */
+#ifndef ARM2_RANK_MAX
+#define ARM2_RANK_MAX 1e5
+#endif
 /* Relative tolerance of the acceleration-level closure check of arm2_inverse. */
 #ifndef ARM2_CLOSURE_TOL
 #define ARM2_CLOSURE_TOL 1e-8
@@ -153,6 +161,17 @@ const char *arm2_status_string(int status);
  * Returns ARM2_OK, or ARM2_ERR_NULL, ARM2_ERR_NONFINITE_INPUT, ARM2_ERR_SINGULAR, ARM2_ERR_NONFINITE_OUTPUT. */
 int arm2_forward_lda(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work);
 int arm2_forward_lda_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed);
+
+/* constraint space: the chains' mass matrices factorised one by one, one solve in the closure forces with C M^-1 C' (regular at serial and parallel singularities).
+ *   q         [ARM2_NQ] in   tree coordinates
+ *   dq        [ARM2_NQ] in   tree coordinate rates
+ *   tau       [ARM2_NU] in   drive torques/forces on the actuated coordinates
+ *   f_ext     [ARM2_NF] in   external force on the end effector/platform (NULL: none, zeros)
+ *   ddq       [ARM2_NQ] out  tree accelerations
+ *   f_cut     [ARM2_NCUT] out  force each chain exerts on the end effector, stacked (NULL: not wanted)
+ * Returns ARM2_OK, or ARM2_ERR_NULL, ARM2_ERR_NONFINITE_INPUT, ARM2_ERR_SINGULAR, ARM2_ERR_NONFINITE_OUTPUT. */
+int arm2_forward_kkt(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work);
+int arm2_forward_kkt_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed);
 
 /* inverse dynamics of the closed mechanism.
  *   q         [ARM2_NQ] in   tree coordinates
@@ -260,6 +279,7 @@ int arm2_energy_batch(size_t n, const double *q, const double *dq, double *energ
 #define ARM2_METHOD_LDA 0
 #define ARM2_METHOD_SCDD 1 /* not generated for this recipe */
 #define ARM2_METHOD_SCDD_LAGGED 2 /* not generated for this recipe */
+#define ARM2_METHOD_KKT 3
 #define ARM2_INTEGRATOR_RK4 0
 #define ARM2_INTEGRATOR_IMEX_EULER 1
 #define ARM2_LAG_PREVIOUS 0
@@ -286,7 +306,8 @@ typedef struct {
 } arm2_sim_options;
 
 size_t arm2_simulate_work_size(void);
-/* Defaults (the same as Python's Mechanism.simulate for this method): ARM2_METHOD_LDA,
+/* Defaults (Python's Mechanism.simulate uses the same for this method, but integrates
+ * kkt when told no method, with Baumgarte gains from the step): ARM2_METHOD_LDA,
  * state ARM2_STATE_INDEPENDENT,
  * ARM2_INTEGRATOR_RK4, no stabilisation, ARM2_LAG_NEWTON,
  * 50 passes, tolerance 1e-12, relaxation 0.5. */

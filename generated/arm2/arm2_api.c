@@ -68,6 +68,7 @@ static int arm2_cond_ok(const double *c, size_t n) {
   return 1;
 }
 
+
 static int arm2_margin_ok(const double *c, size_t n) {
   size_t i;
   for (i = 0; i < n; ++i) {
@@ -164,6 +165,100 @@ int arm2_forward_lda_batch(size_t n, const double *q, const double *dq, const do
   }
   for (; k < n; ++k) {
     int status = arm2_forward_lda(q + k * 2, dq + k * 2, tau + k * 2, f_ext ? f_ext + k * 2 : NULL, ddq + k * 2, f_cut ? f_cut + k * 2 : NULL, work);
+    if (status != ARM2_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return ARM2_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int arm2_forward_kkt_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!arm2_cond_ok(res[2], 1)) return ARM2_ERR_SINGULAR;
+  if (!arm2_finite_here(res[0], 2)) return ARM2_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !arm2_finite_here(res[1], 2)) return ARM2_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 2 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 2 * sizeof(double));
+  return ARM2_OK;
+}
+
+int arm2_forward_kkt(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work) {
+  const double *arg[4];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq || !work) return ARM2_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : arm2_zero_f_ext;
+  if (!arm2_finite_here(arg[0], 2) || !arm2_finite_here(arg[1], 2) || !arm2_finite_here(arg[2], 2) || !arm2_finite_here(arg[3], 2)) return ARM2_ERR_NONFINITE_INPUT;
+  res[0] = work + 40;
+  res[1] = work + 42;
+  res[2] = work + 44;
+  arm2_kernel_forward_kkt(arg, res, work);
+  return arm2_forward_kkt_finish(res, ddq, f_cut);
+}
+
+int arm2_forward_kkt_sc(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[4];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq || !work || !sn || !cs) return ARM2_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : arm2_zero_f_ext;
+  if (!arm2_finite_here(arg[0], 2) || !arm2_finite_here(arg[1], 2) || !arm2_finite_here(arg[2], 2) || !arm2_finite_here(arg[3], 2)) return ARM2_ERR_NONFINITE_INPUT;
+  res[0] = work + 40;
+  res[1] = work + 42;
+  res[2] = work + 44;
+  arm2_kernel_forward_kkt_sc(arg, res, sn, cs, work);
+  return arm2_forward_kkt_finish(res, ddq, f_cut);
+}
+
+int arm2_forward_kkt_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !tau || !ddq || !work) {
+    if (failed) *failed = 0;
+    return ARM2_ERR_NULL;
+  }
+  /* Two states per kernel call while both inputs are finite. */
+  {
+    const double *arg[4], *arg2[4];
+    double *res[3], *res2[3];
+    res[0] = work + 40;
+    res2[0] = work + 45;
+    res[1] = work + 42;
+    res2[1] = work + 47;
+    res[2] = work + 44;
+    res2[2] = work + 49;
+    for (; k + 1 < n; k += 2) {
+      int status;
+      arg[0] = q + k * 2;
+      arg[1] = dq + k * 2;
+      arg[2] = tau + k * 2;
+      arg[3] = f_ext ? f_ext + k * 2 : arm2_zero_f_ext;
+      arg2[0] = q + (k + 1) * 2;
+      arg2[1] = dq + (k + 1) * 2;
+      arg2[2] = tau + (k + 1) * 2;
+      arg2[3] = f_ext ? f_ext + (k + 1) * 2 : arm2_zero_f_ext;
+      if (!arm2_finite_here(arg[0], 2) || !arm2_finite_here(arg[1], 2) || !arm2_finite_here(arg[2], 2) || !arm2_finite_here(arg[3], 2) ||
+          !arm2_finite_here(arg2[0], 2) || !arm2_finite_here(arg2[1], 2) || !arm2_finite_here(arg2[2], 2) || !arm2_finite_here(arg2[3], 2)) break;
+      arm2_kernel_forward_kkt_pair(arg, res, arg2, res2, work);
+      status = arm2_forward_kkt_finish(res, ddq + k * 2, f_cut ? f_cut + k * 2 : NULL);
+      if (status != ARM2_OK) {
+        if (failed) *failed = k;
+        return status;
+      }
+      status = arm2_forward_kkt_finish(res2, ddq + (k + 1) * 2, f_cut ? f_cut + (k + 1) * 2 : NULL);
+      if (status != ARM2_OK) {
+        if (failed) *failed = k + 1;
+        return status;
+      }
+    }
+  }
+  for (; k < n; ++k) {
+    int status = arm2_forward_kkt(q + k * 2, dq + k * 2, tau + k * 2, f_ext ? f_ext + k * 2 : NULL, ddq + k * 2, f_cut ? f_cut + k * 2 : NULL, work);
     if (status != ARM2_OK) {
       if (failed) *failed = k;
       return status;

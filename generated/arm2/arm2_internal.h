@@ -19,6 +19,11 @@ void arm2_kernel_forward_lda_sc(const double *const *arg, double *const *res, co
     const double *cs, double *w);
 void arm2_kernel_forward_lda_pair(const double *const *arg, double *const *res, const double *const *arg2,
     double *const *res2, double *w);
+void arm2_kernel_forward_kkt(const double *const *arg, double *const *res, double *w);
+void arm2_kernel_forward_kkt_sc(const double *const *arg, double *const *res, const double *sn,
+    const double *cs, double *w);
+void arm2_kernel_forward_kkt_pair(const double *const *arg, double *const *res, const double *const *arg2,
+    double *const *res2, double *w);
 void arm2_kernel_inverse(const double *const *arg, double *const *res, double *w);
 void arm2_kernel_regressor(const double *const *arg, double *const *res, double *w);
 void arm2_kernel_assemble(const double *const *arg, double *const *res, double *w);
@@ -30,6 +35,8 @@ void arm2_kernel_energy(const double *const *arg, double *const *res, double *w)
 /* The forward functions with sin and cos of q given (sn[k], cs[k]; only the k of
  * arm2_simulate.c's trig list are read): the same checks as the public entry points; for the tree-state simulator. */
 int arm2_forward_lda_sc(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work);
+int arm2_forward_kkt_sc(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, const double *sn,
     const double *cs, double *work);
 
 #endif /* ARM2_INTERNAL_H */

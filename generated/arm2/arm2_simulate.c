@@ -222,6 +222,9 @@ static int arm2_accel(arm2_ctx *c, const double *tau, double *f_cut) {
     case ARM2_METHOD_LDA:
       return c->sn ? arm2_forward_lda_sc(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->sn, c->cs, c->work)
                    : arm2_forward_lda(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->work);
+    case ARM2_METHOD_KKT:
+      return c->sn ? arm2_forward_kkt_sc(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->sn, c->cs, c->work)
+                   : arm2_forward_kkt(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->work);
     default:
       return ARM2_ERR_ARGUMENT;
   }
@@ -289,7 +292,7 @@ int arm2_simulate(const arm2_sim_options *opt, size_t n_steps, double dt, const 
   rhs = work + ARM2_SIM_OFF_RHS, lag_keep = work + ARM2_SIM_OFF_LAG_KEEP;
   mark = work + ARM2_SIM_OFF_MARK, saved = work + ARM2_SIM_OFF_OPTIONS;
   tree = opt->state == ARM2_STATE_TREE;
-  if (opt->method != ARM2_METHOD_LDA) return ARM2_ERR_ARGUMENT;
+  if (opt->method != ARM2_METHOD_LDA && opt->method != ARM2_METHOD_KKT) return ARM2_ERR_ARGUMENT;
   if (!(dt > 0.0) || !isfinite(dt) || record_every == 0 || n_tau == 0 || !(n_tau == 1 || n_tau == n_steps)) {
     return ARM2_ERR_ARGUMENT;
   }
@@ -299,7 +302,7 @@ int arm2_simulate(const arm2_sim_options *opt, size_t n_steps, double dt, const 
       (opt->method == ARM2_METHOD_LDA && tree) ||
       !(opt->baumgarte[0] >= 0.0) || !(opt->baumgarte[1] >= 0.0) || !isfinite(opt->baumgarte[0]) ||
       !isfinite(opt->baumgarte[1]) || ((opt->baumgarte[0] != 0.0 || opt->baumgarte[1] != 0.0) &&
-      !(tree && 0))) {
+      !(tree && (0)))) {
     return ARM2_ERR_ARGUMENT;
   }
   if (!arm2_finite(tau, n_tau * ARM2_NU) || (f_ext && !arm2_finite(f_ext, ARM2_NF))) {

@@ -68,6 +68,7 @@ static int arm2_standard_cond_ok(const double *c, size_t n) {
   return 1;
 }
 
+
 static int arm2_standard_margin_ok(const double *c, size_t n) {
   size_t i;
   for (i = 0; i < n; ++i) {
@@ -264,6 +265,123 @@ int arm2_standard_forward_lda_batch(size_t n, const double *q, const double *dq,
   }
   for (; k < n; ++k) {
     int status = arm2_standard_forward_lda(q + k * 2, dq + k * 2, tau + k * 2, f_ext ? f_ext + k * 2 : NULL, p, ddq + k * 2, f_cut ? f_cut + k * 2 : NULL, work);
+    if (status != ARM2_STANDARD_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return ARM2_STANDARD_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int arm2_standard_forward_kkt_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!arm2_standard_cond_ok(res[2], 1)) return ARM2_STANDARD_ERR_SINGULAR;
+  if (!arm2_standard_finite_here(res[0], 2)) return ARM2_STANDARD_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !arm2_standard_finite_here(res[1], 2)) return ARM2_STANDARD_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 2 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 2 * sizeof(double));
+  return ARM2_STANDARD_OK;
+}
+
+int arm2_standard_forward_kkt(const double *q, const double *dq, const double *tau, const double *f_ext, const double *p, double *ddq, double *f_cut, double *work) {
+  const double *arg[5];
+  double *res[3];
+  if (!q || !dq || !tau || !p || !ddq || !work) return ARM2_STANDARD_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : arm2_standard_zero_f_ext;
+  arg[4] = p;
+  if (!arm2_standard_finite_here(arg[0], 2) || !arm2_standard_finite_here(arg[1], 2) || !arm2_standard_finite_here(arg[2], 2) || !arm2_standard_finite_here(arg[3], 2) || !arm2_standard_finite_here(arg[4], 27)) return ARM2_STANDARD_ERR_NONFINITE_INPUT;
+  if (!arm2_standard_parameters_ok(p)) return ARM2_STANDARD_ERR_PARAMETER;
+  res[0] = work + 54;
+  res[1] = work + 56;
+  res[2] = work + 58;
+  if (f_cut) {
+    arm2_standard_kernel_forward_kkt(arg, res, work);
+  } else {
+    arm2_standard_kernel_forward_kkt_lean(arg, res, work);
+  }
+  return arm2_standard_forward_kkt_finish(res, ddq, f_cut);
+}
+
+int arm2_standard_forward_kkt_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *p, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[5];
+  double *res[3];
+  if (!q || !dq || !tau || !p || !ddq || !work || !sn || !cs) return ARM2_STANDARD_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : arm2_standard_zero_f_ext;
+  arg[4] = p;
+  if (!arm2_standard_finite_here(arg[0], 2) || !arm2_standard_finite_here(arg[1], 2) || !arm2_standard_finite_here(arg[2], 2) || !arm2_standard_finite_here(arg[3], 2) || !arm2_standard_finite_here(arg[4], 27)) return ARM2_STANDARD_ERR_NONFINITE_INPUT;
+  if (!arm2_standard_parameters_ok(p)) return ARM2_STANDARD_ERR_PARAMETER;
+  res[0] = work + 54;
+  res[1] = work + 56;
+  res[2] = work + 58;
+  if (f_cut) {
+    arm2_standard_kernel_forward_kkt(arg, res, work);
+  } else {
+    arm2_standard_kernel_forward_kkt_sc(arg, res, sn, cs, work);
+  }
+  return arm2_standard_forward_kkt_finish(res, ddq, f_cut);
+}
+
+int arm2_standard_forward_kkt_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *p, double *ddq, double *f_cut, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !tau || !p || !ddq || !work) {
+    if (failed) *failed = 0;
+    return ARM2_STANDARD_ERR_NULL;
+  }
+  /* p is the same for every state: checked once */
+  if (!arm2_standard_finite_here(p, 27)) {
+    if (failed) *failed = 0;
+    return ARM2_STANDARD_ERR_NONFINITE_INPUT;
+  }
+  if (!arm2_standard_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return ARM2_STANDARD_ERR_PARAMETER;
+  }
+  /* Two states per kernel call while both inputs are finite and f_cut not wanted. */
+  if (!f_cut) {
+    const double *arg[5], *arg2[5];
+    double *res[3], *res2[3];
+    res[0] = work + 54;
+    res2[0] = work + 59;
+    res[1] = work + 56;
+    res2[1] = work + 61;
+    res[2] = work + 58;
+    res2[2] = work + 63;
+    for (; k + 1 < n; k += 2) {
+      int status;
+      arg[0] = q + k * 2;
+      arg[1] = dq + k * 2;
+      arg[2] = tau + k * 2;
+      arg[3] = f_ext ? f_ext + k * 2 : arm2_standard_zero_f_ext;
+      arg[4] = p;
+      arg2[0] = q + (k + 1) * 2;
+      arg2[1] = dq + (k + 1) * 2;
+      arg2[2] = tau + (k + 1) * 2;
+      arg2[3] = f_ext ? f_ext + (k + 1) * 2 : arm2_standard_zero_f_ext;
+      arg2[4] = p;
+      if (!arm2_standard_finite_here(arg[0], 2) || !arm2_standard_finite_here(arg[1], 2) || !arm2_standard_finite_here(arg[2], 2) || !arm2_standard_finite_here(arg[3], 2) ||
+          !arm2_standard_finite_here(arg2[0], 2) || !arm2_standard_finite_here(arg2[1], 2) || !arm2_standard_finite_here(arg2[2], 2) || !arm2_standard_finite_here(arg2[3], 2)) break;
+      arm2_standard_kernel_forward_kkt_pair(arg, res, arg2, res2, work);
+      status = arm2_standard_forward_kkt_finish(res, ddq + k * 2, f_cut ? f_cut + k * 2 : NULL);
+      if (status != ARM2_STANDARD_OK) {
+        if (failed) *failed = k;
+        return status;
+      }
+      status = arm2_standard_forward_kkt_finish(res2, ddq + (k + 1) * 2, f_cut ? f_cut + (k + 1) * 2 : NULL);
+      if (status != ARM2_STANDARD_OK) {
+        if (failed) *failed = k + 1;
+        return status;
+      }
+    }
+  }
+  for (; k < n; ++k) {
+    int status = arm2_standard_forward_kkt(q + k * 2, dq + k * 2, tau + k * 2, f_ext ? f_ext + k * 2 : NULL, p, ddq + k * 2, f_cut ? f_cut + k * 2 : NULL, work);
     if (status != ARM2_STANDARD_OK) {
       if (failed) *failed = k;
       return status;

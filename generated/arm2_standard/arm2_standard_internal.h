@@ -20,6 +20,12 @@ void arm2_standard_kernel_forward_lda_sc(const double *const *arg, double *const
     const double *cs, double *w);
 void arm2_standard_kernel_forward_lda_pair(const double *const *arg, double *const *res, const double *const *arg2,
     double *const *res2, double *w);
+void arm2_standard_kernel_forward_kkt(const double *const *arg, double *const *res, double *w);
+void arm2_standard_kernel_forward_kkt_lean(const double *const *arg, double *const *res, double *w);
+void arm2_standard_kernel_forward_kkt_sc(const double *const *arg, double *const *res, const double *sn,
+    const double *cs, double *w);
+void arm2_standard_kernel_forward_kkt_pair(const double *const *arg, double *const *res, const double *const *arg2,
+    double *const *res2, double *w);
 void arm2_standard_kernel_inverse(const double *const *arg, double *const *res, double *w);
 void arm2_standard_kernel_regressor(const double *const *arg, double *const *res, double *w);
 void arm2_standard_kernel_assemble(const double *const *arg, double *const *res, double *w);
@@ -31,6 +37,8 @@ void arm2_standard_kernel_energy(const double *const *arg, double *const *res, d
 /* The forward functions with sin and cos of q given (sn[k], cs[k]; only the k of
  * arm2_standard_simulate.c's trig list are read): the same checks as the public entry points; for the tree-state simulator. */
 int arm2_standard_forward_lda_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *p, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work);
+int arm2_standard_forward_kkt_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *p, double *ddq, double *f_cut, const double *sn,
     const double *cs, double *work);
 
 #endif /* ARM2_STANDARD_INTERNAL_H */

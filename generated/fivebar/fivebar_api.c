@@ -68,6 +68,14 @@ static int fivebar_cond_ok(const double *c, size_t n) {
   return 1;
 }
 
+static int fivebar_rank_ok(const double *c, size_t n) {
+  size_t i;
+  for (i = 0; i < n; ++i) {
+    if (!(c[i] >= 0.0 && c[i] <= FIVEBAR_RANK_MAX)) return 0;
+  }
+  return 1;
+}
+
 static int fivebar_margin_ok(const double *c, size_t n) {
   size_t i;
   for (i = 0; i < n; ++i) {
@@ -373,6 +381,100 @@ int fivebar_forward_scdd_lagged_batch(size_t n, const double *q, const double *d
 }
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
+static int fivebar_forward_kkt_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!fivebar_cond_ok(res[2], 3)) return FIVEBAR_ERR_SINGULAR;
+  if (!fivebar_finite_here(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !fivebar_finite_here(res[1], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 4 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 4 * sizeof(double));
+  return FIVEBAR_OK;
+}
+
+int fivebar_forward_kkt(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work) {
+  const double *arg[4];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq || !work) return FIVEBAR_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : fivebar_zero_f_ext;
+  if (!fivebar_finite_here(arg[0], 4) || !fivebar_finite_here(arg[1], 4) || !fivebar_finite_here(arg[2], 2) || !fivebar_finite_here(arg[3], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
+  res[0] = work + 98;
+  res[1] = work + 102;
+  res[2] = work + 106;
+  fivebar_kernel_forward_kkt(arg, res, work);
+  return fivebar_forward_kkt_finish(res, ddq, f_cut);
+}
+
+int fivebar_forward_kkt_sc(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[4];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq || !work || !sn || !cs) return FIVEBAR_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : fivebar_zero_f_ext;
+  if (!fivebar_finite_here(arg[0], 4) || !fivebar_finite_here(arg[1], 4) || !fivebar_finite_here(arg[2], 2) || !fivebar_finite_here(arg[3], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
+  res[0] = work + 98;
+  res[1] = work + 102;
+  res[2] = work + 106;
+  fivebar_kernel_forward_kkt_sc(arg, res, sn, cs, work);
+  return fivebar_forward_kkt_finish(res, ddq, f_cut);
+}
+
+int fivebar_forward_kkt_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !tau || !ddq || !work) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ERR_NULL;
+  }
+  /* Two states per kernel call while both inputs are finite. */
+  {
+    const double *arg[4], *arg2[4];
+    double *res[3], *res2[3];
+    res[0] = work + 98;
+    res2[0] = work + 109;
+    res[1] = work + 102;
+    res2[1] = work + 113;
+    res[2] = work + 106;
+    res2[2] = work + 117;
+    for (; k + 1 < n; k += 2) {
+      int status;
+      arg[0] = q + k * 4;
+      arg[1] = dq + k * 4;
+      arg[2] = tau + k * 2;
+      arg[3] = f_ext ? f_ext + k * 2 : fivebar_zero_f_ext;
+      arg2[0] = q + (k + 1) * 4;
+      arg2[1] = dq + (k + 1) * 4;
+      arg2[2] = tau + (k + 1) * 2;
+      arg2[3] = f_ext ? f_ext + (k + 1) * 2 : fivebar_zero_f_ext;
+      if (!fivebar_finite_here(arg[0], 4) || !fivebar_finite_here(arg[1], 4) || !fivebar_finite_here(arg[2], 2) || !fivebar_finite_here(arg[3], 2) ||
+          !fivebar_finite_here(arg2[0], 4) || !fivebar_finite_here(arg2[1], 4) || !fivebar_finite_here(arg2[2], 2) || !fivebar_finite_here(arg2[3], 2)) break;
+      fivebar_kernel_forward_kkt_pair(arg, res, arg2, res2, work);
+      status = fivebar_forward_kkt_finish(res, ddq + k * 4, f_cut ? f_cut + k * 4 : NULL);
+      if (status != FIVEBAR_OK) {
+        if (failed) *failed = k;
+        return status;
+      }
+      status = fivebar_forward_kkt_finish(res2, ddq + (k + 1) * 4, f_cut ? f_cut + (k + 1) * 4 : NULL);
+      if (status != FIVEBAR_OK) {
+        if (failed) *failed = k + 1;
+        return status;
+      }
+    }
+  }
+  for (; k < n; ++k) {
+    int status = fivebar_forward_kkt(q + k * 4, dq + k * 4, tau + k * 2, f_ext ? f_ext + k * 2 : NULL, ddq + k * 4, f_cut ? f_cut + k * 4 : NULL, work);
+    if (status != FIVEBAR_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return FIVEBAR_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
 static int fivebar_forward_scdd_stab_finish(double *const *res, double *ddq, double *f_cut) {
   if (!fivebar_cond_ok(res[2], 5)) return FIVEBAR_ERR_SINGULAR;
   if (!fivebar_finite_here(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
@@ -425,6 +527,70 @@ int fivebar_forward_scdd_stab_batch(size_t n, const double *q, const double *dq,
   }
   for (; k < n; ++k) {
     int status = fivebar_forward_scdd_stab(q + k * 4, dq + k * 4, tau + k * 2, f_ext ? f_ext + k * 2 : NULL, baumgarte + k * 2, ddq + k * 4, f_cut ? f_cut + k * 4 : NULL, work);
+    if (status != FIVEBAR_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return FIVEBAR_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int fivebar_forward_kkt_stab_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!fivebar_rank_ok(res[2], 1)) return FIVEBAR_ERR_SINGULAR;
+  if (!fivebar_cond_ok(res[3], 2)) return FIVEBAR_ERR_SINGULAR;
+  if (!fivebar_finite_here(res[0], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !fivebar_finite_here(res[1], 4)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 4 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 4 * sizeof(double));
+  return FIVEBAR_OK;
+}
+
+int fivebar_forward_kkt_stab(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work) {
+  const double *arg[5];
+  double *res[4];
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work) return FIVEBAR_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : fivebar_zero_f_ext;
+  arg[4] = baumgarte;
+  if (!fivebar_finite_here(arg[0], 4) || !fivebar_finite_here(arg[1], 4) || !fivebar_finite_here(arg[2], 2) || !fivebar_finite_here(arg[3], 2) || !fivebar_finite_here(arg[4], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
+  res[0] = work + 54;
+  res[1] = work + 58;
+  res[2] = work + 62;
+  res[3] = work + 63;
+  fivebar_kernel_forward_kkt_stab(arg, res, work);
+  return fivebar_forward_kkt_stab_finish(res, ddq, f_cut);
+}
+
+int fivebar_forward_kkt_stab_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[5];
+  double *res[4];
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work || !sn || !cs) return FIVEBAR_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : fivebar_zero_f_ext;
+  arg[4] = baumgarte;
+  if (!fivebar_finite_here(arg[0], 4) || !fivebar_finite_here(arg[1], 4) || !fivebar_finite_here(arg[2], 2) || !fivebar_finite_here(arg[3], 2) || !fivebar_finite_here(arg[4], 2)) return FIVEBAR_ERR_NONFINITE_INPUT;
+  res[0] = work + 54;
+  res[1] = work + 58;
+  res[2] = work + 62;
+  res[3] = work + 63;
+  fivebar_kernel_forward_kkt_stab_sc(arg, res, sn, cs, work);
+  return fivebar_forward_kkt_stab_finish(res, ddq, f_cut);
+}
+
+int fivebar_forward_kkt_stab_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = fivebar_forward_kkt_stab(q + k * 4, dq + k * 4, tau + k * 2, f_ext ? f_ext + k * 2 : NULL, baumgarte + k * 2, ddq + k * 4, f_cut ? f_cut + k * 4 : NULL, work);
     if (status != FIVEBAR_OK) {
       if (failed) *failed = k;
       return status;
@@ -623,6 +789,46 @@ int fivebar_mass_matrix_batch(size_t n, const double *q, double *Mc, double *wor
   }
   for (; k < n; ++k) {
     int status = fivebar_mass_matrix(q + k * 4, Mc + k * 4, work);
+    if (status != FIVEBAR_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return FIVEBAR_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int fivebar_conditioning_finish(double *const *res, double *lda, double *scdd, double *kkt) {
+  if (!fivebar_finite_here(res[0], 1)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_finite_here(res[1], 2)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_finite_here(res[2], 1)) return FIVEBAR_ERR_NONFINITE_OUTPUT;
+  memcpy(lda, res[0], 1 * sizeof(double));
+  memcpy(scdd, res[1], 2 * sizeof(double));
+  memcpy(kkt, res[2], 1 * sizeof(double));
+  return FIVEBAR_OK;
+}
+
+int fivebar_conditioning(const double *q, double *lda, double *scdd, double *kkt, double *work) {
+  const double *arg[1];
+  double *res[3];
+  if (!q || !lda || !scdd || !kkt || !work) return FIVEBAR_ERR_NULL;
+  arg[0] = q;
+  if (!fivebar_finite_here(arg[0], 4)) return FIVEBAR_ERR_NONFINITE_INPUT;
+  res[0] = work + 33;
+  res[1] = work + 34;
+  res[2] = work + 36;
+  fivebar_kernel_conditioning(arg, res, work);
+  return fivebar_conditioning_finish(res, lda, scdd, kkt);
+}
+
+int fivebar_conditioning_batch(size_t n, const double *q, double *lda, double *scdd, double *kkt, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !lda || !scdd || !kkt || !work) {
+    if (failed) *failed = 0;
+    return FIVEBAR_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = fivebar_conditioning(q + k * 4, lda + k * 1, scdd + k * 2, kkt + k * 1, work);
     if (status != FIVEBAR_OK) {
       if (failed) *failed = k;
       return status;

@@ -299,6 +299,13 @@ static int fivebar_elastic_runtime_accel(fivebar_elastic_runtime_ctx *c, const d
                    : fivebar_elastic_runtime_forward_scdd(c->q, c->dq, tau, c->f_ext, c->p, c->ddq, f_cut, c->work);
     case FIVEBAR_ELASTIC_RUNTIME_METHOD_SCDD_LAGGED:
       return fivebar_elastic_runtime_lagged(c, tau, c->ddq, f_cut);
+    case FIVEBAR_ELASTIC_RUNTIME_METHOD_KKT:
+      if (o->state == FIVEBAR_ELASTIC_RUNTIME_STATE_TREE && (o->baumgarte[0] != 0.0 || o->baumgarte[1] != 0.0)) {
+        return c->sn ? fivebar_elastic_runtime_forward_kkt_stab_sc(c->q, c->dq, tau, c->f_ext, o->baumgarte, c->p, c->ddq, f_cut, c->sn, c->cs, c->work)
+                     : fivebar_elastic_runtime_forward_kkt_stab(c->q, c->dq, tau, c->f_ext, o->baumgarte, c->p, c->ddq, f_cut, c->work);
+      }
+      return c->sn ? fivebar_elastic_runtime_forward_kkt_sc(c->q, c->dq, tau, c->f_ext, c->p, c->ddq, f_cut, c->sn, c->cs, c->work)
+                   : fivebar_elastic_runtime_forward_kkt(c->q, c->dq, tau, c->f_ext, c->p, c->ddq, f_cut, c->work);
     default:
       return FIVEBAR_ELASTIC_RUNTIME_ERR_ARGUMENT;
   }
@@ -366,7 +373,7 @@ int fivebar_elastic_runtime_simulate(const fivebar_elastic_runtime_sim_options *
   rhs = work + FIVEBAR_ELASTIC_RUNTIME_SIM_OFF_RHS, lag_keep = work + FIVEBAR_ELASTIC_RUNTIME_SIM_OFF_LAG_KEEP;
   mark = work + FIVEBAR_ELASTIC_RUNTIME_SIM_OFF_MARK, saved = work + FIVEBAR_ELASTIC_RUNTIME_SIM_OFF_OPTIONS;
   tree = opt->state == FIVEBAR_ELASTIC_RUNTIME_STATE_TREE;
-  if (opt->method != FIVEBAR_ELASTIC_RUNTIME_METHOD_LDA && opt->method != FIVEBAR_ELASTIC_RUNTIME_METHOD_SCDD && opt->method != FIVEBAR_ELASTIC_RUNTIME_METHOD_SCDD_LAGGED) return FIVEBAR_ELASTIC_RUNTIME_ERR_ARGUMENT;
+  if (opt->method != FIVEBAR_ELASTIC_RUNTIME_METHOD_LDA && opt->method != FIVEBAR_ELASTIC_RUNTIME_METHOD_SCDD && opt->method != FIVEBAR_ELASTIC_RUNTIME_METHOD_SCDD_LAGGED && opt->method != FIVEBAR_ELASTIC_RUNTIME_METHOD_KKT) return FIVEBAR_ELASTIC_RUNTIME_ERR_ARGUMENT;
   if (!(dt > 0.0) || !isfinite(dt) || record_every == 0 || n_tau == 0 || !(n_tau == 1 || n_tau == n_steps)) {
     return FIVEBAR_ELASTIC_RUNTIME_ERR_ARGUMENT;
   }
@@ -376,7 +383,7 @@ int fivebar_elastic_runtime_simulate(const fivebar_elastic_runtime_sim_options *
       (opt->method == FIVEBAR_ELASTIC_RUNTIME_METHOD_LDA && tree) ||
       !(opt->baumgarte[0] >= 0.0) || !(opt->baumgarte[1] >= 0.0) || !isfinite(opt->baumgarte[0]) ||
       !isfinite(opt->baumgarte[1]) || ((opt->baumgarte[0] != 0.0 || opt->baumgarte[1] != 0.0) &&
-      !(tree && opt->method == FIVEBAR_ELASTIC_RUNTIME_METHOD_SCDD))) {
+      !(tree && (opt->method == FIVEBAR_ELASTIC_RUNTIME_METHOD_SCDD || opt->method == FIVEBAR_ELASTIC_RUNTIME_METHOD_KKT || 0)))) {
     return FIVEBAR_ELASTIC_RUNTIME_ERR_ARGUMENT;
   }
   if (opt->method == FIVEBAR_ELASTIC_RUNTIME_METHOD_SCDD_LAGGED && (opt->lag < FIVEBAR_ELASTIC_RUNTIME_LAG_PREVIOUS || opt->lag > FIVEBAR_ELASTIC_RUNTIME_LAG_NEWTON ||

@@ -123,6 +123,14 @@ extern "C" {
 #ifndef FIVEBAR_STANDARD_COND_MAX
 #define FIVEBAR_STANDARD_COND_MAX 1e9
 #endif
+/* Largest accepted estimate of kkt's C M^-1 C' in its Baumgarte-stabilised variant (forward_kkt_stab, what
+ * the simulator integrates on the tree state): near a rank loss of the closure Jacobian C, assembly branches
+ * meet and which one a motion takes is no longer decided by the state to working accuracy, although each
+ * solve still is (docs/singularities.md: a symmetric five-bar release passed its spread pose at 3.5e5 and
+ * ended 4.5 rad from the reference; regular motions stay below 120). Override with -DFIVEBAR_STANDARD_RANK_MAX=... */
+#ifndef FIVEBAR_STANDARD_RANK_MAX
+#define FIVEBAR_STANDARD_RANK_MAX 1e5
+#endif
 /* Relative tolerance of the acceleration-level closure check of fivebar_standard_inverse. */
 #ifndef FIVEBAR_STANDARD_CLOSURE_TOL
 #define FIVEBAR_STANDARD_CLOSURE_TOL 1e-8
@@ -203,7 +211,19 @@ int fivebar_standard_forward_scdd_batch(size_t n, const double *q, const double 
 int fivebar_standard_forward_scdd_lagged(const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, const double *p, double *ddq, double *f_cut, double *work);
 int fivebar_standard_forward_scdd_lagged_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, const double *p, double *ddq, double *f_cut, double *work, size_t *failed);
 
-/* exact SCDD with Baumgarte stabilisation c'' + 2 alpha c' + beta^2 c = 0 of the chain ends' closure.
+/* constraint space: the chains' mass matrices factorised one by one, one solve in the closure forces with C M^-1 C' (regular at serial and parallel singularities).
+ *   q         [FIVEBAR_STANDARD_NQ] in   tree coordinates
+ *   dq        [FIVEBAR_STANDARD_NQ] in   tree coordinate rates
+ *   tau       [FIVEBAR_STANDARD_NU] in   drive torques/forces on the actuated coordinates
+ *   f_ext     [FIVEBAR_STANDARD_NF] in   external force on the end effector/platform (NULL: none, zeros)
+ *   p         [FIVEBAR_STANDARD_NP] in   runtime parameters, in the order of the header's list
+ *   ddq       [FIVEBAR_STANDARD_NQ] out  tree accelerations
+ *   f_cut     [FIVEBAR_STANDARD_NCUT] out  force each chain exerts on the end effector, stacked (NULL: not wanted)
+ * Returns FIVEBAR_STANDARD_OK, or FIVEBAR_STANDARD_ERR_NULL, FIVEBAR_STANDARD_ERR_NONFINITE_INPUT, FIVEBAR_STANDARD_ERR_SINGULAR, FIVEBAR_STANDARD_ERR_NONFINITE_OUTPUT. */
+int fivebar_standard_forward_kkt(const double *q, const double *dq, const double *tau, const double *f_ext, const double *p, double *ddq, double *f_cut, double *work);
+int fivebar_standard_forward_kkt_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *p, double *ddq, double *f_cut, double *work, size_t *failed);
+
+/* exact SCDD with Baumgarte stabilisation c'' + 2 alpha c' + beta^2 c = 0 of the closure.
  *   q         [FIVEBAR_STANDARD_NQ] in   tree coordinates
  *   dq        [FIVEBAR_STANDARD_NQ] in   tree coordinate rates
  *   tau       [FIVEBAR_STANDARD_NU] in   drive torques/forces on the actuated coordinates
@@ -215,6 +235,19 @@ int fivebar_standard_forward_scdd_lagged_batch(size_t n, const double *q, const 
  * Returns FIVEBAR_STANDARD_OK, or FIVEBAR_STANDARD_ERR_NULL, FIVEBAR_STANDARD_ERR_NONFINITE_INPUT, FIVEBAR_STANDARD_ERR_SINGULAR, FIVEBAR_STANDARD_ERR_NONFINITE_OUTPUT. */
 int fivebar_standard_forward_scdd_stab(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, const double *p, double *ddq, double *f_cut, double *work);
 int fivebar_standard_forward_scdd_stab_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, const double *p, double *ddq, double *f_cut, double *work, size_t *failed);
+
+/* constraint space with Baumgarte stabilisation c'' + 2 alpha c' + beta^2 c = 0 of the closure; refuses (ERR_SINGULAR) where its estimate of C M^-1 C' passes RANK_MAX.
+ *   q         [FIVEBAR_STANDARD_NQ] in   tree coordinates
+ *   dq        [FIVEBAR_STANDARD_NQ] in   tree coordinate rates
+ *   tau       [FIVEBAR_STANDARD_NU] in   drive torques/forces on the actuated coordinates
+ *   f_ext     [FIVEBAR_STANDARD_NF] in   external force on the end effector/platform (NULL: none, zeros)
+ *   baumgarte [2] in   Baumgarte gains [alpha, beta] in 1/s
+ *   p         [FIVEBAR_STANDARD_NP] in   runtime parameters, in the order of the header's list
+ *   ddq       [FIVEBAR_STANDARD_NQ] out  tree accelerations
+ *   f_cut     [FIVEBAR_STANDARD_NCUT] out  force each chain exerts on the end effector, stacked (NULL: not wanted)
+ * Returns FIVEBAR_STANDARD_OK, or FIVEBAR_STANDARD_ERR_NULL, FIVEBAR_STANDARD_ERR_NONFINITE_INPUT, FIVEBAR_STANDARD_ERR_SINGULAR, FIVEBAR_STANDARD_ERR_NONFINITE_OUTPUT. */
+int fivebar_standard_forward_kkt_stab(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, const double *p, double *ddq, double *f_cut, double *work);
+int fivebar_standard_forward_kkt_stab_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, const double *p, double *ddq, double *f_cut, double *work, size_t *failed);
 
 /* inverse dynamics of the closed mechanism.
  *   q         [FIVEBAR_STANDARD_NQ] in   tree coordinates
@@ -264,6 +297,16 @@ int fivebar_standard_closure_error_batch(size_t n, const double *q, const double
  * Returns FIVEBAR_STANDARD_OK, or FIVEBAR_STANDARD_ERR_NULL, FIVEBAR_STANDARD_ERR_NONFINITE_INPUT, FIVEBAR_STANDARD_ERR_SINGULAR, FIVEBAR_STANDARD_ERR_NONFINITE_OUTPUT. */
 int fivebar_standard_mass_matrix(const double *q, const double *p, double *Mc, double *work);
 int fivebar_standard_mass_matrix_batch(size_t n, const double *q, const double *p, double *Mc, double *work, size_t *failed);
+
+/* condition estimates of every method's inverted matrices, reported (not refused) up to 1e300.
+ *   q         [FIVEBAR_STANDARD_NQ] in   tree coordinates
+ *   p         [FIVEBAR_STANDARD_NP] in   runtime parameters, in the order of the header's list
+ *   lda       [1] out  lda: its dependent block of the closure Jacobian C, per independent block
+ *   scdd      [2] out  scdd: each chain's J_i M_i^-1 J_i', chain by chain
+ *   kkt       [1] out  kkt: the Delassus matrix C M^-1 C'
+ * Returns FIVEBAR_STANDARD_OK, or FIVEBAR_STANDARD_ERR_NULL, FIVEBAR_STANDARD_ERR_NONFINITE_INPUT, FIVEBAR_STANDARD_ERR_NONFINITE_OUTPUT. */
+int fivebar_standard_conditioning(const double *q, const double *p, double *lda, double *scdd, double *kkt, double *work);
+int fivebar_standard_conditioning_batch(size_t n, const double *q, const double *p, double *lda, double *scdd, double *kkt, double *work, size_t *failed);
 
 /* stiffness and damping on the independent coordinates (the IMEX integrator's implicit part).
  *   q         [FIVEBAR_STANDARD_NQ] in   tree coordinates
@@ -329,6 +372,7 @@ int fivebar_standard_energy_batch(size_t n, const double *q, const double *dq, c
 #define FIVEBAR_STANDARD_METHOD_LDA 0
 #define FIVEBAR_STANDARD_METHOD_SCDD 1
 #define FIVEBAR_STANDARD_METHOD_SCDD_LAGGED 2
+#define FIVEBAR_STANDARD_METHOD_KKT 3
 #define FIVEBAR_STANDARD_INTEGRATOR_RK4 0
 #define FIVEBAR_STANDARD_INTEGRATOR_IMEX_EULER 1
 #define FIVEBAR_STANDARD_LAG_PREVIOUS 0
@@ -355,7 +399,8 @@ typedef struct {
 } fivebar_standard_sim_options;
 
 size_t fivebar_standard_simulate_work_size(void);
-/* Defaults (the same as Python's Mechanism.simulate for this method): FIVEBAR_STANDARD_METHOD_LDA,
+/* Defaults (Python's Mechanism.simulate uses the same for this method, but integrates
+ * lda when told no method, with Baumgarte gains from the step): FIVEBAR_STANDARD_METHOD_LDA,
  * state FIVEBAR_STANDARD_STATE_INDEPENDENT,
  * FIVEBAR_STANDARD_INTEGRATOR_RK4, no stabilisation, FIVEBAR_STANDARD_LAG_NEWTON,
  * 50 passes, tolerance 1e-12, relaxation 0.5. */

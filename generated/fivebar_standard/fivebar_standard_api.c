@@ -68,6 +68,14 @@ static int fivebar_standard_cond_ok(const double *c, size_t n) {
   return 1;
 }
 
+static int fivebar_standard_rank_ok(const double *c, size_t n) {
+  size_t i;
+  for (i = 0; i < n; ++i) {
+    if (!(c[i] >= 0.0 && c[i] <= FIVEBAR_STANDARD_RANK_MAX)) return 0;
+  }
+  return 1;
+}
+
 static int fivebar_standard_margin_ok(const double *c, size_t n) {
   size_t i;
   for (i = 0; i < n; ++i) {
@@ -517,6 +525,115 @@ int fivebar_standard_forward_scdd_lagged_batch(size_t n, const double *q, const 
 }
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
+static int fivebar_standard_forward_kkt_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!fivebar_standard_cond_ok(res[2], 3)) return FIVEBAR_STANDARD_ERR_SINGULAR;
+  if (!fivebar_standard_finite_here(res[0], 4)) return FIVEBAR_STANDARD_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !fivebar_standard_finite_here(res[1], 4)) return FIVEBAR_STANDARD_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 4 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 4 * sizeof(double));
+  return FIVEBAR_STANDARD_OK;
+}
+
+int fivebar_standard_forward_kkt(const double *q, const double *dq, const double *tau, const double *f_ext, const double *p, double *ddq, double *f_cut, double *work) {
+  const double *arg[5];
+  double *res[3];
+  if (!q || !dq || !tau || !p || !ddq || !work) return FIVEBAR_STANDARD_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : fivebar_standard_zero_f_ext;
+  arg[4] = p;
+  if (!fivebar_standard_finite_here(arg[0], 4) || !fivebar_standard_finite_here(arg[1], 4) || !fivebar_standard_finite_here(arg[2], 2) || !fivebar_standard_finite_here(arg[3], 2) || !fivebar_standard_finite_here(arg[4], 47)) return FIVEBAR_STANDARD_ERR_NONFINITE_INPUT;
+  if (!fivebar_standard_parameters_ok(p)) return FIVEBAR_STANDARD_ERR_PARAMETER;
+  res[0] = work + 102;
+  res[1] = work + 106;
+  res[2] = work + 110;
+  fivebar_standard_kernel_forward_kkt(arg, res, work);
+  return fivebar_standard_forward_kkt_finish(res, ddq, f_cut);
+}
+
+int fivebar_standard_forward_kkt_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *p, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[5];
+  double *res[3];
+  if (!q || !dq || !tau || !p || !ddq || !work || !sn || !cs) return FIVEBAR_STANDARD_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : fivebar_standard_zero_f_ext;
+  arg[4] = p;
+  if (!fivebar_standard_finite_here(arg[0], 4) || !fivebar_standard_finite_here(arg[1], 4) || !fivebar_standard_finite_here(arg[2], 2) || !fivebar_standard_finite_here(arg[3], 2) || !fivebar_standard_finite_here(arg[4], 47)) return FIVEBAR_STANDARD_ERR_NONFINITE_INPUT;
+  if (!fivebar_standard_parameters_ok(p)) return FIVEBAR_STANDARD_ERR_PARAMETER;
+  res[0] = work + 102;
+  res[1] = work + 106;
+  res[2] = work + 110;
+  fivebar_standard_kernel_forward_kkt_sc(arg, res, sn, cs, work);
+  return fivebar_standard_forward_kkt_finish(res, ddq, f_cut);
+}
+
+int fivebar_standard_forward_kkt_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *p, double *ddq, double *f_cut, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !tau || !p || !ddq || !work) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_NULL;
+  }
+  /* p is the same for every state: checked once */
+  if (!fivebar_standard_finite_here(p, 47)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_standard_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_PARAMETER;
+  }
+  /* Two states per kernel call while both inputs are finite. */
+  {
+    const double *arg[5], *arg2[5];
+    double *res[3], *res2[3];
+    res[0] = work + 102;
+    res2[0] = work + 113;
+    res[1] = work + 106;
+    res2[1] = work + 117;
+    res[2] = work + 110;
+    res2[2] = work + 121;
+    for (; k + 1 < n; k += 2) {
+      int status;
+      arg[0] = q + k * 4;
+      arg[1] = dq + k * 4;
+      arg[2] = tau + k * 2;
+      arg[3] = f_ext ? f_ext + k * 2 : fivebar_standard_zero_f_ext;
+      arg[4] = p;
+      arg2[0] = q + (k + 1) * 4;
+      arg2[1] = dq + (k + 1) * 4;
+      arg2[2] = tau + (k + 1) * 2;
+      arg2[3] = f_ext ? f_ext + (k + 1) * 2 : fivebar_standard_zero_f_ext;
+      arg2[4] = p;
+      if (!fivebar_standard_finite_here(arg[0], 4) || !fivebar_standard_finite_here(arg[1], 4) || !fivebar_standard_finite_here(arg[2], 2) || !fivebar_standard_finite_here(arg[3], 2) ||
+          !fivebar_standard_finite_here(arg2[0], 4) || !fivebar_standard_finite_here(arg2[1], 4) || !fivebar_standard_finite_here(arg2[2], 2) || !fivebar_standard_finite_here(arg2[3], 2)) break;
+      fivebar_standard_kernel_forward_kkt_pair(arg, res, arg2, res2, work);
+      status = fivebar_standard_forward_kkt_finish(res, ddq + k * 4, f_cut ? f_cut + k * 4 : NULL);
+      if (status != FIVEBAR_STANDARD_OK) {
+        if (failed) *failed = k;
+        return status;
+      }
+      status = fivebar_standard_forward_kkt_finish(res2, ddq + (k + 1) * 4, f_cut ? f_cut + (k + 1) * 4 : NULL);
+      if (status != FIVEBAR_STANDARD_OK) {
+        if (failed) *failed = k + 1;
+        return status;
+      }
+    }
+  }
+  for (; k < n; ++k) {
+    int status = fivebar_standard_forward_kkt(q + k * 4, dq + k * 4, tau + k * 2, f_ext ? f_ext + k * 2 : NULL, p, ddq + k * 4, f_cut ? f_cut + k * 4 : NULL, work);
+    if (status != FIVEBAR_STANDARD_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return FIVEBAR_STANDARD_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
 static int fivebar_standard_forward_scdd_stab_finish(double *const *res, double *ddq, double *f_cut) {
   if (!fivebar_standard_cond_ok(res[2], 5)) return FIVEBAR_STANDARD_ERR_SINGULAR;
   if (!fivebar_standard_finite_here(res[0], 4)) return FIVEBAR_STANDARD_ERR_NONFINITE_OUTPUT;
@@ -582,6 +699,83 @@ int fivebar_standard_forward_scdd_stab_batch(size_t n, const double *q, const do
   }
   for (; k < n; ++k) {
     int status = fivebar_standard_forward_scdd_stab(q + k * 4, dq + k * 4, tau + k * 2, f_ext ? f_ext + k * 2 : NULL, baumgarte + k * 2, p, ddq + k * 4, f_cut ? f_cut + k * 4 : NULL, work);
+    if (status != FIVEBAR_STANDARD_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return FIVEBAR_STANDARD_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int fivebar_standard_forward_kkt_stab_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!fivebar_standard_rank_ok(res[2], 1)) return FIVEBAR_STANDARD_ERR_SINGULAR;
+  if (!fivebar_standard_cond_ok(res[3], 2)) return FIVEBAR_STANDARD_ERR_SINGULAR;
+  if (!fivebar_standard_finite_here(res[0], 4)) return FIVEBAR_STANDARD_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !fivebar_standard_finite_here(res[1], 4)) return FIVEBAR_STANDARD_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 4 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 4 * sizeof(double));
+  return FIVEBAR_STANDARD_OK;
+}
+
+int fivebar_standard_forward_kkt_stab(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, const double *p, double *ddq, double *f_cut, double *work) {
+  const double *arg[6];
+  double *res[4];
+  if (!q || !dq || !tau || !baumgarte || !p || !ddq || !work) return FIVEBAR_STANDARD_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : fivebar_standard_zero_f_ext;
+  arg[4] = baumgarte;
+  arg[5] = p;
+  if (!fivebar_standard_finite_here(arg[0], 4) || !fivebar_standard_finite_here(arg[1], 4) || !fivebar_standard_finite_here(arg[2], 2) || !fivebar_standard_finite_here(arg[3], 2) || !fivebar_standard_finite_here(arg[4], 2) || !fivebar_standard_finite_here(arg[5], 47)) return FIVEBAR_STANDARD_ERR_NONFINITE_INPUT;
+  if (!fivebar_standard_parameters_ok(p)) return FIVEBAR_STANDARD_ERR_PARAMETER;
+  res[0] = work + 56;
+  res[1] = work + 60;
+  res[2] = work + 64;
+  res[3] = work + 65;
+  fivebar_standard_kernel_forward_kkt_stab(arg, res, work);
+  return fivebar_standard_forward_kkt_stab_finish(res, ddq, f_cut);
+}
+
+int fivebar_standard_forward_kkt_stab_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, const double *p, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[6];
+  double *res[4];
+  if (!q || !dq || !tau || !baumgarte || !p || !ddq || !work || !sn || !cs) return FIVEBAR_STANDARD_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : fivebar_standard_zero_f_ext;
+  arg[4] = baumgarte;
+  arg[5] = p;
+  if (!fivebar_standard_finite_here(arg[0], 4) || !fivebar_standard_finite_here(arg[1], 4) || !fivebar_standard_finite_here(arg[2], 2) || !fivebar_standard_finite_here(arg[3], 2) || !fivebar_standard_finite_here(arg[4], 2) || !fivebar_standard_finite_here(arg[5], 47)) return FIVEBAR_STANDARD_ERR_NONFINITE_INPUT;
+  if (!fivebar_standard_parameters_ok(p)) return FIVEBAR_STANDARD_ERR_PARAMETER;
+  res[0] = work + 56;
+  res[1] = work + 60;
+  res[2] = work + 64;
+  res[3] = work + 65;
+  fivebar_standard_kernel_forward_kkt_stab_sc(arg, res, sn, cs, work);
+  return fivebar_standard_forward_kkt_stab_finish(res, ddq, f_cut);
+}
+
+int fivebar_standard_forward_kkt_stab_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, const double *p, double *ddq, double *f_cut, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !tau || !baumgarte || !p || !ddq || !work) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_NULL;
+  }
+  /* p is the same for every state: checked once */
+  if (!fivebar_standard_finite_here(p, 47)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_standard_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_PARAMETER;
+  }
+  for (; k < n; ++k) {
+    int status = fivebar_standard_forward_kkt_stab(q + k * 4, dq + k * 4, tau + k * 2, f_ext ? f_ext + k * 2 : NULL, baumgarte + k * 2, p, ddq + k * 4, f_cut ? f_cut + k * 4 : NULL, work);
     if (status != FIVEBAR_STANDARD_OK) {
       if (failed) *failed = k;
       return status;
@@ -835,6 +1029,57 @@ int fivebar_standard_mass_matrix_batch(size_t n, const double *q, const double *
   }
   for (; k < n; ++k) {
     int status = fivebar_standard_mass_matrix(q + k * 4, p, Mc + k * 4, work);
+    if (status != FIVEBAR_STANDARD_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return FIVEBAR_STANDARD_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int fivebar_standard_conditioning_finish(double *const *res, double *lda, double *scdd, double *kkt) {
+  if (!fivebar_standard_finite_here(res[0], 1)) return FIVEBAR_STANDARD_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_standard_finite_here(res[1], 2)) return FIVEBAR_STANDARD_ERR_NONFINITE_OUTPUT;
+  if (!fivebar_standard_finite_here(res[2], 1)) return FIVEBAR_STANDARD_ERR_NONFINITE_OUTPUT;
+  memcpy(lda, res[0], 1 * sizeof(double));
+  memcpy(scdd, res[1], 2 * sizeof(double));
+  memcpy(kkt, res[2], 1 * sizeof(double));
+  return FIVEBAR_STANDARD_OK;
+}
+
+int fivebar_standard_conditioning(const double *q, const double *p, double *lda, double *scdd, double *kkt, double *work) {
+  const double *arg[2];
+  double *res[3];
+  if (!q || !p || !lda || !scdd || !kkt || !work) return FIVEBAR_STANDARD_ERR_NULL;
+  arg[0] = q;
+  arg[1] = p;
+  if (!fivebar_standard_finite_here(arg[0], 4) || !fivebar_standard_finite_here(arg[1], 47)) return FIVEBAR_STANDARD_ERR_NONFINITE_INPUT;
+  if (!fivebar_standard_parameters_ok(p)) return FIVEBAR_STANDARD_ERR_PARAMETER;
+  res[0] = work + 27;
+  res[1] = work + 28;
+  res[2] = work + 30;
+  fivebar_standard_kernel_conditioning(arg, res, work);
+  return fivebar_standard_conditioning_finish(res, lda, scdd, kkt);
+}
+
+int fivebar_standard_conditioning_batch(size_t n, const double *q, const double *p, double *lda, double *scdd, double *kkt, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !p || !lda || !scdd || !kkt || !work) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_NULL;
+  }
+  /* p is the same for every state: checked once */
+  if (!fivebar_standard_finite_here(p, 47)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_NONFINITE_INPUT;
+  }
+  if (!fivebar_standard_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return FIVEBAR_STANDARD_ERR_PARAMETER;
+  }
+  for (; k < n; ++k) {
+    int status = fivebar_standard_conditioning(q + k * 4, p, lda + k * 1, scdd + k * 2, kkt + k * 1, work);
     if (status != FIVEBAR_STANDARD_OK) {
       if (failed) *failed = k;
       return status;

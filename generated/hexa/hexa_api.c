@@ -68,6 +68,14 @@ static int hexa_cond_ok(const double *c, size_t n) {
   return 1;
 }
 
+static int hexa_rank_ok(const double *c, size_t n) {
+  size_t i;
+  for (i = 0; i < n; ++i) {
+    if (!(c[i] >= 0.0 && c[i] <= HEXA_RANK_MAX)) return 0;
+  }
+  return 1;
+}
+
 static int hexa_margin_ok(const double *c, size_t n) {
   size_t i;
   for (i = 0; i < n; ++i) {
@@ -365,6 +373,100 @@ int hexa_forward_scdd_lagged_batch(size_t n, const double *q, const double *dq, 
 }
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
+static int hexa_forward_kkt_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!hexa_cond_ok(res[2], 8)) return HEXA_ERR_SINGULAR;
+  if (!hexa_finite_here(res[0], 24)) return HEXA_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !hexa_finite_here(res[1], 18)) return HEXA_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 24 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 18 * sizeof(double));
+  return HEXA_OK;
+}
+
+int hexa_forward_kkt(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work) {
+  const double *arg[4];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq || !work) return HEXA_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : hexa_zero_f_ext;
+  if (!hexa_finite_here(arg[0], 24) || !hexa_finite_here(arg[1], 24) || !hexa_finite_here(arg[2], 6) || !hexa_finite_here(arg[3], 6)) return HEXA_ERR_NONFINITE_INPUT;
+  res[0] = work + 824;
+  res[1] = work + 848;
+  res[2] = work + 866;
+  hexa_kernel_forward_kkt(arg, res, work);
+  return hexa_forward_kkt_finish(res, ddq, f_cut);
+}
+
+int hexa_forward_kkt_sc(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[4];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq || !work || !sn || !cs) return HEXA_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : hexa_zero_f_ext;
+  if (!hexa_finite_here(arg[0], 24) || !hexa_finite_here(arg[1], 24) || !hexa_finite_here(arg[2], 6) || !hexa_finite_here(arg[3], 6)) return HEXA_ERR_NONFINITE_INPUT;
+  res[0] = work + 824;
+  res[1] = work + 848;
+  res[2] = work + 866;
+  hexa_kernel_forward_kkt_sc(arg, res, sn, cs, work);
+  return hexa_forward_kkt_finish(res, ddq, f_cut);
+}
+
+int hexa_forward_kkt_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !tau || !ddq || !work) {
+    if (failed) *failed = 0;
+    return HEXA_ERR_NULL;
+  }
+  /* Two states per kernel call while both inputs are finite. */
+  {
+    const double *arg[4], *arg2[4];
+    double *res[3], *res2[3];
+    res[0] = work + 824;
+    res2[0] = work + 874;
+    res[1] = work + 848;
+    res2[1] = work + 898;
+    res[2] = work + 866;
+    res2[2] = work + 916;
+    for (; k + 1 < n; k += 2) {
+      int status;
+      arg[0] = q + k * 24;
+      arg[1] = dq + k * 24;
+      arg[2] = tau + k * 6;
+      arg[3] = f_ext ? f_ext + k * 6 : hexa_zero_f_ext;
+      arg2[0] = q + (k + 1) * 24;
+      arg2[1] = dq + (k + 1) * 24;
+      arg2[2] = tau + (k + 1) * 6;
+      arg2[3] = f_ext ? f_ext + (k + 1) * 6 : hexa_zero_f_ext;
+      if (!hexa_finite_here(arg[0], 24) || !hexa_finite_here(arg[1], 24) || !hexa_finite_here(arg[2], 6) || !hexa_finite_here(arg[3], 6) ||
+          !hexa_finite_here(arg2[0], 24) || !hexa_finite_here(arg2[1], 24) || !hexa_finite_here(arg2[2], 6) || !hexa_finite_here(arg2[3], 6)) break;
+      hexa_kernel_forward_kkt_pair(arg, res, arg2, res2, work);
+      status = hexa_forward_kkt_finish(res, ddq + k * 24, f_cut ? f_cut + k * 18 : NULL);
+      if (status != HEXA_OK) {
+        if (failed) *failed = k;
+        return status;
+      }
+      status = hexa_forward_kkt_finish(res2, ddq + (k + 1) * 24, f_cut ? f_cut + (k + 1) * 18 : NULL);
+      if (status != HEXA_OK) {
+        if (failed) *failed = k + 1;
+        return status;
+      }
+    }
+  }
+  for (; k < n; ++k) {
+    int status = hexa_forward_kkt(q + k * 24, dq + k * 24, tau + k * 6, f_ext ? f_ext + k * 6 : NULL, ddq + k * 24, f_cut ? f_cut + k * 18 : NULL, work);
+    if (status != HEXA_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return HEXA_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
 static int hexa_forward_scdd_stab_finish(double *const *res, double *ddq, double *f_cut) {
   if (!hexa_cond_ok(res[2], 13)) return HEXA_ERR_SINGULAR;
   if (!hexa_finite_here(res[0], 24)) return HEXA_ERR_NONFINITE_OUTPUT;
@@ -417,6 +519,70 @@ int hexa_forward_scdd_stab_batch(size_t n, const double *q, const double *dq, co
   }
   for (; k < n; ++k) {
     int status = hexa_forward_scdd_stab(q + k * 24, dq + k * 24, tau + k * 6, f_ext ? f_ext + k * 6 : NULL, baumgarte + k * 2, ddq + k * 24, f_cut ? f_cut + k * 18 : NULL, work);
+    if (status != HEXA_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return HEXA_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int hexa_forward_kkt_stab_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!hexa_rank_ok(res[2], 1)) return HEXA_ERR_SINGULAR;
+  if (!hexa_cond_ok(res[3], 7)) return HEXA_ERR_SINGULAR;
+  if (!hexa_finite_here(res[0], 24)) return HEXA_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !hexa_finite_here(res[1], 18)) return HEXA_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 24 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 18 * sizeof(double));
+  return HEXA_OK;
+}
+
+int hexa_forward_kkt_stab(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work) {
+  const double *arg[5];
+  double *res[4];
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work) return HEXA_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : hexa_zero_f_ext;
+  arg[4] = baumgarte;
+  if (!hexa_finite_here(arg[0], 24) || !hexa_finite_here(arg[1], 24) || !hexa_finite_here(arg[2], 6) || !hexa_finite_here(arg[3], 6) || !hexa_finite_here(arg[4], 2)) return HEXA_ERR_NONFINITE_INPUT;
+  res[0] = work + 425;
+  res[1] = work + 449;
+  res[2] = work + 467;
+  res[3] = work + 468;
+  hexa_kernel_forward_kkt_stab(arg, res, work);
+  return hexa_forward_kkt_stab_finish(res, ddq, f_cut);
+}
+
+int hexa_forward_kkt_stab_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[5];
+  double *res[4];
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work || !sn || !cs) return HEXA_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : hexa_zero_f_ext;
+  arg[4] = baumgarte;
+  if (!hexa_finite_here(arg[0], 24) || !hexa_finite_here(arg[1], 24) || !hexa_finite_here(arg[2], 6) || !hexa_finite_here(arg[3], 6) || !hexa_finite_here(arg[4], 2)) return HEXA_ERR_NONFINITE_INPUT;
+  res[0] = work + 425;
+  res[1] = work + 449;
+  res[2] = work + 467;
+  res[3] = work + 468;
+  hexa_kernel_forward_kkt_stab_sc(arg, res, sn, cs, work);
+  return hexa_forward_kkt_stab_finish(res, ddq, f_cut);
+}
+
+int hexa_forward_kkt_stab_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work) {
+    if (failed) *failed = 0;
+    return HEXA_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = hexa_forward_kkt_stab(q + k * 24, dq + k * 24, tau + k * 6, f_ext ? f_ext + k * 6 : NULL, baumgarte + k * 2, ddq + k * 24, f_cut ? f_cut + k * 18 : NULL, work);
     if (status != HEXA_OK) {
       if (failed) *failed = k;
       return status;
@@ -615,6 +781,46 @@ int hexa_mass_matrix_batch(size_t n, const double *q, double *Mc, double *work, 
   }
   for (; k < n; ++k) {
     int status = hexa_mass_matrix(q + k * 24, Mc + k * 36, work);
+    if (status != HEXA_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return HEXA_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int hexa_conditioning_finish(double *const *res, double *lda, double *scdd, double *kkt) {
+  if (!hexa_finite_here(res[0], 6)) return HEXA_ERR_NONFINITE_OUTPUT;
+  if (!hexa_finite_here(res[1], 6)) return HEXA_ERR_NONFINITE_OUTPUT;
+  if (!hexa_finite_here(res[2], 1)) return HEXA_ERR_NONFINITE_OUTPUT;
+  memcpy(lda, res[0], 6 * sizeof(double));
+  memcpy(scdd, res[1], 6 * sizeof(double));
+  memcpy(kkt, res[2], 1 * sizeof(double));
+  return HEXA_OK;
+}
+
+int hexa_conditioning(const double *q, double *lda, double *scdd, double *kkt, double *work) {
+  const double *arg[1];
+  double *res[3];
+  if (!q || !lda || !scdd || !kkt || !work) return HEXA_ERR_NULL;
+  arg[0] = q;
+  if (!hexa_finite_here(arg[0], 24)) return HEXA_ERR_NONFINITE_INPUT;
+  res[0] = work + 243;
+  res[1] = work + 249;
+  res[2] = work + 255;
+  hexa_kernel_conditioning(arg, res, work);
+  return hexa_conditioning_finish(res, lda, scdd, kkt);
+}
+
+int hexa_conditioning_batch(size_t n, const double *q, double *lda, double *scdd, double *kkt, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !lda || !scdd || !kkt || !work) {
+    if (failed) *failed = 0;
+    return HEXA_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = hexa_conditioning(q + k * 24, lda + k * 6, scdd + k * 6, kkt + k * 1, work);
     if (status != HEXA_OK) {
       if (failed) *failed = k;
       return status;

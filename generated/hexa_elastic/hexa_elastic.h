@@ -301,6 +301,14 @@ extern "C" {
 #ifndef HEXA_ELASTIC_COND_MAX
 #define HEXA_ELASTIC_COND_MAX 1e9
 #endif
+/* Largest accepted estimate of kkt's C M^-1 C' in its Baumgarte-stabilised variant (forward_kkt_stab, what
+ * the simulator integrates on the tree state): near a rank loss of the closure Jacobian C, assembly branches
+ * meet and which one a motion takes is no longer decided by the state to working accuracy, although each
+ * solve still is (docs/singularities.md: a symmetric five-bar release passed its spread pose at 3.5e5 and
+ * ended 4.5 rad from the reference; regular motions stay below 120). Override with -DHEXA_ELASTIC_RANK_MAX=... */
+#ifndef HEXA_ELASTIC_RANK_MAX
+#define HEXA_ELASTIC_RANK_MAX 1e5
+#endif
 /* Relative tolerance of the acceleration-level closure check of hexa_elastic_inverse. */
 #ifndef HEXA_ELASTIC_CLOSURE_TOL
 #define HEXA_ELASTIC_CLOSURE_TOL 1e-8
@@ -372,7 +380,18 @@ int hexa_elastic_forward_scdd_batch(size_t n, const double *q, const double *dq,
 int hexa_elastic_forward_scdd_lagged(const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work);
 int hexa_elastic_forward_scdd_lagged_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work, size_t *failed);
 
-/* exact SCDD with Baumgarte stabilisation c'' + 2 alpha c' + beta^2 c = 0 of the chain ends' closure.
+/* constraint space: the chains' mass matrices factorised one by one, one solve in the closure forces with C M^-1 C' (regular at serial and parallel singularities).
+ *   q         [HEXA_ELASTIC_NQ] in   tree coordinates
+ *   dq        [HEXA_ELASTIC_NQ] in   tree coordinate rates
+ *   tau       [HEXA_ELASTIC_NU] in   drive torques/forces on the actuated coordinates
+ *   f_ext     [HEXA_ELASTIC_NF] in   external force on the end effector/platform (NULL: none, zeros)
+ *   ddq       [HEXA_ELASTIC_NQ] out  tree accelerations
+ *   f_cut     [HEXA_ELASTIC_NCUT] out  force each chain exerts on the end effector, stacked (NULL: not wanted)
+ * Returns HEXA_ELASTIC_OK, or HEXA_ELASTIC_ERR_NULL, HEXA_ELASTIC_ERR_NONFINITE_INPUT, HEXA_ELASTIC_ERR_SINGULAR, HEXA_ELASTIC_ERR_NONFINITE_OUTPUT. */
+int hexa_elastic_forward_kkt(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work);
+int hexa_elastic_forward_kkt_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed);
+
+/* exact SCDD with Baumgarte stabilisation c'' + 2 alpha c' + beta^2 c = 0 of the closure.
  *   q         [HEXA_ELASTIC_NQ] in   tree coordinates
  *   dq        [HEXA_ELASTIC_NQ] in   tree coordinate rates
  *   tau       [HEXA_ELASTIC_NU] in   drive torques/forces on the actuated coordinates
@@ -383,6 +402,18 @@ int hexa_elastic_forward_scdd_lagged_batch(size_t n, const double *q, const doub
  * Returns HEXA_ELASTIC_OK, or HEXA_ELASTIC_ERR_NULL, HEXA_ELASTIC_ERR_NONFINITE_INPUT, HEXA_ELASTIC_ERR_SINGULAR, HEXA_ELASTIC_ERR_NONFINITE_OUTPUT. */
 int hexa_elastic_forward_scdd_stab(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work);
 int hexa_elastic_forward_scdd_stab_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work, size_t *failed);
+
+/* constraint space with Baumgarte stabilisation c'' + 2 alpha c' + beta^2 c = 0 of the closure; refuses (ERR_SINGULAR) where its estimate of C M^-1 C' passes RANK_MAX.
+ *   q         [HEXA_ELASTIC_NQ] in   tree coordinates
+ *   dq        [HEXA_ELASTIC_NQ] in   tree coordinate rates
+ *   tau       [HEXA_ELASTIC_NU] in   drive torques/forces on the actuated coordinates
+ *   f_ext     [HEXA_ELASTIC_NF] in   external force on the end effector/platform (NULL: none, zeros)
+ *   baumgarte [2] in   Baumgarte gains [alpha, beta] in 1/s
+ *   ddq       [HEXA_ELASTIC_NQ] out  tree accelerations
+ *   f_cut     [HEXA_ELASTIC_NCUT] out  force each chain exerts on the end effector, stacked (NULL: not wanted)
+ * Returns HEXA_ELASTIC_OK, or HEXA_ELASTIC_ERR_NULL, HEXA_ELASTIC_ERR_NONFINITE_INPUT, HEXA_ELASTIC_ERR_SINGULAR, HEXA_ELASTIC_ERR_NONFINITE_OUTPUT. */
+int hexa_elastic_forward_kkt_stab(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work);
+int hexa_elastic_forward_kkt_stab_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work, size_t *failed);
 
 /* inverse dynamics of the closed mechanism.
  *   q         [HEXA_ELASTIC_NQ] in   tree coordinates
@@ -428,6 +459,15 @@ int hexa_elastic_closure_error_batch(size_t n, const double *q, double *err, dou
  * Returns HEXA_ELASTIC_OK, or HEXA_ELASTIC_ERR_NULL, HEXA_ELASTIC_ERR_NONFINITE_INPUT, HEXA_ELASTIC_ERR_SINGULAR, HEXA_ELASTIC_ERR_NONFINITE_OUTPUT. */
 int hexa_elastic_mass_matrix(const double *q, double *Mc, double *work);
 int hexa_elastic_mass_matrix_batch(size_t n, const double *q, double *Mc, double *work, size_t *failed);
+
+/* condition estimates of every method's inverted matrices, reported (not refused) up to 1e300.
+ *   q         [HEXA_ELASTIC_NQ] in   tree coordinates
+ *   lda       [6] out  lda: its dependent block of the closure Jacobian C, per independent block
+ *   scdd      [6] out  scdd: each chain's J_i M_i^-1 J_i', chain by chain
+ *   kkt       [1] out  kkt: the Delassus matrix C M^-1 C'
+ * Returns HEXA_ELASTIC_OK, or HEXA_ELASTIC_ERR_NULL, HEXA_ELASTIC_ERR_NONFINITE_INPUT, HEXA_ELASTIC_ERR_NONFINITE_OUTPUT. */
+int hexa_elastic_conditioning(const double *q, double *lda, double *scdd, double *kkt, double *work);
+int hexa_elastic_conditioning_batch(size_t n, const double *q, double *lda, double *scdd, double *kkt, double *work, size_t *failed);
 
 /* stiffness and damping on the independent coordinates (the IMEX integrator's implicit part).
  *   q         [HEXA_ELASTIC_NQ] in   tree coordinates
@@ -491,6 +531,7 @@ int hexa_elastic_energy_batch(size_t n, const double *q, const double *dq, doubl
 #define HEXA_ELASTIC_METHOD_LDA 0
 #define HEXA_ELASTIC_METHOD_SCDD 1
 #define HEXA_ELASTIC_METHOD_SCDD_LAGGED 2
+#define HEXA_ELASTIC_METHOD_KKT 3
 #define HEXA_ELASTIC_INTEGRATOR_RK4 0
 #define HEXA_ELASTIC_INTEGRATOR_IMEX_EULER 1
 #define HEXA_ELASTIC_LAG_PREVIOUS 0
@@ -517,7 +558,8 @@ typedef struct {
 } hexa_elastic_sim_options;
 
 size_t hexa_elastic_simulate_work_size(void);
-/* Defaults (the same as Python's Mechanism.simulate for this method): HEXA_ELASTIC_METHOD_LDA,
+/* Defaults (Python's Mechanism.simulate uses the same for this method, but integrates
+ * kkt when told no method, with Baumgarte gains from the step): HEXA_ELASTIC_METHOD_LDA,
  * state HEXA_ELASTIC_STATE_INDEPENDENT,
  * HEXA_ELASTIC_INTEGRATOR_RK4, no stabilisation, HEXA_ELASTIC_LAG_NEWTON,
  * 50 passes, tolerance 1e-12, relaxation 0.5. */

@@ -68,6 +68,14 @@ static int hexa_elastic_cond_ok(const double *c, size_t n) {
   return 1;
 }
 
+static int hexa_elastic_rank_ok(const double *c, size_t n) {
+  size_t i;
+  for (i = 0; i < n; ++i) {
+    if (!(c[i] >= 0.0 && c[i] <= HEXA_ELASTIC_RANK_MAX)) return 0;
+  }
+  return 1;
+}
+
 static int hexa_elastic_margin_ok(const double *c, size_t n) {
   size_t i;
   for (i = 0; i < n; ++i) {
@@ -365,6 +373,100 @@ int hexa_elastic_forward_scdd_lagged_batch(size_t n, const double *q, const doub
 }
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
+static int hexa_elastic_forward_kkt_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!hexa_elastic_cond_ok(res[2], 8)) return HEXA_ELASTIC_ERR_SINGULAR;
+  if (!hexa_elastic_finite_here(res[0], 30)) return HEXA_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !hexa_elastic_finite_here(res[1], 18)) return HEXA_ELASTIC_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 30 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 18 * sizeof(double));
+  return HEXA_ELASTIC_OK;
+}
+
+int hexa_elastic_forward_kkt(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work) {
+  const double *arg[4];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq || !work) return HEXA_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : hexa_elastic_zero_f_ext;
+  if (!hexa_elastic_finite_here(arg[0], 30) || !hexa_elastic_finite_here(arg[1], 30) || !hexa_elastic_finite_here(arg[2], 6) || !hexa_elastic_finite_here(arg[3], 6)) return HEXA_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 904;
+  res[1] = work + 934;
+  res[2] = work + 952;
+  hexa_elastic_kernel_forward_kkt(arg, res, work);
+  return hexa_elastic_forward_kkt_finish(res, ddq, f_cut);
+}
+
+int hexa_elastic_forward_kkt_sc(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[4];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq || !work || !sn || !cs) return HEXA_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : hexa_elastic_zero_f_ext;
+  if (!hexa_elastic_finite_here(arg[0], 30) || !hexa_elastic_finite_here(arg[1], 30) || !hexa_elastic_finite_here(arg[2], 6) || !hexa_elastic_finite_here(arg[3], 6)) return HEXA_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 904;
+  res[1] = work + 934;
+  res[2] = work + 952;
+  hexa_elastic_kernel_forward_kkt_sc(arg, res, sn, cs, work);
+  return hexa_elastic_forward_kkt_finish(res, ddq, f_cut);
+}
+
+int hexa_elastic_forward_kkt_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !tau || !ddq || !work) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_ERR_NULL;
+  }
+  /* Two states per kernel call while both inputs are finite. */
+  {
+    const double *arg[4], *arg2[4];
+    double *res[3], *res2[3];
+    res[0] = work + 904;
+    res2[0] = work + 960;
+    res[1] = work + 934;
+    res2[1] = work + 990;
+    res[2] = work + 952;
+    res2[2] = work + 1008;
+    for (; k + 1 < n; k += 2) {
+      int status;
+      arg[0] = q + k * 30;
+      arg[1] = dq + k * 30;
+      arg[2] = tau + k * 6;
+      arg[3] = f_ext ? f_ext + k * 6 : hexa_elastic_zero_f_ext;
+      arg2[0] = q + (k + 1) * 30;
+      arg2[1] = dq + (k + 1) * 30;
+      arg2[2] = tau + (k + 1) * 6;
+      arg2[3] = f_ext ? f_ext + (k + 1) * 6 : hexa_elastic_zero_f_ext;
+      if (!hexa_elastic_finite_here(arg[0], 30) || !hexa_elastic_finite_here(arg[1], 30) || !hexa_elastic_finite_here(arg[2], 6) || !hexa_elastic_finite_here(arg[3], 6) ||
+          !hexa_elastic_finite_here(arg2[0], 30) || !hexa_elastic_finite_here(arg2[1], 30) || !hexa_elastic_finite_here(arg2[2], 6) || !hexa_elastic_finite_here(arg2[3], 6)) break;
+      hexa_elastic_kernel_forward_kkt_pair(arg, res, arg2, res2, work);
+      status = hexa_elastic_forward_kkt_finish(res, ddq + k * 30, f_cut ? f_cut + k * 18 : NULL);
+      if (status != HEXA_ELASTIC_OK) {
+        if (failed) *failed = k;
+        return status;
+      }
+      status = hexa_elastic_forward_kkt_finish(res2, ddq + (k + 1) * 30, f_cut ? f_cut + (k + 1) * 18 : NULL);
+      if (status != HEXA_ELASTIC_OK) {
+        if (failed) *failed = k + 1;
+        return status;
+      }
+    }
+  }
+  for (; k < n; ++k) {
+    int status = hexa_elastic_forward_kkt(q + k * 30, dq + k * 30, tau + k * 6, f_ext ? f_ext + k * 6 : NULL, ddq + k * 30, f_cut ? f_cut + k * 18 : NULL, work);
+    if (status != HEXA_ELASTIC_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return HEXA_ELASTIC_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
 static int hexa_elastic_forward_scdd_stab_finish(double *const *res, double *ddq, double *f_cut) {
   if (!hexa_elastic_cond_ok(res[2], 13)) return HEXA_ELASTIC_ERR_SINGULAR;
   if (!hexa_elastic_finite_here(res[0], 30)) return HEXA_ELASTIC_ERR_NONFINITE_OUTPUT;
@@ -417,6 +519,70 @@ int hexa_elastic_forward_scdd_stab_batch(size_t n, const double *q, const double
   }
   for (; k < n; ++k) {
     int status = hexa_elastic_forward_scdd_stab(q + k * 30, dq + k * 30, tau + k * 6, f_ext ? f_ext + k * 6 : NULL, baumgarte + k * 2, ddq + k * 30, f_cut ? f_cut + k * 18 : NULL, work);
+    if (status != HEXA_ELASTIC_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return HEXA_ELASTIC_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int hexa_elastic_forward_kkt_stab_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!hexa_elastic_rank_ok(res[2], 1)) return HEXA_ELASTIC_ERR_SINGULAR;
+  if (!hexa_elastic_cond_ok(res[3], 7)) return HEXA_ELASTIC_ERR_SINGULAR;
+  if (!hexa_elastic_finite_here(res[0], 30)) return HEXA_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !hexa_elastic_finite_here(res[1], 18)) return HEXA_ELASTIC_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 30 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 18 * sizeof(double));
+  return HEXA_ELASTIC_OK;
+}
+
+int hexa_elastic_forward_kkt_stab(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work) {
+  const double *arg[5];
+  double *res[4];
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work) return HEXA_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : hexa_elastic_zero_f_ext;
+  arg[4] = baumgarte;
+  if (!hexa_elastic_finite_here(arg[0], 30) || !hexa_elastic_finite_here(arg[1], 30) || !hexa_elastic_finite_here(arg[2], 6) || !hexa_elastic_finite_here(arg[3], 6) || !hexa_elastic_finite_here(arg[4], 2)) return HEXA_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 470;
+  res[1] = work + 500;
+  res[2] = work + 518;
+  res[3] = work + 519;
+  hexa_elastic_kernel_forward_kkt_stab(arg, res, work);
+  return hexa_elastic_forward_kkt_stab_finish(res, ddq, f_cut);
+}
+
+int hexa_elastic_forward_kkt_stab_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[5];
+  double *res[4];
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work || !sn || !cs) return HEXA_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : hexa_elastic_zero_f_ext;
+  arg[4] = baumgarte;
+  if (!hexa_elastic_finite_here(arg[0], 30) || !hexa_elastic_finite_here(arg[1], 30) || !hexa_elastic_finite_here(arg[2], 6) || !hexa_elastic_finite_here(arg[3], 6) || !hexa_elastic_finite_here(arg[4], 2)) return HEXA_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 470;
+  res[1] = work + 500;
+  res[2] = work + 518;
+  res[3] = work + 519;
+  hexa_elastic_kernel_forward_kkt_stab_sc(arg, res, sn, cs, work);
+  return hexa_elastic_forward_kkt_stab_finish(res, ddq, f_cut);
+}
+
+int hexa_elastic_forward_kkt_stab_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = hexa_elastic_forward_kkt_stab(q + k * 30, dq + k * 30, tau + k * 6, f_ext ? f_ext + k * 6 : NULL, baumgarte + k * 2, ddq + k * 30, f_cut ? f_cut + k * 18 : NULL, work);
     if (status != HEXA_ELASTIC_OK) {
       if (failed) *failed = k;
       return status;
@@ -617,6 +783,46 @@ int hexa_elastic_mass_matrix_batch(size_t n, const double *q, double *Mc, double
   }
   for (; k < n; ++k) {
     int status = hexa_elastic_mass_matrix(q + k * 30, Mc + k * 144, work);
+    if (status != HEXA_ELASTIC_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return HEXA_ELASTIC_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int hexa_elastic_conditioning_finish(double *const *res, double *lda, double *scdd, double *kkt) {
+  if (!hexa_elastic_finite_here(res[0], 6)) return HEXA_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!hexa_elastic_finite_here(res[1], 6)) return HEXA_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!hexa_elastic_finite_here(res[2], 1)) return HEXA_ELASTIC_ERR_NONFINITE_OUTPUT;
+  memcpy(lda, res[0], 6 * sizeof(double));
+  memcpy(scdd, res[1], 6 * sizeof(double));
+  memcpy(kkt, res[2], 1 * sizeof(double));
+  return HEXA_ELASTIC_OK;
+}
+
+int hexa_elastic_conditioning(const double *q, double *lda, double *scdd, double *kkt, double *work) {
+  const double *arg[1];
+  double *res[3];
+  if (!q || !lda || !scdd || !kkt || !work) return HEXA_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  if (!hexa_elastic_finite_here(arg[0], 30)) return HEXA_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 243;
+  res[1] = work + 249;
+  res[2] = work + 255;
+  hexa_elastic_kernel_conditioning(arg, res, work);
+  return hexa_elastic_conditioning_finish(res, lda, scdd, kkt);
+}
+
+int hexa_elastic_conditioning_batch(size_t n, const double *q, double *lda, double *scdd, double *kkt, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !lda || !scdd || !kkt || !work) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = hexa_elastic_conditioning(q + k * 30, lda + k * 6, scdd + k * 6, kkt + k * 1, work);
     if (status != HEXA_ELASTIC_OK) {
       if (failed) *failed = k;
       return status;

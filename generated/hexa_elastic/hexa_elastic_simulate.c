@@ -298,6 +298,13 @@ static int hexa_elastic_accel(hexa_elastic_ctx *c, const double *tau, double *f_
                    : hexa_elastic_forward_scdd(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->work);
     case HEXA_ELASTIC_METHOD_SCDD_LAGGED:
       return hexa_elastic_lagged(c, tau, c->ddq, f_cut);
+    case HEXA_ELASTIC_METHOD_KKT:
+      if (o->state == HEXA_ELASTIC_STATE_TREE && (o->baumgarte[0] != 0.0 || o->baumgarte[1] != 0.0)) {
+        return c->sn ? hexa_elastic_forward_kkt_stab_sc(c->q, c->dq, tau, c->f_ext, o->baumgarte, c->ddq, f_cut, c->sn, c->cs, c->work)
+                     : hexa_elastic_forward_kkt_stab(c->q, c->dq, tau, c->f_ext, o->baumgarte, c->ddq, f_cut, c->work);
+      }
+      return c->sn ? hexa_elastic_forward_kkt_sc(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->sn, c->cs, c->work)
+                   : hexa_elastic_forward_kkt(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->work);
     default:
       return HEXA_ELASTIC_ERR_ARGUMENT;
   }
@@ -365,7 +372,7 @@ int hexa_elastic_simulate(const hexa_elastic_sim_options *opt, size_t n_steps, d
   rhs = work + HEXA_ELASTIC_SIM_OFF_RHS, lag_keep = work + HEXA_ELASTIC_SIM_OFF_LAG_KEEP;
   mark = work + HEXA_ELASTIC_SIM_OFF_MARK, saved = work + HEXA_ELASTIC_SIM_OFF_OPTIONS;
   tree = opt->state == HEXA_ELASTIC_STATE_TREE;
-  if (opt->method != HEXA_ELASTIC_METHOD_LDA && opt->method != HEXA_ELASTIC_METHOD_SCDD && opt->method != HEXA_ELASTIC_METHOD_SCDD_LAGGED) return HEXA_ELASTIC_ERR_ARGUMENT;
+  if (opt->method != HEXA_ELASTIC_METHOD_LDA && opt->method != HEXA_ELASTIC_METHOD_SCDD && opt->method != HEXA_ELASTIC_METHOD_SCDD_LAGGED && opt->method != HEXA_ELASTIC_METHOD_KKT) return HEXA_ELASTIC_ERR_ARGUMENT;
   if (!(dt > 0.0) || !isfinite(dt) || record_every == 0 || n_tau == 0 || !(n_tau == 1 || n_tau == n_steps)) {
     return HEXA_ELASTIC_ERR_ARGUMENT;
   }
@@ -375,7 +382,7 @@ int hexa_elastic_simulate(const hexa_elastic_sim_options *opt, size_t n_steps, d
       (opt->method == HEXA_ELASTIC_METHOD_LDA && tree) ||
       !(opt->baumgarte[0] >= 0.0) || !(opt->baumgarte[1] >= 0.0) || !isfinite(opt->baumgarte[0]) ||
       !isfinite(opt->baumgarte[1]) || ((opt->baumgarte[0] != 0.0 || opt->baumgarte[1] != 0.0) &&
-      !(tree && opt->method == HEXA_ELASTIC_METHOD_SCDD))) {
+      !(tree && (opt->method == HEXA_ELASTIC_METHOD_SCDD || opt->method == HEXA_ELASTIC_METHOD_KKT || 0)))) {
     return HEXA_ELASTIC_ERR_ARGUMENT;
   }
   if (opt->method == HEXA_ELASTIC_METHOD_SCDD_LAGGED && (opt->lag < HEXA_ELASTIC_LAG_PREVIOUS || opt->lag > HEXA_ELASTIC_LAG_NEWTON ||

@@ -305,6 +305,14 @@ extern "C" {
 #ifndef HEXA_ELASTIC_RUNTIME_COND_MAX
 #define HEXA_ELASTIC_RUNTIME_COND_MAX 1e9
 #endif
+/* Largest accepted estimate of kkt's C M^-1 C' in its Baumgarte-stabilised variant (forward_kkt_stab, what
+ * the simulator integrates on the tree state): near a rank loss of the closure Jacobian C, assembly branches
+ * meet and which one a motion takes is no longer decided by the state to working accuracy, although each
+ * solve still is (docs/singularities.md: a symmetric five-bar release passed its spread pose at 3.5e5 and
+ * ended 4.5 rad from the reference; regular motions stay below 120). Override with -DHEXA_ELASTIC_RUNTIME_RANK_MAX=... */
+#ifndef HEXA_ELASTIC_RUNTIME_RANK_MAX
+#define HEXA_ELASTIC_RUNTIME_RANK_MAX 1e5
+#endif
 /* Relative tolerance of the acceleration-level closure check of hexa_elastic_runtime_inverse. */
 #ifndef HEXA_ELASTIC_RUNTIME_CLOSURE_TOL
 #define HEXA_ELASTIC_RUNTIME_CLOSURE_TOL 1e-8
@@ -410,6 +418,16 @@ int hexa_elastic_runtime_closure_error_batch(size_t n, const double *q, const do
 int hexa_elastic_runtime_mass_matrix(const double *q, const double *p, double *Mc, double *work);
 int hexa_elastic_runtime_mass_matrix_batch(size_t n, const double *q, const double *p, double *Mc, double *work, size_t *failed);
 
+/* condition estimates of every method's inverted matrices, reported (not refused) up to 1e300.
+ *   q         [HEXA_ELASTIC_RUNTIME_NQ] in   tree coordinates
+ *   p         [HEXA_ELASTIC_RUNTIME_NP] in   runtime parameters, in the order of the header's list
+ *   lda       [6] out  lda: its dependent block of the closure Jacobian C, per independent block
+ *   scdd      [6] out  scdd: each chain's J_i M_i^-1 J_i', chain by chain
+ *   kkt       [1] out  kkt: the Delassus matrix C M^-1 C'
+ * Returns HEXA_ELASTIC_RUNTIME_OK, or HEXA_ELASTIC_RUNTIME_ERR_NULL, HEXA_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT, HEXA_ELASTIC_RUNTIME_ERR_NONFINITE_OUTPUT. */
+int hexa_elastic_runtime_conditioning(const double *q, const double *p, double *lda, double *scdd, double *kkt, double *work);
+int hexa_elastic_runtime_conditioning_batch(size_t n, const double *q, const double *p, double *lda, double *scdd, double *kkt, double *work, size_t *failed);
+
 /* stiffness and damping on the independent coordinates (the IMEX integrator's implicit part).
  *   q         [HEXA_ELASTIC_RUNTIME_NQ] in   tree coordinates
  *   p         [HEXA_ELASTIC_RUNTIME_NP] in   runtime parameters, in the order of the header's list
@@ -474,6 +492,7 @@ int hexa_elastic_runtime_energy_batch(size_t n, const double *q, const double *d
 #define HEXA_ELASTIC_RUNTIME_METHOD_LDA 0
 #define HEXA_ELASTIC_RUNTIME_METHOD_SCDD 1 /* not generated for this recipe */
 #define HEXA_ELASTIC_RUNTIME_METHOD_SCDD_LAGGED 2 /* not generated for this recipe */
+#define HEXA_ELASTIC_RUNTIME_METHOD_KKT 3 /* not generated for this recipe */
 #define HEXA_ELASTIC_RUNTIME_INTEGRATOR_RK4 0
 #define HEXA_ELASTIC_RUNTIME_INTEGRATOR_IMEX_EULER 1
 #define HEXA_ELASTIC_RUNTIME_LAG_PREVIOUS 0
@@ -500,7 +519,8 @@ typedef struct {
 } hexa_elastic_runtime_sim_options;
 
 size_t hexa_elastic_runtime_simulate_work_size(void);
-/* Defaults (the same as Python's Mechanism.simulate for this method): HEXA_ELASTIC_RUNTIME_METHOD_LDA,
+/* Defaults (Python's Mechanism.simulate uses the same for this method, but integrates
+ * lda when told no method, with Baumgarte gains from the step): HEXA_ELASTIC_RUNTIME_METHOD_LDA,
  * state HEXA_ELASTIC_RUNTIME_STATE_INDEPENDENT,
  * HEXA_ELASTIC_RUNTIME_INTEGRATOR_RK4, no stabilisation, HEXA_ELASTIC_RUNTIME_LAG_NEWTON,
  * 50 passes, tolerance 1e-12, relaxation 0.5. */

@@ -68,6 +68,7 @@ static int hexa_elastic_runtime_cond_ok(const double *c, size_t n) {
   return 1;
 }
 
+
 static int hexa_elastic_runtime_margin_ok(const double *c, size_t n) {
   size_t i;
   for (i = 0; i < n; ++i) {
@@ -465,6 +466,57 @@ int hexa_elastic_runtime_mass_matrix_batch(size_t n, const double *q, const doub
   }
   for (; k < n; ++k) {
     int status = hexa_elastic_runtime_mass_matrix(q + k * 30, p, Mc + k * 144, work);
+    if (status != HEXA_ELASTIC_RUNTIME_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return HEXA_ELASTIC_RUNTIME_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int hexa_elastic_runtime_conditioning_finish(double *const *res, double *lda, double *scdd, double *kkt) {
+  if (!hexa_elastic_runtime_finite_here(res[0], 6)) return HEXA_ELASTIC_RUNTIME_ERR_NONFINITE_OUTPUT;
+  if (!hexa_elastic_runtime_finite_here(res[1], 6)) return HEXA_ELASTIC_RUNTIME_ERR_NONFINITE_OUTPUT;
+  if (!hexa_elastic_runtime_finite_here(res[2], 1)) return HEXA_ELASTIC_RUNTIME_ERR_NONFINITE_OUTPUT;
+  memcpy(lda, res[0], 6 * sizeof(double));
+  memcpy(scdd, res[1], 6 * sizeof(double));
+  memcpy(kkt, res[2], 1 * sizeof(double));
+  return HEXA_ELASTIC_RUNTIME_OK;
+}
+
+int hexa_elastic_runtime_conditioning(const double *q, const double *p, double *lda, double *scdd, double *kkt, double *work) {
+  const double *arg[2];
+  double *res[3];
+  if (!q || !p || !lda || !scdd || !kkt || !work) return HEXA_ELASTIC_RUNTIME_ERR_NULL;
+  arg[0] = q;
+  arg[1] = p;
+  if (!hexa_elastic_runtime_finite_here(arg[0], 30) || !hexa_elastic_runtime_finite_here(arg[1], 5)) return HEXA_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT;
+  if (!hexa_elastic_runtime_parameters_ok(p)) return HEXA_ELASTIC_RUNTIME_ERR_PARAMETER;
+  res[0] = work + 243;
+  res[1] = work + 249;
+  res[2] = work + 255;
+  hexa_elastic_runtime_kernel_conditioning(arg, res, work);
+  return hexa_elastic_runtime_conditioning_finish(res, lda, scdd, kkt);
+}
+
+int hexa_elastic_runtime_conditioning_batch(size_t n, const double *q, const double *p, double *lda, double *scdd, double *kkt, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !p || !lda || !scdd || !kkt || !work) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_RUNTIME_ERR_NULL;
+  }
+  /* p is the same for every state: checked once */
+  if (!hexa_elastic_runtime_finite_here(p, 5)) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_RUNTIME_ERR_NONFINITE_INPUT;
+  }
+  if (!hexa_elastic_runtime_parameters_ok(p)) {
+    if (failed) *failed = 0;
+    return HEXA_ELASTIC_RUNTIME_ERR_PARAMETER;
+  }
+  for (; k < n; ++k) {
+    int status = hexa_elastic_runtime_conditioning(q + k * 30, p, lda + k * 6, scdd + k * 6, kkt + k * 1, work);
     if (status != HEXA_ELASTIC_RUNTIME_OK) {
       if (failed) *failed = k;
       return status;

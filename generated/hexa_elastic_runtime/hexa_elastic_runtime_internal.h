@@ -24,6 +24,7 @@ void hexa_elastic_runtime_kernel_regressor(const double *const *arg, double *con
 void hexa_elastic_runtime_kernel_assemble(const double *const *arg, double *const *res, double *w);
 void hexa_elastic_runtime_kernel_closure_error(const double *const *arg, double *const *res, double *w);
 void hexa_elastic_runtime_kernel_mass_matrix(const double *const *arg, double *const *res, double *w);
+void hexa_elastic_runtime_kernel_conditioning(const double *const *arg, double *const *res, double *w);
 void hexa_elastic_runtime_kernel_spring_matrices(const double *const *arg, double *const *res, double *w);
 void hexa_elastic_runtime_kernel_energy(const double *const *arg, double *const *res, double *w);
 

@@ -300,7 +300,7 @@ int hexa_elastic_runtime_simulate(const hexa_elastic_runtime_sim_options *opt, s
       (opt->method == HEXA_ELASTIC_RUNTIME_METHOD_LDA && tree) ||
       !(opt->baumgarte[0] >= 0.0) || !(opt->baumgarte[1] >= 0.0) || !isfinite(opt->baumgarte[0]) ||
       !isfinite(opt->baumgarte[1]) || ((opt->baumgarte[0] != 0.0 || opt->baumgarte[1] != 0.0) &&
-      !(tree && 0))) {
+      !(tree && (0)))) {
     return HEXA_ELASTIC_RUNTIME_ERR_ARGUMENT;
   }
   if (!hexa_elastic_runtime_finite(tau, n_tau * HEXA_ELASTIC_RUNTIME_NU) || (f_ext && !hexa_elastic_runtime_finite(f_ext, HEXA_ELASTIC_RUNTIME_NF))) {

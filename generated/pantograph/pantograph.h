@@ -142,6 +142,14 @@ extern "C" {
 #ifndef PANTOGRAPH_COND_MAX
 #define PANTOGRAPH_COND_MAX 1e9
 #endif
+/* Largest accepted estimate of kkt's C M^-1 C' in its Baumgarte-stabilised variant (forward_kkt_stab, what
+ * the simulator integrates on the tree state): near a rank loss of the closure Jacobian C, assembly branches
+ * meet and which one a motion takes is no longer decided by the state to working accuracy, although each
+ * solve still is (docs/singularities.md: a symmetric five-bar release passed its spread pose at 3.5e5 and
+ * ended 4.5 rad from the reference; regular motions stay below 120). Override with -DPANTOGRAPH_RANK_MAX=... */
+#ifndef PANTOGRAPH_RANK_MAX
+#define PANTOGRAPH_RANK_MAX 1e5
+#endif
 /* Relative tolerance of the acceleration-level closure check of pantograph_inverse. */
 #ifndef PANTOGRAPH_CLOSURE_TOL
 #define PANTOGRAPH_CLOSURE_TOL 1e-8
@@ -190,6 +198,29 @@ const char *pantograph_status_string(int status);
 int pantograph_forward_lda(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work);
 int pantograph_forward_lda_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed);
 
+/* constraint space: the chains' mass matrices factorised one by one, one solve in the closure forces with C M^-1 C' (regular at serial and parallel singularities).
+ *   q         [PANTOGRAPH_NQ] in   tree coordinates
+ *   dq        [PANTOGRAPH_NQ] in   tree coordinate rates
+ *   tau       [PANTOGRAPH_NU] in   drive torques/forces on the actuated coordinates
+ *   f_ext     [PANTOGRAPH_NF] in   external force on the end effector/platform (NULL: none, zeros)
+ *   ddq       [PANTOGRAPH_NQ] out  tree accelerations
+ *   f_cut     [PANTOGRAPH_NCUT] out  force each chain exerts on the end effector, stacked (NULL: not wanted)
+ * Returns PANTOGRAPH_OK, or PANTOGRAPH_ERR_NULL, PANTOGRAPH_ERR_NONFINITE_INPUT, PANTOGRAPH_ERR_SINGULAR, PANTOGRAPH_ERR_NONFINITE_OUTPUT. */
+int pantograph_forward_kkt(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work);
+int pantograph_forward_kkt_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed);
+
+/* constraint space with Baumgarte stabilisation c'' + 2 alpha c' + beta^2 c = 0 of the closure; refuses (ERR_SINGULAR) where its estimate of C M^-1 C' passes RANK_MAX.
+ *   q         [PANTOGRAPH_NQ] in   tree coordinates
+ *   dq        [PANTOGRAPH_NQ] in   tree coordinate rates
+ *   tau       [PANTOGRAPH_NU] in   drive torques/forces on the actuated coordinates
+ *   f_ext     [PANTOGRAPH_NF] in   external force on the end effector/platform (NULL: none, zeros)
+ *   baumgarte [2] in   Baumgarte gains [alpha, beta] in 1/s
+ *   ddq       [PANTOGRAPH_NQ] out  tree accelerations
+ *   f_cut     [PANTOGRAPH_NCUT] out  force each chain exerts on the end effector, stacked (NULL: not wanted)
+ * Returns PANTOGRAPH_OK, or PANTOGRAPH_ERR_NULL, PANTOGRAPH_ERR_NONFINITE_INPUT, PANTOGRAPH_ERR_SINGULAR, PANTOGRAPH_ERR_NONFINITE_OUTPUT. */
+int pantograph_forward_kkt_stab(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work);
+int pantograph_forward_kkt_stab_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work, size_t *failed);
+
 /* inverse dynamics of the closed mechanism.
  *   q         [PANTOGRAPH_NQ] in   tree coordinates
  *   dq        [PANTOGRAPH_NQ] in   tree coordinate rates
@@ -233,6 +264,14 @@ int pantograph_closure_error_batch(size_t n, const double *q, double *err, doubl
  * Returns PANTOGRAPH_OK, or PANTOGRAPH_ERR_NULL, PANTOGRAPH_ERR_NONFINITE_INPUT, PANTOGRAPH_ERR_SINGULAR, PANTOGRAPH_ERR_NONFINITE_OUTPUT. */
 int pantograph_mass_matrix(const double *q, double *Mc, double *work);
 int pantograph_mass_matrix_batch(size_t n, const double *q, double *Mc, double *work, size_t *failed);
+
+/* condition estimates of every method's inverted matrices, reported (not refused) up to 1e300.
+ *   q         [PANTOGRAPH_NQ] in   tree coordinates
+ *   lda       [1] out  lda: its dependent block of the closure Jacobian C, per independent block
+ *   kkt       [1] out  kkt: the Delassus matrix C M^-1 C'
+ * Returns PANTOGRAPH_OK, or PANTOGRAPH_ERR_NULL, PANTOGRAPH_ERR_NONFINITE_INPUT, PANTOGRAPH_ERR_NONFINITE_OUTPUT. */
+int pantograph_conditioning(const double *q, double *lda, double *kkt, double *work);
+int pantograph_conditioning_batch(size_t n, const double *q, double *lda, double *kkt, double *work, size_t *failed);
 
 /* stiffness and damping on the independent coordinates (the IMEX integrator's implicit part).
  *   q         [PANTOGRAPH_NQ] in   tree coordinates
@@ -296,6 +335,7 @@ int pantograph_energy_batch(size_t n, const double *q, const double *dq, double 
 #define PANTOGRAPH_METHOD_LDA 0
 #define PANTOGRAPH_METHOD_SCDD 1 /* not generated for this recipe */
 #define PANTOGRAPH_METHOD_SCDD_LAGGED 2 /* not generated for this recipe */
+#define PANTOGRAPH_METHOD_KKT 3
 #define PANTOGRAPH_INTEGRATOR_RK4 0
 #define PANTOGRAPH_INTEGRATOR_IMEX_EULER 1
 #define PANTOGRAPH_LAG_PREVIOUS 0
@@ -322,7 +362,8 @@ typedef struct {
 } pantograph_sim_options;
 
 size_t pantograph_simulate_work_size(void);
-/* Defaults (the same as Python's Mechanism.simulate for this method): PANTOGRAPH_METHOD_LDA,
+/* Defaults (Python's Mechanism.simulate uses the same for this method, but integrates
+ * kkt when told no method, with Baumgarte gains from the step): PANTOGRAPH_METHOD_LDA,
  * state PANTOGRAPH_STATE_INDEPENDENT,
  * PANTOGRAPH_INTEGRATOR_RK4, no stabilisation, PANTOGRAPH_LAG_NEWTON,
  * 50 passes, tolerance 1e-12, relaxation 0.5. */

@@ -68,6 +68,14 @@ static int pantograph_cond_ok(const double *c, size_t n) {
   return 1;
 }
 
+static int pantograph_rank_ok(const double *c, size_t n) {
+  size_t i;
+  for (i = 0; i < n; ++i) {
+    if (!(c[i] >= 0.0 && c[i] <= PANTOGRAPH_RANK_MAX)) return 0;
+  }
+  return 1;
+}
+
 static int pantograph_margin_ok(const double *c, size_t n) {
   size_t i;
   for (i = 0; i < n; ++i) {
@@ -164,6 +172,164 @@ int pantograph_forward_lda_batch(size_t n, const double *q, const double *dq, co
   }
   for (; k < n; ++k) {
     int status = pantograph_forward_lda(q + k * 6, dq + k * 6, tau + k * 2, f_ext ? f_ext + k * 3 : NULL, ddq + k * 6, f_cut ? f_cut + k * 3 : NULL, work);
+    if (status != PANTOGRAPH_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return PANTOGRAPH_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int pantograph_forward_kkt_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!pantograph_cond_ok(res[2], 2)) return PANTOGRAPH_ERR_SINGULAR;
+  if (!pantograph_finite_here(res[0], 6)) return PANTOGRAPH_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !pantograph_finite_here(res[1], 3)) return PANTOGRAPH_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 6 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 3 * sizeof(double));
+  return PANTOGRAPH_OK;
+}
+
+int pantograph_forward_kkt(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work) {
+  const double *arg[4];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq || !work) return PANTOGRAPH_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : pantograph_zero_f_ext;
+  if (!pantograph_finite_here(arg[0], 6) || !pantograph_finite_here(arg[1], 6) || !pantograph_finite_here(arg[2], 2) || !pantograph_finite_here(arg[3], 3)) return PANTOGRAPH_ERR_NONFINITE_INPUT;
+  res[0] = work + 350;
+  res[1] = work + 356;
+  res[2] = work + 359;
+  pantograph_kernel_forward_kkt(arg, res, work);
+  return pantograph_forward_kkt_finish(res, ddq, f_cut);
+}
+
+int pantograph_forward_kkt_sc(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[4];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq || !work || !sn || !cs) return PANTOGRAPH_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : pantograph_zero_f_ext;
+  if (!pantograph_finite_here(arg[0], 6) || !pantograph_finite_here(arg[1], 6) || !pantograph_finite_here(arg[2], 2) || !pantograph_finite_here(arg[3], 3)) return PANTOGRAPH_ERR_NONFINITE_INPUT;
+  res[0] = work + 350;
+  res[1] = work + 356;
+  res[2] = work + 359;
+  pantograph_kernel_forward_kkt_sc(arg, res, sn, cs, work);
+  return pantograph_forward_kkt_finish(res, ddq, f_cut);
+}
+
+int pantograph_forward_kkt_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !tau || !ddq || !work) {
+    if (failed) *failed = 0;
+    return PANTOGRAPH_ERR_NULL;
+  }
+  /* Two states per kernel call while both inputs are finite. */
+  {
+    const double *arg[4], *arg2[4];
+    double *res[3], *res2[3];
+    res[0] = work + 350;
+    res2[0] = work + 361;
+    res[1] = work + 356;
+    res2[1] = work + 367;
+    res[2] = work + 359;
+    res2[2] = work + 370;
+    for (; k + 1 < n; k += 2) {
+      int status;
+      arg[0] = q + k * 6;
+      arg[1] = dq + k * 6;
+      arg[2] = tau + k * 2;
+      arg[3] = f_ext ? f_ext + k * 3 : pantograph_zero_f_ext;
+      arg2[0] = q + (k + 1) * 6;
+      arg2[1] = dq + (k + 1) * 6;
+      arg2[2] = tau + (k + 1) * 2;
+      arg2[3] = f_ext ? f_ext + (k + 1) * 3 : pantograph_zero_f_ext;
+      if (!pantograph_finite_here(arg[0], 6) || !pantograph_finite_here(arg[1], 6) || !pantograph_finite_here(arg[2], 2) || !pantograph_finite_here(arg[3], 3) ||
+          !pantograph_finite_here(arg2[0], 6) || !pantograph_finite_here(arg2[1], 6) || !pantograph_finite_here(arg2[2], 2) || !pantograph_finite_here(arg2[3], 3)) break;
+      pantograph_kernel_forward_kkt_pair(arg, res, arg2, res2, work);
+      status = pantograph_forward_kkt_finish(res, ddq + k * 6, f_cut ? f_cut + k * 3 : NULL);
+      if (status != PANTOGRAPH_OK) {
+        if (failed) *failed = k;
+        return status;
+      }
+      status = pantograph_forward_kkt_finish(res2, ddq + (k + 1) * 6, f_cut ? f_cut + (k + 1) * 3 : NULL);
+      if (status != PANTOGRAPH_OK) {
+        if (failed) *failed = k + 1;
+        return status;
+      }
+    }
+  }
+  for (; k < n; ++k) {
+    int status = pantograph_forward_kkt(q + k * 6, dq + k * 6, tau + k * 2, f_ext ? f_ext + k * 3 : NULL, ddq + k * 6, f_cut ? f_cut + k * 3 : NULL, work);
+    if (status != PANTOGRAPH_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return PANTOGRAPH_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int pantograph_forward_kkt_stab_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!pantograph_rank_ok(res[2], 1)) return PANTOGRAPH_ERR_SINGULAR;
+  if (!pantograph_cond_ok(res[3], 1)) return PANTOGRAPH_ERR_SINGULAR;
+  if (!pantograph_finite_here(res[0], 6)) return PANTOGRAPH_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !pantograph_finite_here(res[1], 3)) return PANTOGRAPH_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 6 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 3 * sizeof(double));
+  return PANTOGRAPH_OK;
+}
+
+int pantograph_forward_kkt_stab(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work) {
+  const double *arg[5];
+  double *res[4];
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work) return PANTOGRAPH_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : pantograph_zero_f_ext;
+  arg[4] = baumgarte;
+  if (!pantograph_finite_here(arg[0], 6) || !pantograph_finite_here(arg[1], 6) || !pantograph_finite_here(arg[2], 2) || !pantograph_finite_here(arg[3], 3) || !pantograph_finite_here(arg[4], 2)) return PANTOGRAPH_ERR_NONFINITE_INPUT;
+  res[0] = work + 175;
+  res[1] = work + 181;
+  res[2] = work + 184;
+  res[3] = work + 185;
+  pantograph_kernel_forward_kkt_stab(arg, res, work);
+  return pantograph_forward_kkt_stab_finish(res, ddq, f_cut);
+}
+
+int pantograph_forward_kkt_stab_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[5];
+  double *res[4];
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work || !sn || !cs) return PANTOGRAPH_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : pantograph_zero_f_ext;
+  arg[4] = baumgarte;
+  if (!pantograph_finite_here(arg[0], 6) || !pantograph_finite_here(arg[1], 6) || !pantograph_finite_here(arg[2], 2) || !pantograph_finite_here(arg[3], 3) || !pantograph_finite_here(arg[4], 2)) return PANTOGRAPH_ERR_NONFINITE_INPUT;
+  res[0] = work + 175;
+  res[1] = work + 181;
+  res[2] = work + 184;
+  res[3] = work + 185;
+  pantograph_kernel_forward_kkt_stab_sc(arg, res, sn, cs, work);
+  return pantograph_forward_kkt_stab_finish(res, ddq, f_cut);
+}
+
+int pantograph_forward_kkt_stab_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work) {
+    if (failed) *failed = 0;
+    return PANTOGRAPH_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = pantograph_forward_kkt_stab(q + k * 6, dq + k * 6, tau + k * 2, f_ext ? f_ext + k * 3 : NULL, baumgarte + k * 2, ddq + k * 6, f_cut ? f_cut + k * 3 : NULL, work);
     if (status != PANTOGRAPH_OK) {
       if (failed) *failed = k;
       return status;
@@ -362,6 +528,43 @@ int pantograph_mass_matrix_batch(size_t n, const double *q, double *Mc, double *
   }
   for (; k < n; ++k) {
     int status = pantograph_mass_matrix(q + k * 6, Mc + k * 4, work);
+    if (status != PANTOGRAPH_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return PANTOGRAPH_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int pantograph_conditioning_finish(double *const *res, double *lda, double *kkt) {
+  if (!pantograph_finite_here(res[0], 1)) return PANTOGRAPH_ERR_NONFINITE_OUTPUT;
+  if (!pantograph_finite_here(res[1], 1)) return PANTOGRAPH_ERR_NONFINITE_OUTPUT;
+  memcpy(lda, res[0], 1 * sizeof(double));
+  memcpy(kkt, res[1], 1 * sizeof(double));
+  return PANTOGRAPH_OK;
+}
+
+int pantograph_conditioning(const double *q, double *lda, double *kkt, double *work) {
+  const double *arg[1];
+  double *res[2];
+  if (!q || !lda || !kkt || !work) return PANTOGRAPH_ERR_NULL;
+  arg[0] = q;
+  if (!pantograph_finite_here(arg[0], 6)) return PANTOGRAPH_ERR_NONFINITE_INPUT;
+  res[0] = work + 90;
+  res[1] = work + 91;
+  pantograph_kernel_conditioning(arg, res, work);
+  return pantograph_conditioning_finish(res, lda, kkt);
+}
+
+int pantograph_conditioning_batch(size_t n, const double *q, double *lda, double *kkt, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !lda || !kkt || !work) {
+    if (failed) *failed = 0;
+    return PANTOGRAPH_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = pantograph_conditioning(q + k * 6, lda + k * 1, kkt + k * 1, work);
     if (status != PANTOGRAPH_OK) {
       if (failed) *failed = k;
       return status;

@@ -19,17 +19,30 @@ void pantograph_kernel_forward_lda_sc(const double *const *arg, double *const *r
     const double *cs, double *w);
 void pantograph_kernel_forward_lda_pair(const double *const *arg, double *const *res, const double *const *arg2,
     double *const *res2, double *w);
+void pantograph_kernel_forward_kkt(const double *const *arg, double *const *res, double *w);
+void pantograph_kernel_forward_kkt_sc(const double *const *arg, double *const *res, const double *sn,
+    const double *cs, double *w);
+void pantograph_kernel_forward_kkt_pair(const double *const *arg, double *const *res, const double *const *arg2,
+    double *const *res2, double *w);
+void pantograph_kernel_forward_kkt_stab(const double *const *arg, double *const *res, double *w);
+void pantograph_kernel_forward_kkt_stab_sc(const double *const *arg, double *const *res, const double *sn,
+    const double *cs, double *w);
 void pantograph_kernel_inverse(const double *const *arg, double *const *res, double *w);
 void pantograph_kernel_regressor(const double *const *arg, double *const *res, double *w);
 void pantograph_kernel_assemble(const double *const *arg, double *const *res, double *w);
 void pantograph_kernel_closure_error(const double *const *arg, double *const *res, double *w);
 void pantograph_kernel_mass_matrix(const double *const *arg, double *const *res, double *w);
+void pantograph_kernel_conditioning(const double *const *arg, double *const *res, double *w);
 void pantograph_kernel_spring_matrices(const double *const *arg, double *const *res, double *w);
 void pantograph_kernel_energy(const double *const *arg, double *const *res, double *w);
 
 /* The forward functions with sin and cos of q given (sn[k], cs[k]; only the k of
  * pantograph_simulate.c's trig list are read): the same checks as the public entry points; for the tree-state simulator. */
 int pantograph_forward_lda_sc(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work);
+int pantograph_forward_kkt_sc(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work);
+int pantograph_forward_kkt_stab_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, const double *sn,
     const double *cs, double *work);
 
 #endif /* PANTOGRAPH_INTERNAL_H */

@@ -222,6 +222,13 @@ static int pantograph_accel(pantograph_ctx *c, const double *tau, double *f_cut)
     case PANTOGRAPH_METHOD_LDA:
       return c->sn ? pantograph_forward_lda_sc(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->sn, c->cs, c->work)
                    : pantograph_forward_lda(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->work);
+    case PANTOGRAPH_METHOD_KKT:
+      if (o->state == PANTOGRAPH_STATE_TREE && (o->baumgarte[0] != 0.0 || o->baumgarte[1] != 0.0)) {
+        return c->sn ? pantograph_forward_kkt_stab_sc(c->q, c->dq, tau, c->f_ext, o->baumgarte, c->ddq, f_cut, c->sn, c->cs, c->work)
+                     : pantograph_forward_kkt_stab(c->q, c->dq, tau, c->f_ext, o->baumgarte, c->ddq, f_cut, c->work);
+      }
+      return c->sn ? pantograph_forward_kkt_sc(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->sn, c->cs, c->work)
+                   : pantograph_forward_kkt(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->work);
     default:
       return PANTOGRAPH_ERR_ARGUMENT;
   }
@@ -289,7 +296,7 @@ int pantograph_simulate(const pantograph_sim_options *opt, size_t n_steps, doubl
   rhs = work + PANTOGRAPH_SIM_OFF_RHS, lag_keep = work + PANTOGRAPH_SIM_OFF_LAG_KEEP;
   mark = work + PANTOGRAPH_SIM_OFF_MARK, saved = work + PANTOGRAPH_SIM_OFF_OPTIONS;
   tree = opt->state == PANTOGRAPH_STATE_TREE;
-  if (opt->method != PANTOGRAPH_METHOD_LDA) return PANTOGRAPH_ERR_ARGUMENT;
+  if (opt->method != PANTOGRAPH_METHOD_LDA && opt->method != PANTOGRAPH_METHOD_KKT) return PANTOGRAPH_ERR_ARGUMENT;
   if (!(dt > 0.0) || !isfinite(dt) || record_every == 0 || n_tau == 0 || !(n_tau == 1 || n_tau == n_steps)) {
     return PANTOGRAPH_ERR_ARGUMENT;
   }
@@ -299,7 +306,7 @@ int pantograph_simulate(const pantograph_sim_options *opt, size_t n_steps, doubl
       (opt->method == PANTOGRAPH_METHOD_LDA && tree) ||
       !(opt->baumgarte[0] >= 0.0) || !(opt->baumgarte[1] >= 0.0) || !isfinite(opt->baumgarte[0]) ||
       !isfinite(opt->baumgarte[1]) || ((opt->baumgarte[0] != 0.0 || opt->baumgarte[1] != 0.0) &&
-      !(tree && 0))) {
+      !(tree && (opt->method == PANTOGRAPH_METHOD_KKT || 0)))) {
     return PANTOGRAPH_ERR_ARGUMENT;
   }
   if (!pantograph_finite(tau, n_tau * PANTOGRAPH_NU) || (f_ext && !pantograph_finite(f_ext, PANTOGRAPH_NF))) {

@@ -68,6 +68,14 @@ static int rrr3_cond_ok(const double *c, size_t n) {
   return 1;
 }
 
+static int rrr3_rank_ok(const double *c, size_t n) {
+  size_t i;
+  for (i = 0; i < n; ++i) {
+    if (!(c[i] >= 0.0 && c[i] <= RRR3_RANK_MAX)) return 0;
+  }
+  return 1;
+}
+
 static int rrr3_margin_ok(const double *c, size_t n) {
   size_t i;
   for (i = 0; i < n; ++i) {
@@ -373,6 +381,100 @@ int rrr3_forward_scdd_lagged_batch(size_t n, const double *q, const double *dq, 
 }
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
+static int rrr3_forward_kkt_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!rrr3_cond_ok(res[2], 5)) return RRR3_ERR_SINGULAR;
+  if (!rrr3_finite_here(res[0], 9)) return RRR3_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !rrr3_finite_here(res[1], 6)) return RRR3_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 9 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 6 * sizeof(double));
+  return RRR3_OK;
+}
+
+int rrr3_forward_kkt(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work) {
+  const double *arg[4];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq || !work) return RRR3_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : rrr3_zero_f_ext;
+  if (!rrr3_finite_here(arg[0], 9) || !rrr3_finite_here(arg[1], 9) || !rrr3_finite_here(arg[2], 3) || !rrr3_finite_here(arg[3], 3)) return RRR3_ERR_NONFINITE_INPUT;
+  res[0] = work + 184;
+  res[1] = work + 193;
+  res[2] = work + 199;
+  rrr3_kernel_forward_kkt(arg, res, work);
+  return rrr3_forward_kkt_finish(res, ddq, f_cut);
+}
+
+int rrr3_forward_kkt_sc(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[4];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq || !work || !sn || !cs) return RRR3_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : rrr3_zero_f_ext;
+  if (!rrr3_finite_here(arg[0], 9) || !rrr3_finite_here(arg[1], 9) || !rrr3_finite_here(arg[2], 3) || !rrr3_finite_here(arg[3], 3)) return RRR3_ERR_NONFINITE_INPUT;
+  res[0] = work + 184;
+  res[1] = work + 193;
+  res[2] = work + 199;
+  rrr3_kernel_forward_kkt_sc(arg, res, sn, cs, work);
+  return rrr3_forward_kkt_finish(res, ddq, f_cut);
+}
+
+int rrr3_forward_kkt_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !tau || !ddq || !work) {
+    if (failed) *failed = 0;
+    return RRR3_ERR_NULL;
+  }
+  /* Two states per kernel call while both inputs are finite. */
+  {
+    const double *arg[4], *arg2[4];
+    double *res[3], *res2[3];
+    res[0] = work + 184;
+    res2[0] = work + 204;
+    res[1] = work + 193;
+    res2[1] = work + 213;
+    res[2] = work + 199;
+    res2[2] = work + 219;
+    for (; k + 1 < n; k += 2) {
+      int status;
+      arg[0] = q + k * 9;
+      arg[1] = dq + k * 9;
+      arg[2] = tau + k * 3;
+      arg[3] = f_ext ? f_ext + k * 3 : rrr3_zero_f_ext;
+      arg2[0] = q + (k + 1) * 9;
+      arg2[1] = dq + (k + 1) * 9;
+      arg2[2] = tau + (k + 1) * 3;
+      arg2[3] = f_ext ? f_ext + (k + 1) * 3 : rrr3_zero_f_ext;
+      if (!rrr3_finite_here(arg[0], 9) || !rrr3_finite_here(arg[1], 9) || !rrr3_finite_here(arg[2], 3) || !rrr3_finite_here(arg[3], 3) ||
+          !rrr3_finite_here(arg2[0], 9) || !rrr3_finite_here(arg2[1], 9) || !rrr3_finite_here(arg2[2], 3) || !rrr3_finite_here(arg2[3], 3)) break;
+      rrr3_kernel_forward_kkt_pair(arg, res, arg2, res2, work);
+      status = rrr3_forward_kkt_finish(res, ddq + k * 9, f_cut ? f_cut + k * 6 : NULL);
+      if (status != RRR3_OK) {
+        if (failed) *failed = k;
+        return status;
+      }
+      status = rrr3_forward_kkt_finish(res2, ddq + (k + 1) * 9, f_cut ? f_cut + (k + 1) * 6 : NULL);
+      if (status != RRR3_OK) {
+        if (failed) *failed = k + 1;
+        return status;
+      }
+    }
+  }
+  for (; k < n; ++k) {
+    int status = rrr3_forward_kkt(q + k * 9, dq + k * 9, tau + k * 3, f_ext ? f_ext + k * 3 : NULL, ddq + k * 9, f_cut ? f_cut + k * 6 : NULL, work);
+    if (status != RRR3_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return RRR3_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
 static int rrr3_forward_scdd_stab_finish(double *const *res, double *ddq, double *f_cut) {
   if (!rrr3_cond_ok(res[2], 7)) return RRR3_ERR_SINGULAR;
   if (!rrr3_finite_here(res[0], 9)) return RRR3_ERR_NONFINITE_OUTPUT;
@@ -425,6 +527,70 @@ int rrr3_forward_scdd_stab_batch(size_t n, const double *q, const double *dq, co
   }
   for (; k < n; ++k) {
     int status = rrr3_forward_scdd_stab(q + k * 9, dq + k * 9, tau + k * 3, f_ext ? f_ext + k * 3 : NULL, baumgarte + k * 2, ddq + k * 9, f_cut ? f_cut + k * 6 : NULL, work);
+    if (status != RRR3_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return RRR3_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int rrr3_forward_kkt_stab_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!rrr3_rank_ok(res[2], 1)) return RRR3_ERR_SINGULAR;
+  if (!rrr3_cond_ok(res[3], 4)) return RRR3_ERR_SINGULAR;
+  if (!rrr3_finite_here(res[0], 9)) return RRR3_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !rrr3_finite_here(res[1], 6)) return RRR3_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 9 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 6 * sizeof(double));
+  return RRR3_OK;
+}
+
+int rrr3_forward_kkt_stab(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work) {
+  const double *arg[5];
+  double *res[4];
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work) return RRR3_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : rrr3_zero_f_ext;
+  arg[4] = baumgarte;
+  if (!rrr3_finite_here(arg[0], 9) || !rrr3_finite_here(arg[1], 9) || !rrr3_finite_here(arg[2], 3) || !rrr3_finite_here(arg[3], 3) || !rrr3_finite_here(arg[4], 2)) return RRR3_ERR_NONFINITE_INPUT;
+  res[0] = work + 101;
+  res[1] = work + 110;
+  res[2] = work + 116;
+  res[3] = work + 117;
+  rrr3_kernel_forward_kkt_stab(arg, res, work);
+  return rrr3_forward_kkt_stab_finish(res, ddq, f_cut);
+}
+
+int rrr3_forward_kkt_stab_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[5];
+  double *res[4];
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work || !sn || !cs) return RRR3_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : rrr3_zero_f_ext;
+  arg[4] = baumgarte;
+  if (!rrr3_finite_here(arg[0], 9) || !rrr3_finite_here(arg[1], 9) || !rrr3_finite_here(arg[2], 3) || !rrr3_finite_here(arg[3], 3) || !rrr3_finite_here(arg[4], 2)) return RRR3_ERR_NONFINITE_INPUT;
+  res[0] = work + 101;
+  res[1] = work + 110;
+  res[2] = work + 116;
+  res[3] = work + 117;
+  rrr3_kernel_forward_kkt_stab_sc(arg, res, sn, cs, work);
+  return rrr3_forward_kkt_stab_finish(res, ddq, f_cut);
+}
+
+int rrr3_forward_kkt_stab_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work) {
+    if (failed) *failed = 0;
+    return RRR3_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = rrr3_forward_kkt_stab(q + k * 9, dq + k * 9, tau + k * 3, f_ext ? f_ext + k * 3 : NULL, baumgarte + k * 2, ddq + k * 9, f_cut ? f_cut + k * 6 : NULL, work);
     if (status != RRR3_OK) {
       if (failed) *failed = k;
       return status;
@@ -623,6 +789,46 @@ int rrr3_mass_matrix_batch(size_t n, const double *q, double *Mc, double *work, 
   }
   for (; k < n; ++k) {
     int status = rrr3_mass_matrix(q + k * 9, Mc + k * 9, work);
+    if (status != RRR3_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return RRR3_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int rrr3_conditioning_finish(double *const *res, double *lda, double *scdd, double *kkt) {
+  if (!rrr3_finite_here(res[0], 3)) return RRR3_ERR_NONFINITE_OUTPUT;
+  if (!rrr3_finite_here(res[1], 3)) return RRR3_ERR_NONFINITE_OUTPUT;
+  if (!rrr3_finite_here(res[2], 1)) return RRR3_ERR_NONFINITE_OUTPUT;
+  memcpy(lda, res[0], 3 * sizeof(double));
+  memcpy(scdd, res[1], 3 * sizeof(double));
+  memcpy(kkt, res[2], 1 * sizeof(double));
+  return RRR3_OK;
+}
+
+int rrr3_conditioning(const double *q, double *lda, double *scdd, double *kkt, double *work) {
+  const double *arg[1];
+  double *res[3];
+  if (!q || !lda || !scdd || !kkt || !work) return RRR3_ERR_NULL;
+  arg[0] = q;
+  if (!rrr3_finite_here(arg[0], 9)) return RRR3_ERR_NONFINITE_INPUT;
+  res[0] = work + 44;
+  res[1] = work + 47;
+  res[2] = work + 50;
+  rrr3_kernel_conditioning(arg, res, work);
+  return rrr3_conditioning_finish(res, lda, scdd, kkt);
+}
+
+int rrr3_conditioning_batch(size_t n, const double *q, double *lda, double *scdd, double *kkt, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !lda || !scdd || !kkt || !work) {
+    if (failed) *failed = 0;
+    return RRR3_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = rrr3_conditioning(q + k * 9, lda + k * 3, scdd + k * 3, kkt + k * 1, work);
     if (status != RRR3_OK) {
       if (failed) *failed = k;
       return status;

@@ -30,14 +30,23 @@ void rrr3_kernel_forward_scdd_lagged_sc(const double *const *arg, double *const 
     const double *cs, double *w);
 void rrr3_kernel_forward_scdd_lagged_pair(const double *const *arg, double *const *res, const double *const *arg2,
     double *const *res2, double *w);
+void rrr3_kernel_forward_kkt(const double *const *arg, double *const *res, double *w);
+void rrr3_kernel_forward_kkt_sc(const double *const *arg, double *const *res, const double *sn,
+    const double *cs, double *w);
+void rrr3_kernel_forward_kkt_pair(const double *const *arg, double *const *res, const double *const *arg2,
+    double *const *res2, double *w);
 void rrr3_kernel_forward_scdd_stab(const double *const *arg, double *const *res, double *w);
 void rrr3_kernel_forward_scdd_stab_sc(const double *const *arg, double *const *res, const double *sn,
+    const double *cs, double *w);
+void rrr3_kernel_forward_kkt_stab(const double *const *arg, double *const *res, double *w);
+void rrr3_kernel_forward_kkt_stab_sc(const double *const *arg, double *const *res, const double *sn,
     const double *cs, double *w);
 void rrr3_kernel_inverse(const double *const *arg, double *const *res, double *w);
 void rrr3_kernel_regressor(const double *const *arg, double *const *res, double *w);
 void rrr3_kernel_assemble(const double *const *arg, double *const *res, double *w);
 void rrr3_kernel_closure_error(const double *const *arg, double *const *res, double *w);
 void rrr3_kernel_mass_matrix(const double *const *arg, double *const *res, double *w);
+void rrr3_kernel_conditioning(const double *const *arg, double *const *res, double *w);
 void rrr3_kernel_spring_matrices(const double *const *arg, double *const *res, double *w);
 void rrr3_kernel_energy(const double *const *arg, double *const *res, double *w);
 
@@ -49,7 +58,11 @@ int rrr3_forward_scdd_sc(const double *q, const double *dq, const double *tau, c
     const double *cs, double *work);
 int rrr3_forward_scdd_lagged_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, const double *sn,
     const double *cs, double *work);
+int rrr3_forward_kkt_sc(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work);
 int rrr3_forward_scdd_stab_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work);
+int rrr3_forward_kkt_stab_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, const double *sn,
     const double *cs, double *work);
 
 #endif /* RRR3_INTERNAL_H */

@@ -298,6 +298,13 @@ static int rrr3_elastic_accel(rrr3_elastic_ctx *c, const double *tau, double *f_
                    : rrr3_elastic_forward_scdd(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->work);
     case RRR3_ELASTIC_METHOD_SCDD_LAGGED:
       return rrr3_elastic_lagged(c, tau, c->ddq, f_cut);
+    case RRR3_ELASTIC_METHOD_KKT:
+      if (o->state == RRR3_ELASTIC_STATE_TREE && (o->baumgarte[0] != 0.0 || o->baumgarte[1] != 0.0)) {
+        return c->sn ? rrr3_elastic_forward_kkt_stab_sc(c->q, c->dq, tau, c->f_ext, o->baumgarte, c->ddq, f_cut, c->sn, c->cs, c->work)
+                     : rrr3_elastic_forward_kkt_stab(c->q, c->dq, tau, c->f_ext, o->baumgarte, c->ddq, f_cut, c->work);
+      }
+      return c->sn ? rrr3_elastic_forward_kkt_sc(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->sn, c->cs, c->work)
+                   : rrr3_elastic_forward_kkt(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->work);
     default:
       return RRR3_ELASTIC_ERR_ARGUMENT;
   }
@@ -365,7 +372,7 @@ int rrr3_elastic_simulate(const rrr3_elastic_sim_options *opt, size_t n_steps, d
   rhs = work + RRR3_ELASTIC_SIM_OFF_RHS, lag_keep = work + RRR3_ELASTIC_SIM_OFF_LAG_KEEP;
   mark = work + RRR3_ELASTIC_SIM_OFF_MARK, saved = work + RRR3_ELASTIC_SIM_OFF_OPTIONS;
   tree = opt->state == RRR3_ELASTIC_STATE_TREE;
-  if (opt->method != RRR3_ELASTIC_METHOD_LDA && opt->method != RRR3_ELASTIC_METHOD_SCDD && opt->method != RRR3_ELASTIC_METHOD_SCDD_LAGGED) return RRR3_ELASTIC_ERR_ARGUMENT;
+  if (opt->method != RRR3_ELASTIC_METHOD_LDA && opt->method != RRR3_ELASTIC_METHOD_SCDD && opt->method != RRR3_ELASTIC_METHOD_SCDD_LAGGED && opt->method != RRR3_ELASTIC_METHOD_KKT) return RRR3_ELASTIC_ERR_ARGUMENT;
   if (!(dt > 0.0) || !isfinite(dt) || record_every == 0 || n_tau == 0 || !(n_tau == 1 || n_tau == n_steps)) {
     return RRR3_ELASTIC_ERR_ARGUMENT;
   }
@@ -375,7 +382,7 @@ int rrr3_elastic_simulate(const rrr3_elastic_sim_options *opt, size_t n_steps, d
       (opt->method == RRR3_ELASTIC_METHOD_LDA && tree) ||
       !(opt->baumgarte[0] >= 0.0) || !(opt->baumgarte[1] >= 0.0) || !isfinite(opt->baumgarte[0]) ||
       !isfinite(opt->baumgarte[1]) || ((opt->baumgarte[0] != 0.0 || opt->baumgarte[1] != 0.0) &&
-      !(tree && opt->method == RRR3_ELASTIC_METHOD_SCDD))) {
+      !(tree && (opt->method == RRR3_ELASTIC_METHOD_SCDD || opt->method == RRR3_ELASTIC_METHOD_KKT || 0)))) {
     return RRR3_ELASTIC_ERR_ARGUMENT;
   }
   if (opt->method == RRR3_ELASTIC_METHOD_SCDD_LAGGED && (opt->lag < RRR3_ELASTIC_LAG_PREVIOUS || opt->lag > RRR3_ELASTIC_LAG_NEWTON ||

@@ -6,8 +6,8 @@
  * or closed, as long as that licence's copyright notice, conditions and disclaimer go with it.
  *
  * Kernels of triglide_forward_scdd_stab (exact SCDD with Baumgarte stabilisation c'' + 2 alpha c'
- * + beta^2 c = 0 of the chain ends' closure): forward_scdd_stab_sc. Each takes pointers to its
- * inputs (arg) and outputs (res), as the comment above it lists them.
+ * + beta^2 c = 0 of the closure): forward_scdd_stab_sc. Each takes pointers to its inputs (arg)
+ * and outputs (res), as the comment above it lists them.
  * Intermediates are local variables (stack) unless this file is compiled with
  * -DTRIGLIDE_INTERMEDIATES_IN_WORK, which keeps them in the caller's work array instead. */
 #include <math.h>

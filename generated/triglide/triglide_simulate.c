@@ -298,6 +298,13 @@ static int triglide_accel(triglide_ctx *c, const double *tau, double *f_cut) {
                    : triglide_forward_scdd(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->work);
     case TRIGLIDE_METHOD_SCDD_LAGGED:
       return triglide_lagged(c, tau, c->ddq, f_cut);
+    case TRIGLIDE_METHOD_KKT:
+      if (o->state == TRIGLIDE_STATE_TREE && (o->baumgarte[0] != 0.0 || o->baumgarte[1] != 0.0)) {
+        return c->sn ? triglide_forward_kkt_stab_sc(c->q, c->dq, tau, c->f_ext, o->baumgarte, c->ddq, f_cut, c->sn, c->cs, c->work)
+                     : triglide_forward_kkt_stab(c->q, c->dq, tau, c->f_ext, o->baumgarte, c->ddq, f_cut, c->work);
+      }
+      return c->sn ? triglide_forward_kkt_sc(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->sn, c->cs, c->work)
+                   : triglide_forward_kkt(c->q, c->dq, tau, c->f_ext, c->ddq, f_cut, c->work);
     default:
       return TRIGLIDE_ERR_ARGUMENT;
   }
@@ -365,7 +372,7 @@ int triglide_simulate(const triglide_sim_options *opt, size_t n_steps, double dt
   rhs = work + TRIGLIDE_SIM_OFF_RHS, lag_keep = work + TRIGLIDE_SIM_OFF_LAG_KEEP;
   mark = work + TRIGLIDE_SIM_OFF_MARK, saved = work + TRIGLIDE_SIM_OFF_OPTIONS;
   tree = opt->state == TRIGLIDE_STATE_TREE;
-  if (opt->method != TRIGLIDE_METHOD_LDA && opt->method != TRIGLIDE_METHOD_SCDD && opt->method != TRIGLIDE_METHOD_SCDD_LAGGED) return TRIGLIDE_ERR_ARGUMENT;
+  if (opt->method != TRIGLIDE_METHOD_LDA && opt->method != TRIGLIDE_METHOD_SCDD && opt->method != TRIGLIDE_METHOD_SCDD_LAGGED && opt->method != TRIGLIDE_METHOD_KKT) return TRIGLIDE_ERR_ARGUMENT;
   if (!(dt > 0.0) || !isfinite(dt) || record_every == 0 || n_tau == 0 || !(n_tau == 1 || n_tau == n_steps)) {
     return TRIGLIDE_ERR_ARGUMENT;
   }
@@ -375,7 +382,7 @@ int triglide_simulate(const triglide_sim_options *opt, size_t n_steps, double dt
       (opt->method == TRIGLIDE_METHOD_LDA && tree) ||
       !(opt->baumgarte[0] >= 0.0) || !(opt->baumgarte[1] >= 0.0) || !isfinite(opt->baumgarte[0]) ||
       !isfinite(opt->baumgarte[1]) || ((opt->baumgarte[0] != 0.0 || opt->baumgarte[1] != 0.0) &&
-      !(tree && opt->method == TRIGLIDE_METHOD_SCDD))) {
+      !(tree && (opt->method == TRIGLIDE_METHOD_SCDD || opt->method == TRIGLIDE_METHOD_KKT || 0)))) {
     return TRIGLIDE_ERR_ARGUMENT;
   }
   if (opt->method == TRIGLIDE_METHOD_SCDD_LAGGED && (opt->lag < TRIGLIDE_LAG_PREVIOUS || opt->lag > TRIGLIDE_LAG_NEWTON ||

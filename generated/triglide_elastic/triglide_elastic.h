@@ -187,6 +187,14 @@ extern "C" {
 #ifndef TRIGLIDE_ELASTIC_COND_MAX
 #define TRIGLIDE_ELASTIC_COND_MAX 1e9
 #endif
+/* Largest accepted estimate of kkt's C M^-1 C' in its Baumgarte-stabilised variant (forward_kkt_stab, what
+ * the simulator integrates on the tree state): near a rank loss of the closure Jacobian C, assembly branches
+ * meet and which one a motion takes is no longer decided by the state to working accuracy, although each
+ * solve still is (docs/singularities.md: a symmetric five-bar release passed its spread pose at 3.5e5 and
+ * ended 4.5 rad from the reference; regular motions stay below 120). Override with -DTRIGLIDE_ELASTIC_RANK_MAX=... */
+#ifndef TRIGLIDE_ELASTIC_RANK_MAX
+#define TRIGLIDE_ELASTIC_RANK_MAX 1e5
+#endif
 /* Relative tolerance of the acceleration-level closure check of triglide_elastic_inverse. */
 #ifndef TRIGLIDE_ELASTIC_CLOSURE_TOL
 #define TRIGLIDE_ELASTIC_CLOSURE_TOL 1e-8
@@ -258,7 +266,18 @@ int triglide_elastic_forward_scdd_batch(size_t n, const double *q, const double 
 int triglide_elastic_forward_scdd_lagged(const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work);
 int triglide_elastic_forward_scdd_lagged_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *ddq_lagged, double *ddq, double *f_cut, double *work, size_t *failed);
 
-/* exact SCDD with Baumgarte stabilisation c'' + 2 alpha c' + beta^2 c = 0 of the chain ends' closure.
+/* constraint space: the chains' mass matrices factorised one by one, one solve in the closure forces with C M^-1 C' (regular at serial and parallel singularities).
+ *   q         [TRIGLIDE_ELASTIC_NQ] in   tree coordinates
+ *   dq        [TRIGLIDE_ELASTIC_NQ] in   tree coordinate rates
+ *   tau       [TRIGLIDE_ELASTIC_NU] in   drive torques/forces on the actuated coordinates
+ *   f_ext     [TRIGLIDE_ELASTIC_NF] in   external force on the end effector/platform (NULL: none, zeros)
+ *   ddq       [TRIGLIDE_ELASTIC_NQ] out  tree accelerations
+ *   f_cut     [TRIGLIDE_ELASTIC_NCUT] out  force each chain exerts on the end effector, stacked (NULL: not wanted)
+ * Returns TRIGLIDE_ELASTIC_OK, or TRIGLIDE_ELASTIC_ERR_NULL, TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT, TRIGLIDE_ELASTIC_ERR_SINGULAR, TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT. */
+int triglide_elastic_forward_kkt(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work);
+int triglide_elastic_forward_kkt_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed);
+
+/* exact SCDD with Baumgarte stabilisation c'' + 2 alpha c' + beta^2 c = 0 of the closure.
  *   q         [TRIGLIDE_ELASTIC_NQ] in   tree coordinates
  *   dq        [TRIGLIDE_ELASTIC_NQ] in   tree coordinate rates
  *   tau       [TRIGLIDE_ELASTIC_NU] in   drive torques/forces on the actuated coordinates
@@ -269,6 +288,18 @@ int triglide_elastic_forward_scdd_lagged_batch(size_t n, const double *q, const 
  * Returns TRIGLIDE_ELASTIC_OK, or TRIGLIDE_ELASTIC_ERR_NULL, TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT, TRIGLIDE_ELASTIC_ERR_SINGULAR, TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT. */
 int triglide_elastic_forward_scdd_stab(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work);
 int triglide_elastic_forward_scdd_stab_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work, size_t *failed);
+
+/* constraint space with Baumgarte stabilisation c'' + 2 alpha c' + beta^2 c = 0 of the closure; refuses (ERR_SINGULAR) where its estimate of C M^-1 C' passes RANK_MAX.
+ *   q         [TRIGLIDE_ELASTIC_NQ] in   tree coordinates
+ *   dq        [TRIGLIDE_ELASTIC_NQ] in   tree coordinate rates
+ *   tau       [TRIGLIDE_ELASTIC_NU] in   drive torques/forces on the actuated coordinates
+ *   f_ext     [TRIGLIDE_ELASTIC_NF] in   external force on the end effector/platform (NULL: none, zeros)
+ *   baumgarte [2] in   Baumgarte gains [alpha, beta] in 1/s
+ *   ddq       [TRIGLIDE_ELASTIC_NQ] out  tree accelerations
+ *   f_cut     [TRIGLIDE_ELASTIC_NCUT] out  force each chain exerts on the end effector, stacked (NULL: not wanted)
+ * Returns TRIGLIDE_ELASTIC_OK, or TRIGLIDE_ELASTIC_ERR_NULL, TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT, TRIGLIDE_ELASTIC_ERR_SINGULAR, TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT. */
+int triglide_elastic_forward_kkt_stab(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work);
+int triglide_elastic_forward_kkt_stab_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work, size_t *failed);
 
 /* inverse dynamics of the closed mechanism.
  *   q         [TRIGLIDE_ELASTIC_NQ] in   tree coordinates
@@ -314,6 +345,15 @@ int triglide_elastic_closure_error_batch(size_t n, const double *q, double *err,
  * Returns TRIGLIDE_ELASTIC_OK, or TRIGLIDE_ELASTIC_ERR_NULL, TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT, TRIGLIDE_ELASTIC_ERR_SINGULAR, TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT. */
 int triglide_elastic_mass_matrix(const double *q, double *Mc, double *work);
 int triglide_elastic_mass_matrix_batch(size_t n, const double *q, double *Mc, double *work, size_t *failed);
+
+/* condition estimates of every method's inverted matrices, reported (not refused) up to 1e300.
+ *   q         [TRIGLIDE_ELASTIC_NQ] in   tree coordinates
+ *   lda       [3] out  lda: its dependent block of the closure Jacobian C, per independent block
+ *   scdd      [3] out  scdd: each chain's J_i M_i^-1 J_i', chain by chain
+ *   kkt       [1] out  kkt: the Delassus matrix C M^-1 C'
+ * Returns TRIGLIDE_ELASTIC_OK, or TRIGLIDE_ELASTIC_ERR_NULL, TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT, TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT. */
+int triglide_elastic_conditioning(const double *q, double *lda, double *scdd, double *kkt, double *work);
+int triglide_elastic_conditioning_batch(size_t n, const double *q, double *lda, double *scdd, double *kkt, double *work, size_t *failed);
 
 /* stiffness and damping on the independent coordinates (the IMEX integrator's implicit part).
  *   q         [TRIGLIDE_ELASTIC_NQ] in   tree coordinates
@@ -377,6 +417,7 @@ int triglide_elastic_energy_batch(size_t n, const double *q, const double *dq, d
 #define TRIGLIDE_ELASTIC_METHOD_LDA 0
 #define TRIGLIDE_ELASTIC_METHOD_SCDD 1
 #define TRIGLIDE_ELASTIC_METHOD_SCDD_LAGGED 2
+#define TRIGLIDE_ELASTIC_METHOD_KKT 3
 #define TRIGLIDE_ELASTIC_INTEGRATOR_RK4 0
 #define TRIGLIDE_ELASTIC_INTEGRATOR_IMEX_EULER 1
 #define TRIGLIDE_ELASTIC_LAG_PREVIOUS 0
@@ -403,7 +444,8 @@ typedef struct {
 } triglide_elastic_sim_options;
 
 size_t triglide_elastic_simulate_work_size(void);
-/* Defaults (the same as Python's Mechanism.simulate for this method): TRIGLIDE_ELASTIC_METHOD_LDA,
+/* Defaults (Python's Mechanism.simulate uses the same for this method, but integrates
+ * kkt when told no method, with Baumgarte gains from the step): TRIGLIDE_ELASTIC_METHOD_LDA,
  * state TRIGLIDE_ELASTIC_STATE_INDEPENDENT,
  * TRIGLIDE_ELASTIC_INTEGRATOR_RK4, no stabilisation, TRIGLIDE_ELASTIC_LAG_NEWTON,
  * 50 passes, tolerance 1e-12, relaxation 0.5. */

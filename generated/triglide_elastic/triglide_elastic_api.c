@@ -68,6 +68,14 @@ static int triglide_elastic_cond_ok(const double *c, size_t n) {
   return 1;
 }
 
+static int triglide_elastic_rank_ok(const double *c, size_t n) {
+  size_t i;
+  for (i = 0; i < n; ++i) {
+    if (!(c[i] >= 0.0 && c[i] <= TRIGLIDE_ELASTIC_RANK_MAX)) return 0;
+  }
+  return 1;
+}
+
 static int triglide_elastic_margin_ok(const double *c, size_t n) {
   size_t i;
   for (i = 0; i < n; ++i) {
@@ -373,6 +381,100 @@ int triglide_elastic_forward_scdd_lagged_batch(size_t n, const double *q, const 
 }
 
 /* Checks on one state's kernel results; copies them out only when all pass. */
+static int triglide_elastic_forward_kkt_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!triglide_elastic_cond_ok(res[2], 5)) return TRIGLIDE_ELASTIC_ERR_SINGULAR;
+  if (!triglide_elastic_finite_here(res[0], 15)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !triglide_elastic_finite_here(res[1], 9)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 15 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 9 * sizeof(double));
+  return TRIGLIDE_ELASTIC_OK;
+}
+
+int triglide_elastic_forward_kkt(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work) {
+  const double *arg[4];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq || !work) return TRIGLIDE_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : triglide_elastic_zero_f_ext;
+  if (!triglide_elastic_finite_here(arg[0], 15) || !triglide_elastic_finite_here(arg[1], 15) || !triglide_elastic_finite_here(arg[2], 3) || !triglide_elastic_finite_here(arg[3], 3)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 356;
+  res[1] = work + 371;
+  res[2] = work + 380;
+  triglide_elastic_kernel_forward_kkt(arg, res, work);
+  return triglide_elastic_forward_kkt_finish(res, ddq, f_cut);
+}
+
+int triglide_elastic_forward_kkt_sc(const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[4];
+  double *res[3];
+  if (!q || !dq || !tau || !ddq || !work || !sn || !cs) return TRIGLIDE_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : triglide_elastic_zero_f_ext;
+  if (!triglide_elastic_finite_here(arg[0], 15) || !triglide_elastic_finite_here(arg[1], 15) || !triglide_elastic_finite_here(arg[2], 3) || !triglide_elastic_finite_here(arg[3], 3)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 356;
+  res[1] = work + 371;
+  res[2] = work + 380;
+  triglide_elastic_kernel_forward_kkt_sc(arg, res, sn, cs, work);
+  return triglide_elastic_forward_kkt_finish(res, ddq, f_cut);
+}
+
+int triglide_elastic_forward_kkt_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, double *ddq, double *f_cut, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !tau || !ddq || !work) {
+    if (failed) *failed = 0;
+    return TRIGLIDE_ELASTIC_ERR_NULL;
+  }
+  /* Two states per kernel call while both inputs are finite. */
+  {
+    const double *arg[4], *arg2[4];
+    double *res[3], *res2[3];
+    res[0] = work + 356;
+    res2[0] = work + 385;
+    res[1] = work + 371;
+    res2[1] = work + 400;
+    res[2] = work + 380;
+    res2[2] = work + 409;
+    for (; k + 1 < n; k += 2) {
+      int status;
+      arg[0] = q + k * 15;
+      arg[1] = dq + k * 15;
+      arg[2] = tau + k * 3;
+      arg[3] = f_ext ? f_ext + k * 3 : triglide_elastic_zero_f_ext;
+      arg2[0] = q + (k + 1) * 15;
+      arg2[1] = dq + (k + 1) * 15;
+      arg2[2] = tau + (k + 1) * 3;
+      arg2[3] = f_ext ? f_ext + (k + 1) * 3 : triglide_elastic_zero_f_ext;
+      if (!triglide_elastic_finite_here(arg[0], 15) || !triglide_elastic_finite_here(arg[1], 15) || !triglide_elastic_finite_here(arg[2], 3) || !triglide_elastic_finite_here(arg[3], 3) ||
+          !triglide_elastic_finite_here(arg2[0], 15) || !triglide_elastic_finite_here(arg2[1], 15) || !triglide_elastic_finite_here(arg2[2], 3) || !triglide_elastic_finite_here(arg2[3], 3)) break;
+      triglide_elastic_kernel_forward_kkt_pair(arg, res, arg2, res2, work);
+      status = triglide_elastic_forward_kkt_finish(res, ddq + k * 15, f_cut ? f_cut + k * 9 : NULL);
+      if (status != TRIGLIDE_ELASTIC_OK) {
+        if (failed) *failed = k;
+        return status;
+      }
+      status = triglide_elastic_forward_kkt_finish(res2, ddq + (k + 1) * 15, f_cut ? f_cut + (k + 1) * 9 : NULL);
+      if (status != TRIGLIDE_ELASTIC_OK) {
+        if (failed) *failed = k + 1;
+        return status;
+      }
+    }
+  }
+  for (; k < n; ++k) {
+    int status = triglide_elastic_forward_kkt(q + k * 15, dq + k * 15, tau + k * 3, f_ext ? f_ext + k * 3 : NULL, ddq + k * 15, f_cut ? f_cut + k * 9 : NULL, work);
+    if (status != TRIGLIDE_ELASTIC_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return TRIGLIDE_ELASTIC_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
 static int triglide_elastic_forward_scdd_stab_finish(double *const *res, double *ddq, double *f_cut) {
   if (!triglide_elastic_cond_ok(res[2], 7)) return TRIGLIDE_ELASTIC_ERR_SINGULAR;
   if (!triglide_elastic_finite_here(res[0], 15)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
@@ -425,6 +527,70 @@ int triglide_elastic_forward_scdd_stab_batch(size_t n, const double *q, const do
   }
   for (; k < n; ++k) {
     int status = triglide_elastic_forward_scdd_stab(q + k * 15, dq + k * 15, tau + k * 3, f_ext ? f_ext + k * 3 : NULL, baumgarte + k * 2, ddq + k * 15, f_cut ? f_cut + k * 9 : NULL, work);
+    if (status != TRIGLIDE_ELASTIC_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return TRIGLIDE_ELASTIC_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int triglide_elastic_forward_kkt_stab_finish(double *const *res, double *ddq, double *f_cut) {
+  if (!triglide_elastic_rank_ok(res[2], 1)) return TRIGLIDE_ELASTIC_ERR_SINGULAR;
+  if (!triglide_elastic_cond_ok(res[3], 4)) return TRIGLIDE_ELASTIC_ERR_SINGULAR;
+  if (!triglide_elastic_finite_here(res[0], 15)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (f_cut && !triglide_elastic_finite_here(res[1], 9)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  memcpy(ddq, res[0], 15 * sizeof(double));
+  if (f_cut) memcpy(f_cut, res[1], 9 * sizeof(double));
+  return TRIGLIDE_ELASTIC_OK;
+}
+
+int triglide_elastic_forward_kkt_stab(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work) {
+  const double *arg[5];
+  double *res[4];
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work) return TRIGLIDE_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : triglide_elastic_zero_f_ext;
+  arg[4] = baumgarte;
+  if (!triglide_elastic_finite_here(arg[0], 15) || !triglide_elastic_finite_here(arg[1], 15) || !triglide_elastic_finite_here(arg[2], 3) || !triglide_elastic_finite_here(arg[3], 3) || !triglide_elastic_finite_here(arg[4], 2)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 191;
+  res[1] = work + 206;
+  res[2] = work + 215;
+  res[3] = work + 216;
+  triglide_elastic_kernel_forward_kkt_stab(arg, res, work);
+  return triglide_elastic_forward_kkt_stab_finish(res, ddq, f_cut);
+}
+
+int triglide_elastic_forward_kkt_stab_sc(const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, const double *sn,
+    const double *cs, double *work) {
+  const double *arg[5];
+  double *res[4];
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work || !sn || !cs) return TRIGLIDE_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  arg[1] = dq;
+  arg[2] = tau;
+  arg[3] = f_ext ? f_ext : triglide_elastic_zero_f_ext;
+  arg[4] = baumgarte;
+  if (!triglide_elastic_finite_here(arg[0], 15) || !triglide_elastic_finite_here(arg[1], 15) || !triglide_elastic_finite_here(arg[2], 3) || !triglide_elastic_finite_here(arg[3], 3) || !triglide_elastic_finite_here(arg[4], 2)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 191;
+  res[1] = work + 206;
+  res[2] = work + 215;
+  res[3] = work + 216;
+  triglide_elastic_kernel_forward_kkt_stab_sc(arg, res, sn, cs, work);
+  return triglide_elastic_forward_kkt_stab_finish(res, ddq, f_cut);
+}
+
+int triglide_elastic_forward_kkt_stab_batch(size_t n, const double *q, const double *dq, const double *tau, const double *f_ext, const double *baumgarte, double *ddq, double *f_cut, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !dq || !tau || !baumgarte || !ddq || !work) {
+    if (failed) *failed = 0;
+    return TRIGLIDE_ELASTIC_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = triglide_elastic_forward_kkt_stab(q + k * 15, dq + k * 15, tau + k * 3, f_ext ? f_ext + k * 3 : NULL, baumgarte + k * 2, ddq + k * 15, f_cut ? f_cut + k * 9 : NULL, work);
     if (status != TRIGLIDE_ELASTIC_OK) {
       if (failed) *failed = k;
       return status;
@@ -625,6 +791,46 @@ int triglide_elastic_mass_matrix_batch(size_t n, const double *q, double *Mc, do
   }
   for (; k < n; ++k) {
     int status = triglide_elastic_mass_matrix(q + k * 15, Mc + k * 36, work);
+    if (status != TRIGLIDE_ELASTIC_OK) {
+      if (failed) *failed = k;
+      return status;
+    }
+  }
+  return TRIGLIDE_ELASTIC_OK;
+}
+
+/* Checks on one state's kernel results; copies them out only when all pass. */
+static int triglide_elastic_conditioning_finish(double *const *res, double *lda, double *scdd, double *kkt) {
+  if (!triglide_elastic_finite_here(res[0], 3)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!triglide_elastic_finite_here(res[1], 3)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  if (!triglide_elastic_finite_here(res[2], 1)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_OUTPUT;
+  memcpy(lda, res[0], 3 * sizeof(double));
+  memcpy(scdd, res[1], 3 * sizeof(double));
+  memcpy(kkt, res[2], 1 * sizeof(double));
+  return TRIGLIDE_ELASTIC_OK;
+}
+
+int triglide_elastic_conditioning(const double *q, double *lda, double *scdd, double *kkt, double *work) {
+  const double *arg[1];
+  double *res[3];
+  if (!q || !lda || !scdd || !kkt || !work) return TRIGLIDE_ELASTIC_ERR_NULL;
+  arg[0] = q;
+  if (!triglide_elastic_finite_here(arg[0], 15)) return TRIGLIDE_ELASTIC_ERR_NONFINITE_INPUT;
+  res[0] = work + 89;
+  res[1] = work + 92;
+  res[2] = work + 95;
+  triglide_elastic_kernel_conditioning(arg, res, work);
+  return triglide_elastic_conditioning_finish(res, lda, scdd, kkt);
+}
+
+int triglide_elastic_conditioning_batch(size_t n, const double *q, double *lda, double *scdd, double *kkt, double *work, size_t *failed) {
+  size_t k = 0;
+  if (!q || !lda || !scdd || !kkt || !work) {
+    if (failed) *failed = 0;
+    return TRIGLIDE_ELASTIC_ERR_NULL;
+  }
+  for (; k < n; ++k) {
+    int status = triglide_elastic_conditioning(q + k * 15, lda + k * 3, scdd + k * 3, kkt + k * 1, work);
     if (status != TRIGLIDE_ELASTIC_OK) {
       if (failed) *failed = k;
       return status;

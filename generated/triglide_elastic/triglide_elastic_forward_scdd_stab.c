@@ -6,8 +6,8 @@
  * or closed, as long as that licence's copyright notice, conditions and disclaimer go with it.
  *
  * Kernels of triglide_elastic_forward_scdd_stab (exact SCDD with Baumgarte stabilisation c'' + 2
- * alpha c' + beta^2 c = 0 of the chain ends' closure): forward_scdd_stab. Each takes pointers to
- * its inputs (arg) and outputs (res), as the comment above it lists them.
+ * alpha c' + beta^2 c = 0 of the closure): forward_scdd_stab. Each takes pointers to its inputs
+ * (arg) and outputs (res), as the comment above it lists them.
  * Intermediates are local variables (stack) unless this file is compiled with
  * -DTRIGLIDE_ELASTIC_INTERMEDIATES_IN_WORK, which keeps them in the caller's work array instead. */
 #include <math.h>
@@ -20,8 +20,8 @@
 #define W(k) w_##k
 #endif
 
-/* exact SCDD with Baumgarte stabilisation c'' + 2 alpha c' + beta^2 c = 0 of the chain ends'
- * closure; takes sin and cos of q and runs triglide_elastic_kernel_forward_scdd_stab_sc
+/* exact SCDD with Baumgarte stabilisation c'' + 2 alpha c' + beta^2 c = 0 of the closure; takes
+ * sin and cos of q and runs triglide_elastic_kernel_forward_scdd_stab_sc
  * in:  arg[0] = q [NQ = 15], arg[1] = dq [NQ = 15], arg[2] = tau [NU = 3],
  *      arg[3] = f_ext [NF = 3], arg[4] = baumgarte [2]
  * out: res[0] = ddq [NQ = 15], res[1] = f_cut [NCUT = 9], res[2] = cond [7]

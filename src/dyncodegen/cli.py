@@ -8,7 +8,7 @@ import json
 import os
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from . import __version__
 from .codegen import simulator
@@ -175,8 +175,9 @@ def _simulate(args: argparse.Namespace) -> int:
         if tty:
             print(f"\r  t = {done:.4g} / {total:.4g} s", end="", file=sys.stderr, flush=True)
 
+    method = args.method or m.default_method
     t0 = time.perf_counter()
-    res = m.simulate(args.method, q0, dq0, tau, args.t_end, args.dt, integrator=args.integrator,
+    res = m.simulate(method, q0, dq0, tau, args.t_end, args.dt, integrator=args.integrator,
                      record_every=args.record_every, baumgarte=baumgarte,
                      project={"auto": "auto", "on": True, "off": False}[args.project], lag=args.lag, state=args.state,
                      faithful=args.faithful, record_forces=args.record_forces, progress=progress)
@@ -189,18 +190,54 @@ def _simulate(args: argparse.Namespace) -> int:
 
     # written to exactly the path given (np.savez would add .npz to a name without it)
     write_with(out, lambda fh: np.savez(fh, t=res.t, q=res.q, dq=res.dq, closure_error=res.closure_error,
-                                        coordinates=np.array(m.coordinates), method=args.method,
+                                        coordinates=np.array(m.coordinates), method=method,
                                         options=json.dumps(res.options), **extra), "--out")
     n = len(res.t)
     def show(v: object) -> str:
         return f"({', '.join(f'{x:.6g}' for x in v)})" if isinstance(v, tuple) else str(v)
 
-    shown = ("state", "integrator", "baumgarte", "project") + (("lag",) if args.method == "scdd_lagged" else ())
+    shown = ("state", "integrator", "baumgarte", "project") + (("lag",) if method == "scdd_lagged" else ())
     opts = ", ".join(f"{k} {show(v)}" for k, v in res.options.items() if k in shown)
-    print(f"{m.name}: {int(round(args.t_end / args.dt))} steps of {args.dt:g} s by {args.method} ({opts}) in "
+    print(f"{m.name}: {int(round(args.t_end / args.dt))} steps of {args.dt:g} s by {method} ({opts}) in "
           f"{wall:.3f} s ({args.t_end / wall:.0f}x real time); largest closure error {res.closure_error.max():.2e} m; "
           f"{n} records in {out}")
+    for line in near_singular(m, res.t, res.q):
+        print(line)
     return 0
+
+
+NEAR_SINGULAR = 1e6  # a condition estimate above this is reported by ``dyncodegen simulate``
+
+
+def near_singular(m: Any, t: Any, q: Any) -> list[str]:
+    """One line per method whose condition estimate (``Mechanism.conditioning``) passed NEAR_SINGULAR at a
+    recorded state: when first, the largest, and the kind of singularity its matrix marks."""
+    import numpy as np
+
+    if not len(t):
+        return []
+    lines = []
+    for key, est in m.conditioning_batch(q).items():
+        worst = est.max(axis=1)
+        if worst.max() < NEAR_SINGULAR:
+            continue
+        first = int(np.argmax(worst >= NEAR_SINGULAR))
+        peak = int(np.argmax(worst))
+        built = "" if key in m.methods else f" ({key} is not built for {m.name}; what it would invert)"
+        lines.append(f"near a singular pose: {key}'s condition estimate passed {NEAR_SINGULAR:.0e} at "
+                     f"t = {t[first]:.6g} s (largest {worst.max():.3g} at t = {t[peak]:.6g} s){built}: "
+                     f"{_kind(m, key)}")
+    return lines
+
+
+def _kind(m: Any, key: str) -> str:
+    """What a large estimate of ``key``'s matrix means on this mechanism (docs/singularities.md)."""
+    if key == "kkt":
+        return "the closure Jacobian is losing rank (no method passes there)"
+    drives = all(n in m.actuated for n in m.independent if n not in m.elastic)
+    if key == "lda" and drives:
+        return "a parallel singularity (the passive joints lose their hold on the end effector)"
+    return "a chain folding or stretching (a serial singularity of that chain)"
 
 
 def _excite(args: argparse.Namespace) -> int:
@@ -419,10 +456,11 @@ def _identification_parsers(sub: argparse._SubParsersAction, recipes: argparse.A
 def _simulate_parser(s: argparse.ArgumentParser) -> None:
     """The options of ``simulate``: the simulator's choices and defaults (``codegen.simulator``)."""
     s.add_argument("recipe", help="recipe name (on the search path) or path to a recipe TOML")
-    s.add_argument("--method", default=simulator.METHODS[0], choices=simulator.METHODS,
-                   help=f"default {simulator.METHODS[0]}")
+    s.add_argument("--method", choices=simulator.METHODS,
+                   help="default: kkt where the recipe builds it (it follows motions through singular poses), "
+                   "else lda")
     s.add_argument("--state", choices=simulator.STATES, help="what to integrate (default: the independent "
-                   "coordinates for lda and IMEX, the tree for scdd and scdd_lagged)")
+                   "coordinates for lda and IMEX, the tree for scdd, scdd_lagged and kkt)")
     s.add_argument("--t-end", type=float, required=True, help="duration in s")
     s.add_argument("--dt", type=float, required=True, help="step in s")
     s.add_argument("--integrator", default=simulator.DEFAULTS.integrator, choices=simulator.INTEGRATORS,
@@ -430,7 +468,7 @@ def _simulate_parser(s: argparse.ArgumentParser) -> None:
     s.add_argument("--q0", help="independent start coordinates, comma-separated (default: the home pose)")
     s.add_argument("--dq0", help="independent start rates, comma-separated (default: at rest)")
     s.add_argument("--tau", help="constant drive torques, comma-separated (default: those holding the start pose)")
-    s.add_argument("--baumgarte", help="'off', or alpha,beta in 1/s (default: scdd on the tree is stabilised "
+    s.add_argument("--baumgarte", help="'off', or alpha,beta in 1/s (default: scdd and kkt on the tree are stabilised "
                    f"with alpha = beta = {simulator.BAUMGARTE_RATE}/dt)")
     s.add_argument("--project", choices=["auto", "on", "off"], default="auto",
                    help="re-assemble the tree after every step (default: on for scdd_lagged only)")

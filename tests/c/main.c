@@ -127,7 +127,7 @@ typedef struct {
   size_t (*work_size)(void);
   void (*options_default)(SimOpt *);
   simulate_fn simulate;
-  int lda, scdd, scdd_lagged, rk4, imex, independent, tree, lag_previous, lag_fixed_point, lag_newton;
+  int lda, scdd, scdd_lagged, kkt, rk4, imex, independent, tree, lag_previous, lag_fixed_point, lag_newton;
   int err_argument, err_no_assembly, err_no_convergence;
   SimExpected x;
 } Sim;
@@ -1018,7 +1018,7 @@ static const char *bad_argument(const Sim *s, int k, SimOpt *o, double *dt, size
     case 7: *n_tau = s->x.n_steps - 1; return "n_tau = n_steps - 1";
     case 8: *n_tau = s->x.n_steps + 1; return "n_tau = n_steps + 1";
     case 9: o->method = -1; return "method = -1";
-    case 10: o->method = s->scdd_lagged + 1; return "method one past METHOD_SCDD_LAGGED";
+    case 10: o->method = s->kkt + 1; return "method one past METHOD_KKT, the last";
     case 11: o->state = -1; return "state = -1";
     case 12: o->state = s->tree + 1; return "state one past STATE_TREE";
     case 13: o->integrator = -1; return "integrator = -1";
@@ -1266,6 +1266,7 @@ int main(void) {
   fb.sim.work_size = fivebar_simulate_work_size, fb.sim.options_default = fivebar_opt_default;
   fb.sim.simulate = fivebar_run;
   fb.sim.lda = FIVEBAR_METHOD_LDA, fb.sim.scdd = FIVEBAR_METHOD_SCDD, fb.sim.scdd_lagged = FIVEBAR_METHOD_SCDD_LAGGED;
+  fb.sim.kkt = FIVEBAR_METHOD_KKT;
   fb.sim.rk4 = FIVEBAR_INTEGRATOR_RK4, fb.sim.imex = FIVEBAR_INTEGRATOR_IMEX_EULER;
   fb.sim.independent = FIVEBAR_STATE_INDEPENDENT, fb.sim.tree = FIVEBAR_STATE_TREE;
   fb.sim.lag_previous = FIVEBAR_LAG_PREVIOUS, fb.sim.lag_fixed_point = FIVEBAR_LAG_FIXED_POINT;
@@ -1313,6 +1314,7 @@ int main(void) {
   fe.sim.simulate = fivebar_elastic_run;
   fe.sim.lda = FIVEBAR_ELASTIC_METHOD_LDA, fe.sim.scdd = FIVEBAR_ELASTIC_METHOD_SCDD;
   fe.sim.scdd_lagged = FIVEBAR_ELASTIC_METHOD_SCDD_LAGGED;
+  fe.sim.kkt = FIVEBAR_ELASTIC_METHOD_KKT;
   fe.sim.rk4 = FIVEBAR_ELASTIC_INTEGRATOR_RK4, fe.sim.imex = FIVEBAR_ELASTIC_INTEGRATOR_IMEX_EULER;
   fe.sim.independent = FIVEBAR_ELASTIC_STATE_INDEPENDENT, fe.sim.tree = FIVEBAR_ELASTIC_STATE_TREE;
   fe.sim.lag_previous = FIVEBAR_ELASTIC_LAG_PREVIOUS, fe.sim.lag_fixed_point = FIVEBAR_ELASTIC_LAG_FIXED_POINT;

@@ -76,6 +76,8 @@ def test_errors_are_one_line(tmp_path: Path) -> None:
 
 def test_simulate_writes_the_run(tmp_path: Path) -> None:
     """The command's .npz (run in chunks for progress) equals one Mechanism.simulate call."""
+    import json
+
     import numpy as np
 
     import dyncodegen as dc
@@ -87,8 +89,11 @@ def test_simulate_writes_the_run(tmp_path: Path) -> None:
     data = np.load(out)
     m = dc.load("fivebar")
     q, dq = m.assemble([2.0, 1.1], [0.0, 0.0])
-    ref = m.simulate("lda", [2.0, 1.1], [0.0, 0.0], m.inverse(q, dq, np.zeros(m.nq)), 0.2, 1e-4, record_every=10)
+    # the default method: kkt on the tree state, with Baumgarte (the recipe builds kkt)
+    assert m.default_method == "kkt" and str(data["method"]) == "kkt"
+    ref = m.simulate("kkt", [2.0, 1.1], [0.0, 0.0], m.inverse(q, dq, np.zeros(m.nq)), 0.2, 1e-4, record_every=10)
     assert np.allclose(data["t"], ref.t) and np.array_equal(data["q"], ref.q)
+    assert json.loads(str(data["options"]))["state"] == "tree" and "by kkt (state tree" in res.stdout
     bad = run("simulate", "fivebar", "--t-end", "0.2", "--dt", "1e-4", "--q0", "2.0", "--out", str(out))
     assert bad.returncode == 1 and "--q0: expected 2" in bad.stderr
 
@@ -120,4 +125,18 @@ def test_simulate_tree_state_options(tmp_path: Path) -> None:
     assert json.loads(str(np.load(out)["options"]))["lag"] == "previous"
     bad = run("simulate", "fivebar_elastic", "--method", "lda", "--baumgarte", "1,1", "--t-end", "0.002", "--dt",
               "1e-5", "--out", str(out))
-    assert bad.returncode == 1 and "baumgarte: only scdd on the tree state" in bad.stderr
+    assert bad.returncode == 1 and "baumgarte: only scdd and kkt on the tree state" in bad.stderr
+
+
+def test_simulate_reports_near_singular_poses(tmp_path: Path) -> None:
+    """Released from rest, the five-bar's chains fold (scdd's estimate passes 1e6) while kkt, the default,
+    goes on; the command says so, naming the kind. A run that stays regular prints no such line."""
+    out = tmp_path / "fall.npz"
+    res = run("simulate", "fivebar", "--q0", "2.0,1.1", "--tau", "0,0", "--t-end", "1", "--dt", "1e-4",
+              "--record-every", "10", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    lines = [ln for ln in res.stdout.splitlines() if ln.startswith("near a singular pose")]
+    assert any("scdd's condition estimate passed 1e+06" in ln and "a chain folding or stretching" in ln
+               for ln in lines), res.stdout
+    calm = run("simulate", "fivebar", "--t-end", "0.01", "--dt", "1e-4", "--out", str(out))
+    assert calm.returncode == 0 and "near a singular pose" not in calm.stdout

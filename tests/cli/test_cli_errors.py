@@ -50,7 +50,7 @@ def test_deeply_nested_toml(tmp_path: Path, capsys) -> None:
 
 
 def test_methods_not_names(tmp_path: Path, capsys) -> None:
-    code, _, err = run(capsys, "generate", recipe(tmp_path, 'methods = ["lda", "scdd", "scdd_lagged"]',
+    code, _, err = run(capsys, "generate", recipe(tmp_path, 'methods = ["lda", "scdd", "scdd_lagged", "kkt"]',
                                                   'methods = [["lda"]]'))
     one_line(code, err, "key 'methods'", "unknown method ['lda']")
 

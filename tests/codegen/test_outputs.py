@@ -34,7 +34,7 @@ def test_stale_files_of_the_model_go_unless_changed(tmp_path: Path, models, monk
     """Regenerated with fewer methods, the model's files it no longer makes are removed; one the user
     edited since is kept and reported."""
     write_model(tmp_path, "fivebar", models["fivebar"])
-    text = (recipe_dir() / "fivebar.toml").read_text().replace('methods = ["lda", "scdd", "scdd_lagged"]',
+    text = (recipe_dir() / "fivebar.toml").read_text().replace('methods = ["lda", "scdd", "scdd_lagged", "kkt"]',
                                                                 'methods = ["lda"]')
     fewer = tmp_path / "recipe" / "fivebar.toml"
     fewer.parent.mkdir()

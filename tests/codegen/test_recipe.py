@@ -31,7 +31,7 @@ def refused(tmp_path: Path, text: str) -> RecipeError:
 def test_shipped_recipes_load() -> None:
     for name in ("fivebar", "fivebar_elastic"):
         r = load_recipe(name)
-        assert r.name == name and r.methods == ["lda", "scdd", "scdd_lagged"]
+        assert r.name == name and r.methods == ["lda", "scdd", "scdd_lagged", "kkt"]
 
 
 @pytest.mark.parametrize("old,new,key,words", [
@@ -48,9 +48,9 @@ def test_shipped_recipes_load() -> None:
     ('name = "fivebar_elastic"', 'name = "2bar"', "name", "valid C identifier"),
     ('mechanism = "fivebar"', 'mechanism = "sixbar"', "mechanism", "unknown mechanism"),
     ("elastic = true", 'elastic = "yes"', "elastic", "true or false"),
-    ('methods = ["lda", "scdd", "scdd_lagged"]', 'methods = ["lda", "euler"]', "methods", "unknown method"),
-    ('methods = ["lda", "scdd", "scdd_lagged"]', "methods = []", "methods", "non-empty"),
-    ('methods = ["lda", "scdd", "scdd_lagged"]', 'methods = ["lda", "lda"]', "methods", "twice"),
+    ('methods = ["lda", "scdd", "scdd_lagged", "kkt"]', 'methods = ["lda", "euler"]', "methods", "unknown method"),
+    ('methods = ["lda", "scdd", "scdd_lagged", "kkt"]', "methods = []", "methods", "non-empty"),
+    ('methods = ["lda", "scdd", "scdd_lagged", "kkt"]', 'methods = ["lda", "lda"]', "methods", "twice"),
     ("[parameters]", 'runtime_parameters = "some"\n[parameters]', "runtime_parameters", "one of 'inertial'"),
     ("[parameters]", "runtime_parameters = []\n[parameters]", "runtime_parameters", "non-empty list"),
     ("[parameters]", "runtime_parameters = [1]\n[parameters]", "runtime_parameters", "list of parameter names"),

@@ -85,11 +85,11 @@ def test_tip_load_and_payload(arm: dc.runtime.Mechanism) -> None:
         assert _rel(heavy.inverse(q, dq, ddq, f), A @ ddq + H + load - J.T @ f) < 1e-12
 
 
-def test_only_lda_and_no_elastic_variant(tmp_path) -> None:
+def test_no_closure_methods_and_no_elastic_variant(tmp_path) -> None:
     """A serial arm has no closure: scdd and scdd_lagged are refused when the recipe is read, and so is
     an elastic variant, each naming the key."""
     text = load_recipe("arm2").path.read_text()
-    for old, new, key in (('methods = ["lda"]', 'methods = ["lda", "scdd"]', "methods"),
+    for old, new, key in (('methods = ["lda", "kkt"]', 'methods = ["lda", "scdd"]', "methods"),
                           ("elastic = false", "elastic = true", "elastic")):
         path = tmp_path / "arm.toml"
         path.write_text(text.replace(old, new))

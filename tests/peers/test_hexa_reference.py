@@ -72,7 +72,7 @@ def test_assembly_matches_the_reference(case: dict) -> None:
         assert np.max(np.abs(m.assemble(x, np.zeros(m.ni))[0] - ref.assemble(x, np.zeros(m.ni))[0])) < 1e-12
 
 
-@pytest.mark.parametrize("method", ["lda", "scdd", "scdd_lagged"])
+@pytest.mark.parametrize("method", ["lda", "scdd", "scdd_lagged", "kkt"])
 def test_forward_matches_the_reference(case: dict, method: str) -> None:
     """Tree accelerations of every method (the lagged SCDD fed the reference's independent
     accelerations). A mass, inertia or rotor off by 10 % changes them by about 1e-2 .. 1e-1."""
@@ -85,7 +85,7 @@ def test_forward_matches_the_reference(case: dict, method: str) -> None:
     assert worst < TOL, f"{method}: {worst:.2e}"
 
 
-@pytest.mark.parametrize("method", ["lda", "scdd", "scdd_lagged"])
+@pytest.mark.parametrize("method", ["lda", "scdd", "scdd_lagged", "kkt"])
 def test_cut_forces_match_the_reference_multipliers(case: dict, method: str) -> None:
     """f_cut (the force each chain exerts on the platform, world axes) against Pinocchio's constraint
     multipliers turned into the same: the sign flipped or the rod's axes for world axes would give

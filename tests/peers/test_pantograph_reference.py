@@ -80,7 +80,7 @@ def test_the_leg_turned_a_quarter(leg: tuple) -> None:
 def test_scdd_is_refused_and_bad_loops_are_named(tmp_path) -> None:
     text = load_recipe("pantograph").path.read_text()
     path = tmp_path / "leg.toml"
-    path.write_text(text.replace('methods = ["lda"]', 'methods = ["lda", "scdd"]'))
+    path.write_text(text.replace('methods = ["lda", "kkt"]', 'methods = ["lda", "scdd"]'))
     with pytest.raises(RecipeError, match=r"key 'methods'.*loops close inside a chain \(M, H\)"):
         load_recipe(path)
     mech = load_recipe("pantograph").mechanism_parts()

@@ -75,7 +75,7 @@ def test_inputs_checked(fivebar: dc.runtime.Mechanism, hold: np.ndarray) -> None
         sim("lda", Q0, [0, 0], hold, 0.1, 1e-3, integrator="euler")
     with pytest.raises(ValueError, match="state: lda is simulated on the independent"):
         sim("lda", Q0, [0, 0], hold, 0.1, 1e-3, state="tree")
-    with pytest.raises(ValueError, match="baumgarte: only scdd on the tree state"):
+    with pytest.raises(ValueError, match="baumgarte: only scdd and kkt on the tree state"):
         sim("lda", Q0, [0, 0], hold, 0.1, 1e-3, baumgarte=(1.0, 1.0))
     with pytest.raises(ValueError, match="baumgarte: alpha and beta must be finite"):
         sim("scdd", Q0, [0, 0], hold, 0.1, 1e-3, baumgarte=(-1.0, 1.0))

@@ -31,7 +31,7 @@ def _same(a, b) -> bool:
     return all(np.array_equal(x, y) for x, y in zip(_fields(a), _fields(b), strict=True))
 
 
-@pytest.mark.parametrize("method", ["lda", "scdd", "scdd_lagged"])
+@pytest.mark.parametrize("method", ["lda", "scdd", "scdd_lagged", "kkt"])
 @pytest.mark.parametrize("every", [1, 7, 1000])
 def test_pieces_equal_one_call(fivebar_elastic, monkeypatch: pytest.MonkeyPatch, method: str, every: int) -> None:
     """Cut into pieces of a few steps (at and between recorded steps), a run equals one C call byte for

@@ -14,12 +14,17 @@ from dyncodegen.recipe import load_recipe
 from dyncodegen.symbolic.closure import build_tree
 
 
-@pytest.mark.parametrize("frame", [0, -1])
-def test_loop_jacobians_are_the_derivatives_of_c(frame: int) -> None:
+@pytest.mark.parametrize("frame,axes", [(0, None), (-1, None), (0, (0, 1, 2)), (3, (0, 1, 2))])
+def test_loop_jacobians_are_the_derivatives_of_c(frame: int, axes: tuple[int, ...] | None) -> None:
+    """``axes=(0, 1, 2)`` keeps the leg frame's normal row too, which the recipe leaves out: c is zero along it
+    for every pose of this planar leg, but C's row is not, and it holds the term of the frame's rotation
+    (d x w, normal to the leg's plane) that the in-plane rows never see. ``frame=3`` (the knee joint q_vk,
+    pitch under the yaw) writes them in a frame with an angular acceleration of its own (the yaw rate times
+    the pitch rate), whose term al x d is normal to the plane too."""
     mech = load_recipe("pantograph").mechanism_parts()
-    mech = replace(mech, loops=tuple(replace(lp, frame=frame) for lp in mech.loops))
+    mech = replace(mech, loops=tuple(replace(lp, frame=frame, axes=axes or lp.axes) for lp in mech.loops))
     t = build_tree(mech)
-    assert t.groups == [2, 2]
+    assert t.groups == [len(axes or (0, 2))] * 2
     f = ca.Function("f", [t.q, t.dq], [t.C, ca.jacobian(t.c, t.q), t.Cdot_dq,
                                        ca.mtimes(ca.jacobian(ca.mtimes(t.C, t.dq), t.q), t.dq)])
     rng = np.random.default_rng(5 - frame)

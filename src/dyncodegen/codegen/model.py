@@ -15,9 +15,10 @@ import casadi as ca
 
 from ..mechanism.binding import Binding
 from ..mechanism.parts import MechanismDef
-from ..methods import DOCS, METHODS
+from ..methods import DOCS, METHODS, STABILISED, refusal
+from ..methods.kkt import delassus_condition
 from ..methods.lda import mass_matrix
-from ..methods.scdd import forward as scdd_forward
+from ..methods.scdd import chain_conditions as scdd_chain_conditions
 from ..recipe import Recipe
 from ..symbolic import linalg
 from ..symbolic.closure import Tree, build_tree
@@ -38,8 +39,8 @@ class FunctionSpec:
     """A CasADi function to emit plus what the C wrapper checks on its outputs.
 
     ``check`` maps an output name to a kind: ``cond`` (each entry must lie in
-    [0, COND_MAX]), ``margin`` (each entry must be > 0), ``closure`` (entry 0 must be
-    <= CLOSURE_TOL * entry 1).
+    [0, COND_MAX]), ``rank`` (in [0, RANK_MAX]), ``margin`` (each entry must be > 0), ``closure``
+    (entry 0 must be <= CLOSURE_TOL * entry 1).
 
     What the emitter makes of a function follows from its flags, never from its name: ``role``
     (one of ROLES), ``method`` (the method a forward function computes), ``direct`` (it computes
@@ -69,7 +70,7 @@ class FunctionSpec:
 # What a generated function is for: a direct method's forward dynamics, the Baumgarte-stabilised
 # forward function of the tree-state simulator, or one of the other functions of every model.
 ROLES = ("forward", "stabilised", "inverse", "regressor", "assemble", "closure_error", "mass_matrix",
-         "spring_matrices", "energy", "other")
+         "spring_matrices", "energy", "conditioning", "other")
 
 
 @dataclass
@@ -138,17 +139,25 @@ def build_model(mech: MechanismDef, methods: list[str], bound: tuple[ca.SX, Bind
              (Port("cond", int(cond.numel()), "condition estimates of the inverted matrices"), cond)],
             DOCS[meth], {"cond": "cond"}, optional=("f_cut",), role="forward", method=meth, direct=not extra,
             pair=True, trig=True)
-    if "scdd" in methods:  # the tree-state simulation's stabilised SCDD (not a method of its own)
+    # the tree-state simulation's stabilised variants (a serial arm has no closure to stabilise)
+    for meth in [m for m in methods if m in STABILISED and t.C.shape[0]]:
         bg = ca.SX.sym("baumgarte", 2)
-        out = scdd_forward(t, bg)
-        fns["forward_scdd_stab"] = fn(
-            "forward_scdd_stab", [(p_q, t.q), (p_dq, t.dq), (p_tau, t.tau), (p_f, t.f_ext),
-                                  (Port("baumgarte", 2, "Baumgarte gains [alpha, beta] in 1/s"), bg)],
-            [(Port("ddq", nq, "tree accelerations"), out["ddq"]),
-             (Port("f_cut", n_cut, "force each chain exerts on the end effector, stacked"), out["f_cut"]),
-             (Port("cond", int(out["cond"].numel()), "condition estimates"), out["cond"])],
-            "exact SCDD with Baumgarte stabilisation c'' + 2 alpha c' + beta^2 c = 0 of the chain ends' closure",
-            {"cond": "cond"}, optional=("f_cut",), role="stabilised", method="scdd", trig=True)
+        out = STABILISED[meth](t, bg)
+        cond, checks = out["cond"], {"cond": "cond"}
+        outs = [(Port("ddq", nq, "tree accelerations"), out["ddq"]),
+                (Port("f_cut", n_cut, "force each chain exerts on the end effector, stacked"), out["f_cut"])]
+        if meth == "kkt":  # its estimate of C M^-1 C' comes first; held to RANK_MAX, not COND_MAX
+            outs.append((Port("rank", 1, "estimate of C M^-1 C' (<= RANK_MAX: away from a rank loss of C)"),
+                         cond[0]))
+            cond, checks = cond[1:], {"cond": "cond", "rank": "rank"}
+        outs.append((Port("cond", int(cond.numel()), "condition estimates"), cond))
+        fns[f"forward_{meth}_stab"] = fn(
+            f"forward_{meth}_stab", [(p_q, t.q), (p_dq, t.dq), (p_tau, t.tau), (p_f, t.f_ext),
+                                     (Port("baumgarte", 2, "Baumgarte gains [alpha, beta] in 1/s"), bg)],
+            outs,
+            f"{DOCS[meth].split(':')[0]} with Baumgarte stabilisation c'' + 2 alpha c' + beta^2 c = 0 of the closure"
+            + ("; refuses (ERR_SINGULAR) where its estimate of C M^-1 C' passes RANK_MAX" if meth == "kkt" else ""),
+            checks, optional=("f_cut",), role="stabilised", method=meth, trig=True)
     fns["inverse"] = _inverse(t, p_q, p_dq, p_f, tail)
     fns["regressor"] = _regressor(mech, tail)
     fns["assemble"] = _assemble(t, nc, tail, bound)
@@ -163,6 +172,9 @@ def build_model(mech: MechanismDef, methods: list[str], bound: tuple[ca.SX, Bind
                               "column-major"), ca.vec(mass_matrix(t))),
          (Port("cond", len(conds), "condition estimates"), ca.vertcat(*conds))],
         "L-D'A mass matrix", {"cond": "cond"})
+    cond_fn = _conditioning(t, p_q, tail)
+    if cond_fn is not None:  # a serial arm inverts nothing that a pose can make singular
+        fns["conditioning"] = cond_fn
     Kc, Dc = _independent_spring(t)
     fns["spring_matrices"] = fn(
         "spring_matrices", [(p_q, t.q)],
@@ -204,6 +216,34 @@ def _independent_spring(t: Tree) -> tuple[ca.SX, ca.SX]:
                 raise ValueError(f"{t.mech.name}: {name} acts on the dependent coordinate "
                                  f"{t.mech.coordinates[k]}; springs must sit on independent coordinates")
     return Kt[t.ind, t.ind], Dt[t.ind, t.ind]
+
+
+COND_UNBOUNDED = 1e300  # what ``conditioning`` reports at or past a rank loss (an infinite, NaN or negative estimate)
+
+
+def _conditioning(t: Tree, p_q: Port, tail: Sequence[tuple[Port, ca.SX]]) -> FunctionSpec | None:
+    """The condition estimates each method compares with COND_MAX, at a pose, whichever method runs: lda's of
+    its dependent block of C (per independent block), scdd's of each chain's J M^-1 J', kkt's of C M^-1 C'.
+    A method that inverts nothing here (lda and kkt on a serial arm) or does not apply (scdd where
+    ``methods.refusal`` says so) has no output. Unlike the forward functions, it reports a large estimate
+    instead of refusing; an estimate that is infinite, NaN or negative (a factorisation that found the
+    matrix singular) reads COND_UNBOUNDED. None when no method inverts anything (a serial arm)."""
+    groups = {"lda": t.projection()[2],
+              "scdd": [] if refusal("scdd", t.mech) else scdd_chain_conditions(t),
+              "kkt": [c for c in [delassus_condition(t)] if c is not None]}
+    docs = {"lda": "lda: its dependent block of the closure Jacobian C, per independent block",
+            "scdd": "scdd: each chain's J_i M_i^-1 J_i', chain by chain",
+            "kkt": "kkt: the Delassus matrix C M^-1 C'"}
+    outs = []
+    for name, conds in groups.items():
+        if conds:
+            v = ca.vertcat(*conds)
+            clean = ca.if_else(v >= 0, ca.fmin(v, COND_UNBOUNDED), COND_UNBOUNDED)
+            outs.append((Port(name, len(conds), docs[name]), clean))
+    if not outs:
+        return None
+    return _function("conditioning", [(p_q, t.q)], outs, "condition estimates of every method's inverted matrices, "
+                     "reported (not refused) up to 1e300", tail=tail)
 
 
 def _closure_distance(t: Tree) -> ca.SX:

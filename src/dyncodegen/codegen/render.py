@@ -169,8 +169,8 @@ def _errors(P: str, spec: FunctionSpec) -> list[str]:
     """The status codes other than OK a function can return, in the order its checks run."""
     checks = set(spec.check.values())
     errors = [f"{P}_ERR_NULL", f"{P}_ERR_NONFINITE_INPUT"]
-    errors += [f"{P}_ERR_{k}" for k, kind in (("SINGULAR", "cond"), ("NO_ASSEMBLY", "margin"),
-                                              ("CLOSURE", "closure")) if kind in checks]
+    errors += [f"{P}_ERR_{k}" for k, kinds in (("SINGULAR", ("cond", "rank")), ("NO_ASSEMBLY", ("margin",)),
+                                               ("CLOSURE", ("closure",))) if checks & set(kinds)]
     errors.append(f"{P}_ERR_NONFINITE_OUTPUT")
     return errors
 
@@ -304,10 +304,11 @@ def describe(recipe: Recipe, sm: SymbolicModel) -> dict[str, Any]:
         "statuses": [{"name": n, "code": c, "doc": d} for n, c, d in STATUSES],
         "functions": functions, "work_size": work_size,
         "independent_index": [mech.coordinates.index(n) for n in mech.independent],
-        "simulate": [m for m in simulator.METHODS if m in sm.methods], "sim": simulator.description(sm.methods),
+        "simulate": [m for m in simulator.METHODS if m in sm.methods], "sim": simulator.description(
+            sm.methods, standard=bool(sm.binding) and sm.binding.mode == "standard"),
         "sim_fn": _sim_functions(sm),
         "sim_work": simulator.work_layout(sm.tree.nq, len(mech.independent), work_size),
-        "stabilised": any(s.role == "stabilised" for s in sm.functions.values()),
+        "stabilised": [s.method for s in sm.functions.values() if s.role == "stabilised"],
         "trig_q": sorted({k for f in functions if f["sc"] for k in f["sc"]["q"]}),
     }
 

@@ -14,14 +14,14 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Any
 
-METHODS = ("lda", "scdd", "scdd_lagged")  # the methods a simulator can integrate, in C enumeration order
+METHODS = ("lda", "scdd", "scdd_lagged", "kkt")  # the methods a simulator can integrate, in C enumeration order
 STATES = ("independent", "tree")
 INTEGRATORS = ("rk4", "imex_euler")
 LAG_MODES = ("previous", "fixed_point", "relaxed", "newton")
 # The states each method and each integrator may run on. lda on the tree would integrate coordinates
 # its closure ties together (its own run never drifts, so there is nothing to gain); IMEX Euler's implicit
 # springs are those on the independent coordinates.
-METHOD_STATES = {"lda": ("independent",), "scdd": STATES, "scdd_lagged": STATES}
+METHOD_STATES = {"lda": ("independent",), "scdd": STATES, "scdd_lagged": STATES, "kkt": STATES}
 INTEGRATOR_STATES = {"rk4": STATES, "imex_euler": ("independent",)}
 FAITHFUL_LAG = "previous"  # the chapter's lagged loop: the previous evaluation's accelerations
 
@@ -57,7 +57,7 @@ DEFAULTS = Defaults()
 
 def default_state(method: str, integrator: str) -> str:
     """The state a method integrates unless told: lda and the IMEX integrator the independent
-    coordinates, scdd and scdd_lagged the tree (chains as separate states, as the chapter does)."""
+    coordinates; scdd, scdd_lagged and kkt the tree (chains as separate states, as the chapter does)."""
     return "independent" if method == "lda" or integrator == "imex_euler" else "tree"
 
 
@@ -98,11 +98,29 @@ def work_layout(nq: int, ni: int, start: int) -> dict[str, Any]:
     return {"pieces": out, "size": offset}
 
 
-def description(methods: list[str]) -> dict[str, Any]:
+# The method ``Mechanism.simulate`` and ``dyncodegen simulate`` integrate when told none: the first of these
+# the recipe builds. kkt on the tree state follows motions through folded chains and parallel singularities,
+# where lda and scdd stop, and agrees with them to rounding elsewhere (docs/singularities.md); lda is the
+# fallback, since it applies to every mechanism.
+PREFERRED = ("kkt", "lda", "scdd", "scdd_lagged")
+
+
+def preferred_method(methods: list[str], standard: bool = False) -> str | None:
+    """The default method of a simulation of a model built with ``methods`` (PREFERRED). With runtime standard
+    parameters (``standard``), a link may be massless, which makes its chain's mass matrix singular for kkt
+    (and scdd) while lda's projected one stays regular: lda is the default there."""
+    order = ("lda", "kkt", "scdd", "scdd_lagged") if standard else PREFERRED
+    return next((m for m in order if m in methods), None)
+
+
+def description(methods: list[str], standard: bool = False) -> dict[str, Any]:
     """What the templates and the runtime read about the simulator of a model generated with
-    ``methods`` (``description["sim"]``); its default method is the first of them it can integrate."""
+    ``methods`` (``description["sim"]``). ``default_method`` is what the C's sim_options_default sets: the first
+    of METHODS it can integrate, with its default state (the C cannot pick Baumgarte gains, which depend on
+    the step); ``preferred_method`` is what Python and the CLI integrate when told none."""
     first = next((m for m in METHODS if m in methods), None)
     return {"default_method": first, "default_state": first and default_state(first, DEFAULTS.integrator),
+            "preferred_method": preferred_method(methods, standard),
             "methods": list(METHODS), "states": list(STATES), "integrators": list(INTEGRATORS),
             "lag_modes": list(LAG_MODES),
             "method_states": {m: list(v) for m, v in METHOD_STATES.items()},

@@ -11,11 +11,13 @@ from collections.abc import Callable
 
 from ..mechanism.parts import MechanismDef
 from ..symbolic.closure import Tree
-from . import lda, scdd, scdd_lagged
+from . import kkt, lda, scdd, scdd_lagged
 
 Outputs = dict[str, object]
 METHODS: dict[str, Callable[[Tree], Outputs]] = {"lda": lda.forward, "scdd": scdd.forward,
-                                                 "scdd_lagged": scdd_lagged.forward}
+                                                 "scdd_lagged": scdd_lagged.forward, "kkt": kkt.forward}
+# Methods with a Baumgarte-stabilised variant, forward(tree, baumgarte), for the tree-state simulator.
+STABILISED: dict[str, Callable[..., Outputs]] = {"scdd": scdd.forward, "kkt": kkt.forward}
 # Methods that need a closure: a serial mechanism (one chain, a point at its tip) has none, and its forward
 # dynamics is lda's, M ddq = tau - h with W = 1 (docs/mechanisms.md).
 NEEDS_CLOSURE = ("scdd", "scdd_lagged")
@@ -37,4 +39,6 @@ DOCS: dict[str, str] = {
     "lda": "Lagrange-D'Alembert: projection onto the independent coordinates, one solve of size n_c",
     "scdd": "exact SCDD: chain-wise solves, one solve on the platform, no lag",
     "scdd_lagged": "the chapter's SCDD (steps 1-5), closed through lagged independent accelerations",
+    "kkt": "constraint space: the chains' mass matrices factorised one by one, one solve in the closure forces "
+           "with C M^-1 C' (regular at serial and parallel singularities)",
 }

@@ -55,6 +55,16 @@ def forward(tree: Tree, baumgarte: ca.SX | None = None) -> dict[str, object]:
     return {"ddq": ddq, "f_cut": ca.vertcat(*forces), "cond": ca.vertcat(*conds)}
 
 
+def chain_conditions(tree: Tree) -> list[ca.SX]:
+    """Per chain, the condition estimate of A_i = J_i M_i^-1 J_i' that ``forward`` inverts (singular where the
+    chain's Jacobian is: a chain folded or stretched)."""
+    out = []
+    for cm in tree.chains:
+        MiJt, _ = linalg.ldl_solve(cm.M, cm.J.T)
+        out.append(linalg.small_inverse(_sym_jmj(cm.J, MiJt, tree.mech.dim))[1])
+    return out
+
+
 def _baumgarte_shifts(tree: Tree, baumgarte: ca.SX | None) -> list[ca.SX]:
     """Per chain, 2 alpha c_i' + beta^2 c_i (zero for an unconstrained chain or without baumgarte)."""
     m = tree.mech.dim

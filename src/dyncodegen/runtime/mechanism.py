@@ -24,7 +24,7 @@ import numpy as np
 
 from ..codegen import build as _build
 from ..codegen.simulator import DEFAULTS as _DEF
-from ..errors import CacheError
+from ..errors import CacheError, SimulationError
 from ..mechanism.params import ParamSpec
 from ..recipe import Recipe, load_recipe
 from . import simulation as _sim
@@ -419,14 +419,21 @@ class Mechanism:
                                             **({"DDQ_LAGGED": extra[0][k]} if extra else {})}, k)
         return (ddq, fc) if return_forces else ddq
 
-    def simulate(self, method: str, q0: Any, dq0: Any, tau: Any, t_end: float, dt: float,
+    @property
+    def default_method(self) -> str:
+        """The method ``simulate`` integrates when given None: kkt where the recipe builds it (it follows motions
+        through singular poses), else lda (``codegen.simulator.PREFERRED``)."""
+        return str(self.description["sim"]["preferred_method"])
+
+    def simulate(self, method: str | None, q0: Any, dq0: Any, tau: Any, t_end: float, dt: float,
                  integrator: str = _DEF.integrator, record_every: int = 1, baumgarte: Any = "auto",
                  project: Any = "auto", state: str | None = None, lag: str | None = None,
                  lag_max_iter: int = _DEF.lag_max_iter, lag_tol: float = _DEF.lag_tol,
                  lag_relax: float = _DEF.lag_relax, faithful: bool = False, record_forces: bool = False,
                  f_ext: Any = None, progress: Any = None, closure_limit: Any = "auto",
-                 max_bytes: Any = None) -> SimulationResult:
-        """Integrate from the independent state (q0, dq0) for t_end seconds in fixed steps of dt in C.
+                 max_bytes: Any = None, record_conditioning: bool = False) -> SimulationResult:
+        """Integrate from the independent state (q0, dq0) for t_end seconds in fixed steps of dt in C, by
+        ``method`` (None: ``default_method``, kkt on the tree state where the recipe builds it).
 
         ``tau``: a constant vector of drive torques or a table with one row per step (held during the
         step). Records the tree state every ``record_every`` steps (and the cut forces with
@@ -434,7 +441,9 @@ class Mechanism:
         ``faithful`` are described in ``dyncodegen.runtime.simulation``. ``progress(t_done, t_end)``, if given,
         is called between pieces of the run (at most a tenth of it each; the C resumes exactly where it
         stopped). ``closure_limit`` (m; 'auto': 1e-6 on the tree state unless faithful, None: off) stops a
-        run whose recorded closure error exceeds it.
+        run whose recorded closure error exceeds it. ``record_conditioning`` also records, at every recorded
+        row, the condition estimates of the matrices the integrated method inverts (``conditioning``; the
+        lagged SCDD gets lda's) on ``.conditioning``, the partial result of a failed run included.
 
         The recorded output's size is known before the run: more than ``max_bytes`` (None: the smaller of
         4 GiB and half the available memory) is refused with ValueError; ``simulate_chunks`` runs a
@@ -445,8 +454,10 @@ class Mechanism:
         n, every, opt, q0, dq0, table, fe = self._sim_setup(method, q0, dq0, tau, t_end, dt, integrator, record_every,
                                                             baumgarte, project, state, lag, lag_max_iter, lag_tol,
                                                             lag_relax, faithful, f_ext, closure_limit)
+        if not isinstance(record_conditioning, bool):
+            raise ValueError(f"record_conditioning: expected True or False, got {record_conditioning!r}")
         rows = n // every + 1
-        _sim.check_size(rows, _sim.row_bytes(self, opt, record_forces), max_bytes, "simulate")
+        _sim.check_size(rows, _sim.row_bytes(self, opt, record_forces, record_conditioning), max_bytes, "simulate")
         rec = _sim.Recording.allocate(self, rows, record_forces, opt.method == "scdd_lagged", 0, every)
         runner = _sim.Runner(self, opt)
         report, tenth = None, None
@@ -456,21 +467,31 @@ class Mechanism:
             def report(done: int) -> None:
                 progress(done * dt, t_end)
 
-        runner.fill(rec, n, q0, dq0, table, dt, fe, report, tenth)
-        return rec.result(opt, dt, rows)
+        try:
+            runner.fill(rec, n, q0, dq0, table, dt, fe, report, tenth)
+        except (SimulationError, KeyboardInterrupt) as exc:
+            if record_conditioning:
+                _sim.attach_conditioning(self, getattr(exc, "partial", None))
+            raise
+        res = rec.result(opt, dt, rows)
+        if record_conditioning:
+            _sim.attach_conditioning(self, res)
+        return res
 
-    def simulate_chunks(self, method: str, q0: Any, dq0: Any, tau: Any, t_end: float, dt: float,
+    def simulate_chunks(self, method: str | None, q0: Any, dq0: Any, tau: Any, t_end: float, dt: float,
                         chunk_steps: int, integrator: str = _DEF.integrator, record_every: int = 1,
                         baumgarte: Any = "auto", project: Any = "auto", state: str | None = None,
                         lag: str | None = None, lag_max_iter: int = _DEF.lag_max_iter,
                         lag_tol: float = _DEF.lag_tol, lag_relax: float = _DEF.lag_relax,
                         faithful: bool = False, record_forces: bool = False, f_ext: Any = None,
-                        closure_limit: Any = "auto", max_bytes: Any = None) -> Iterator[SimulationResult]:
+                        closure_limit: Any = "auto", max_bytes: Any = None,
+                        record_conditioning: bool = False) -> Iterator[SimulationResult]:
         """``simulate`` as a generator of pieces of ``chunk_steps`` steps (a multiple of record_every), each
         resuming the last: chunk i holds the records of the steps from i * chunk_steps up to, not
         including, (i + 1) * chunk_steps; the last chunk also holds the final step. Joined, the chunks
         equal one ``simulate`` call exactly. ``max_bytes`` bounds each chunk's output; the arguments are
-        checked when the generator is made, before the first chunk is asked for."""
+        checked when the generator is made, before the first chunk is asked for. ``record_conditioning`` as in
+        ``simulate``."""
         n, every, opt, q0, dq0, table, fe = self._sim_setup(method, q0, dq0, tau, t_end, dt, integrator, record_every,
                                                             baumgarte, project, state, lag, lag_max_iter, lag_tol,
                                                             lag_relax, faithful, f_ext, closure_limit)
@@ -479,12 +500,15 @@ class Mechanism:
         chunk_steps = int(chunk_steps)
         if every <= n and chunk_steps % every:
             raise ValueError(f"chunk_steps: must be a multiple of record_every = {every}, got {chunk_steps}")
-        per_row = _sim.row_bytes(self, opt, record_forces)
+        if not isinstance(record_conditioning, bool):
+            raise ValueError(f"record_conditioning: expected True or False, got {record_conditioning!r}")
+        per_row = _sim.row_bytes(self, opt, record_forces, record_conditioning)
         _sim.check_size(min(n, chunk_steps) // every + 1, per_row, max_bytes, "simulate_chunks")
-        return self._chunks(n, every, opt, q0, dq0, table, fe, dt, chunk_steps, record_forces)
+        return self._chunks(n, every, opt, q0, dq0, table, fe, dt, chunk_steps, record_forces, record_conditioning)
 
     def _chunks(self, n: int, every: int, opt: Any, q0: np.ndarray, dq0: np.ndarray, table: np.ndarray,
-                fe: np.ndarray | None, dt: float, chunk_steps: int, record_forces: bool) -> Iterator[SimulationResult]:
+                fe: np.ndarray | None, dt: float, chunk_steps: int, record_forces: bool,
+                record_conditioning: bool = False) -> Iterator[SimulationResult]:
         runner = _sim.Runner(self, opt)
         done = 0
         while done < n:
@@ -492,10 +516,18 @@ class Mechanism:
             row0 = -(-done // every)  # the recorded steps in [done, done + k]
             rows = (done + k) // every - row0 + 1
             rec = _sim.Recording.allocate(self, rows, record_forces, opt.method == "scdd_lagged", row0, every)
-            runner.fill(rec, k, q0, dq0, table, dt, fe)
+            try:
+                runner.fill(rec, k, q0, dq0, table, dt, fe)
+            except (SimulationError, KeyboardInterrupt) as exc:
+                if record_conditioning:
+                    _sim.attach_conditioning(self, getattr(exc, "partial", None))
+                raise
             done += k
             # the row at the chunk's end belongs to the next chunk (computed there as one call would)
-            yield rec.result(opt, dt, rows if done == n or done % every else rows - 1)
+            res = rec.result(opt, dt, rows if done == n or done % every else rows - 1)
+            if record_conditioning:
+                _sim.attach_conditioning(self, res)
+            yield res
 
     def _sim_setup(self, method: str, q0: Any, dq0: Any, tau: Any, t_end: float, dt: float, integrator: str,
                    record_every: Any, baumgarte: Any, project: Any, state: str | None, lag: str | None,
@@ -505,6 +537,7 @@ class Mechanism:
         torque table, f_ext)."""
         n = _sim.steps(t_end, dt)
         every = _sim.record_every_checked(record_every, n)
+        method = self.default_method if method is None else method
         opt = _sim.resolve(self, method, dt, integrator, state, baumgarte, project, lag, lag_max_iter, lag_tol,
                            lag_relax, faithful, closure_limit)
         q0, dq0 = _vec(q0, self.ni, "q0"), _vec(dq0, self.ni, "dq0")
@@ -647,6 +680,39 @@ class Mechanism:
         if st:
             self._raise("mass_matrix", st, {"q": q})
         return out.reshape(self.ni, self.ni, order="F")
+
+    def conditioning(self, q: Any) -> dict[str, np.ndarray]:
+        """The condition estimates that each method compares with COND_MAX at the pose q, whichever method
+        runs: ``lda`` of its dependent block of C (one per independent block), ``scdd`` of each chain's
+        J_i M_i^-1 J_i', ``kkt`` of C M^-1 C' (docs/singularities.md). A method that inverts nothing here, or
+        does not apply, has no entry (a serial arm has none); 1e300 means at or past a rank loss."""
+        q = _vec(q, self.nq, "q")
+        outs = self._conditioning_outputs()
+        bufs = {name: np.empty(size) for name, size in outs}
+        if not bufs:
+            return bufs
+        st = self._fn["conditioning"](self._p(q), *[self._p(b) for b in bufs.values()], self._tls.ptr)
+        if st:
+            self._raise("conditioning", st, {"q": q})
+        return bufs
+
+    def conditioning_batch(self, Q: Any) -> dict[str, np.ndarray]:
+        """``conditioning`` of every row (state) of Q in one C call: each entry has one row per state."""
+        Q = _mat(Q, self.nq, "Q")
+        bufs = {name: np.empty((len(Q), size)) for name, size in self._conditioning_outputs()}
+        if not bufs:
+            return bufs
+        failed = self._ffi.new("size_t *")
+        st = self._fn["conditioning_batch"](len(Q), self._p(Q), *[self._p(b) for b in bufs.values()], self._tls.ptr,
+                                            failed)
+        if st:
+            self._raise("conditioning_batch", st, {"Q": Q[int(failed[0])]}, int(failed[0]))
+        return bufs
+
+    def _conditioning_outputs(self) -> list[tuple[str, int]]:
+        """(name, size) of ``conditioning``'s outputs; none for a serial arm, which inverts nothing."""
+        fn = next((f for f in self.description["functions"] if f["name"] == "conditioning"), None)
+        return [] if fn is None else [(o["name"], int(o["size"])) for o in fn["outputs"]]
 
     def energy(self, q: Any, dq: Any) -> tuple[float, float]:
         """Kinetic and potential (gravity plus springs) energy."""

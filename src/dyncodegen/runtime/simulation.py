@@ -4,6 +4,10 @@ The state a method integrates by default:
 
 - ``lda``: the independent coordinates; the tree is assembled from them at every evaluation, so
   the closure holds to rounding and never drifts.
+- ``kkt``: the tree, with Baumgarte gains (as ``scdd``) and no projection (``project=True`` is refused: the
+  closed-form assembly would put the tree on its one branch wherever the motion went). It follows motions
+  through folded chains and parallel singularities, and stops (ERR_SINGULAR) near a rank loss of C
+  (RANK_LOSS_LIMIT). It is ``Mechanism.default_method`` wherever the recipe builds it.
 - ``scdd`` and ``scdd_lagged``: the tree, chains as separate states, the way the chapter does; the
   closure drifts at the integrator's accuracy. Defaults keep it bounded: Baumgarte gains for
   ``scdd`` (alpha = beta = BAUMGARTE_RATE / dt = 0.02 / dt) and, for ``scdd_lagged`` (which has no
@@ -44,6 +48,10 @@ from ..errors import AssemblyError, SimulationError
 # Tree-state runs stop (SimulationError) when a recorded state's closure error exceeds this, unless
 # faithful=True or closure_limit=None: a drifting tree is reported, never returned silently.
 CLOSURE_LIMIT = 1e-6  # m
+# A kkt run on the tree state with Baumgarte integrates forward_kkt_stab, which refuses (ERR_SINGULAR) at any
+# evaluation where its estimate of C M^-1 C' passes the C's RANK_MAX (1e5): near a rank loss of C, where
+# assembly branches meet (docs/singularities.md). RANK_LOSS_LIMIT is that default, for the messages.
+RANK_LOSS_LIMIT = 1e5
 # A run is cut into pieces of about PIECE_SECONDS of C each (the C resumes exactly where it stopped), so
 # Ctrl-C stops it within about that long and progress is reported; the first piece is FIRST_PIECE steps.
 PIECE_SECONDS = 0.25
@@ -67,6 +75,7 @@ class SimulationResult:
     lag_passes: np.ndarray | None = None
     lag_change: np.ndarray | None = None
     options: dict[str, Any] = field(default_factory=dict)
+    conditioning: np.ndarray | None = None  # record_conditioning: the integrated method's estimates per row
 
     def __repr__(self) -> str:
         """One line: method, rows, time span, the largest closure error (not the arrays)."""
@@ -116,7 +125,7 @@ def resolve(mech: Any, method: str, dt: float, integrator: str, state: str | Non
     if state not in METHOD_STATES[method]:
         raise ValueError(f"state: {method} is simulated on the {' or '.join(METHOD_STATES[method])} coordinates "
                          "only (its closure never drifts)")
-    stabilisable = tree and method == "scdd" and mech.description.get("stabilised", False)
+    stabilisable = tree and method in mech.description.get("stabilised", [])
     if baumgarte == "auto":
         baumgarte = (BAUMGARTE_RATE / dt,) * 2 if stabilisable and not faithful else None
     elif baumgarte is not None:
@@ -129,10 +138,20 @@ def resolve(mech: Any, method: str, dt: float, integrator: str, state: str | Non
         if not (math.isfinite(alpha) and math.isfinite(beta) and alpha >= 0 and beta >= 0):
             raise ValueError(f"baumgarte: alpha and beta must be finite and >= 0, got {baumgarte!r}")
         if not stabilisable:
-            raise ValueError(f"baumgarte: only scdd on the tree state is stabilised (here: {method}, {state} state)")
+            names = mech.description.get("stabilised", [])
+            if not names:
+                raise ValueError(f"baumgarte: {mech.name} has no stabilised method (no closure, or neither scdd "
+                                 "nor kkt built)")
+            have, verb = " and ".join(names), "are" if len(names) > 1 else "is"
+            raise ValueError(f"baumgarte: only {have} on the tree state {verb} stabilised "
+                             f"(here: {method}, {state} state)")
         baumgarte = (alpha, beta)
     if project == "auto":
         project = tree and method == "scdd_lagged" and not faithful
+    if project is True and method == "kkt" and tree:
+        raise ValueError("project: kkt's tree state is held on the closure by Baumgarte; re-assembling it from the "
+                         "independent coordinates would put it on the closed form's branch wherever the motion "
+                         "went (docs/singularities.md)")
     if not isinstance(project, bool):
         raise ValueError(f"project: expected True, False or 'auto', got {project!r}")
     if project and not tree:
@@ -227,9 +246,33 @@ def _size(nbytes: float) -> str:
     return f"{int(nbytes)} bytes"
 
 
-def row_bytes(mech: Any, opt: Options, record_forces: bool) -> int:
-    """Bytes one recorded row takes: t, q, dq, the closure error, and f_cut and the lag record when asked."""
-    return 8 * (2 + 2 * mech.nq + (mech.ncut if record_forces else 0) + (2 if opt.method == "scdd_lagged" else 0))
+# The estimates ``record_conditioning`` keeps for each method: those of the matrices it inverts
+# (``Mechanism.conditioning``); the lagged SCDD builds lda's projection W, so it gets lda's.
+CONDITIONING_OF = {"lda": "lda", "scdd": "scdd", "scdd_lagged": "lda", "kkt": "kkt"}
+
+
+def conditioning_columns(mech: Any, method: str) -> int:
+    """How many estimates ``record_conditioning`` keeps per row for ``method`` (0: it inverts nothing)."""
+    return dict(mech._conditioning_outputs()).get(CONDITIONING_OF[method], 0)
+
+
+def row_bytes(mech: Any, opt: Options, record_forces: bool, record_conditioning: bool = False) -> int:
+    """Bytes one recorded row takes: t, q, dq, the closure error, and f_cut, the lag record and the condition
+    estimates when asked."""
+    return 8 * (2 + 2 * mech.nq + (mech.ncut if record_forces else 0) + (2 if opt.method == "scdd_lagged" else 0)
+                + (conditioning_columns(mech, opt.method) if record_conditioning else 0))
+
+
+def attach_conditioning(mech: Any, res: SimulationResult | None) -> None:
+    """Fill ``res.conditioning`` with the integrated method's estimates at every recorded row."""
+    if res is None:
+        return
+    key = CONDITIONING_OF[res.method]
+    cols = conditioning_columns(mech, res.method)
+    if not cols or not len(res.q):
+        res.conditioning = np.zeros((len(res.q), cols))
+        return
+    res.conditioning = mech.conditioning_batch(res.q)[key]
 
 
 def check_size(rows: int, per_row: int, max_bytes: Any, what: str) -> None:
@@ -421,6 +464,14 @@ class Runner:
         if st == code["ERR_SINGULAR"] and self.opt.method == "scdd_lagged" and self.opt.lag == "newton":
             msg += (" (with lag='newton' this includes I - A of the lag map, singular where the map has an "
                     "eigenvalue 1, as on robots whose platform coordinates are independent: docs/lagged.md)")
+        if st == code["ERR_SINGULAR"] and self.opt.method == "kkt" and self.opt.baumgarte:
+            msg += (f" (with Baumgarte, kkt also stops where its estimate of C M^-1 C' passes RANK_MAX = "
+                    f"{RANK_LOSS_LIMIT:g}: near a rank loss of the closure Jacobian, where assembly branches meet "
+                    "and the motion is no longer determined to working accuracy; docs/singularities.md)")
+        if (st in (code["ERR_SINGULAR"], code["ERR_DIVERGED"], code["ERR_NO_ASSEMBLY"]) and self.opt.method != "kkt"
+                and "kkt" in m.methods):
+            msg += ("; near a singular pose, kkt on the tree state follows the motion through folded chains and "
+                    "parallel singularities: simulate('kkt', ...) (docs/singularities.md)")
         where = ""
         if rows:
             where = (f"; last recorded state at t = {partial.t[-1]:.6g} s: q = "

@@ -117,6 +117,7 @@ def runtime_counts(names: list[str]) -> dict[str, dict[str, dict[str, int]]]:
 
 SWEEP = {"fivebar": ("fivebar_elastic", 2, 1), "hexa": ("hexa_elastic", 6, 2)}  # recipe, n_a, n_pk
 SWEEP_N_EK = (1, 2, 3, 4)
+SWEEP_METHODS = ("lda", "scdd", "kkt")
 
 
 def _counts_of(recipe: Any, meth: str) -> dict[str, int]:
@@ -126,18 +127,20 @@ def _counts_of(recipe: Any, meth: str) -> dict[str, int]:
 
 
 def sweep(robot: str, measure: bool = False) -> list[dict[str, Any]]:
-    """lda and scdd against the number of elastic coordinates per chain (cantilever arms):
+    """lda, scdd and kkt against the number of elastic coordinates per chain (cantilever arms):
     CSE counts of the accelerations, the chapter's formulas, and (measure) ns per state."""
     name, n_a, n_pk = SWEEP[robot]
     rows = []
     for n_ek in SWEEP_N_EK:
         recipe = load_recipe(name, {"n_ek": n_ek})
-        row: dict[str, Any] = {"n_ek": n_ek, "lda": _counts_of(recipe, "lda"), "scdd": _counts_of(recipe, "scdd"),
-                               "lda_formula": (n_a + n_a * n_ek) ** 3, "scdd_formula": n_a * (1 + n_pk + n_ek) ** 3,
-                               "lda_ns": None, "scdd_ns": None}
+        row: dict[str, Any] = {"n_ek": n_ek, "lda_formula": (n_a + n_a * n_ek) ** 3,
+                               "scdd_formula": n_a * (1 + n_pk + n_ek) ** 3}
+        for meth in SWEEP_METHODS:
+            row[meth], row[f"{meth}_ns"] = _counts_of(recipe, meth), None
         if measure:
-            ns = _ns_per_state(recipe, ("lda", "scdd"))
-            row["lda_ns"], row["scdd_ns"] = ns["lda"], ns["scdd"]
+            ns = _ns_per_state(recipe, SWEEP_METHODS)
+            for meth in SWEEP_METHODS:
+                row[f"{meth}_ns"] = ns[meth]
         rows.append(row)
     return rows
 
@@ -247,7 +250,7 @@ def markdown(data: dict[str, Any]) -> str:
     lines = _md_intro() + _md_table1(data["table1"])
     if "fivebar" in rec:
         lines += _md_table2(rec["fivebar"])
-    lines += _md_options(rec) + _md_recipes(rec) + _md_runtime(data.get("runtime", {}))
+    lines += _md_options(rec) + _md_recipes(rec) + _md_kkt(rec) + _md_runtime(data.get("runtime", {}))
     for robot, rows in data.get("sweep", {}).items():
         lines += _md_sweep(robot, rows)
     if data.get("lag_spectral_radius"):
@@ -365,13 +368,40 @@ def _md_sweep(robot: str, rows: list[dict[str, Any]]) -> list[str]:
              "all operations after CSE for the accelerations. The formula columns are the chapter's cubes of "
              "matrix sizes (not operation counts), shown for the trend. ns per state: "
              "[opcount_timings.md](opcount_timings.md) and the plot there.", "",
-             "| n_ek | lda * | scdd * | scdd/lda * | lda total | scdd total | scdd/lda total | "
-             "L-D'A formula | SCDD formula | formula ratio |", "|---|---|---|---|---|---|---|---|---|---|"]
+             "| n_ek | lda * | scdd * | kkt * | scdd/lda * | kkt/lda * | lda total | scdd total | kkt total | "
+             "scdd/lda total | kkt/lda total | L-D'A formula | SCDD formula | formula ratio |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lm, sm = r["lda"], r["scdd"]
-        lines.append(f"| {r['n_ek']} | {lm['*']} | {sm['*']} | {sm['*'] / lm['*']:.2f} | {lm['total']} | "
-                     f"{sm['total']} | {sm['total'] / lm['total']:.2f} | {r['lda_formula']} | "
+        lm, sm, km = r["lda"], r["scdd"], r["kkt"]
+        lines.append(f"| {r['n_ek']} | {lm['*']} | {sm['*']} | {km['*']} | {sm['*'] / lm['*']:.2f} | "
+                     f"{km['*'] / lm['*']:.2f} | {lm['total']} | {sm['total']} | {km['total']} | "
+                     f"{sm['total'] / lm['total']:.2f} | {km['total'] / lm['total']:.2f} | {r['lda_formula']} | "
                      f"{r['scdd_formula']} | {r['scdd_formula'] / r['lda_formula']:.2f} |")
+    return lines
+
+
+def _md_kkt(rec: dict[str, Any]) -> list[str]:
+    """kkt, the third point of the comparison: its CSE total against lda's and scdd's, recipe by recipe."""
+    lines = ["", "## Constraint space (`kkt`) next to L-D'A and SCDD", "",
+             "`kkt` factorises each chain's mass matrix and solves one system of the closure's size in the "
+             "closure forces, with C M^-1 C' (docs/method.md section 5): no inverse that a folded chain or a "
+             "parallel singularity makes singular. Totals after CSE for the accelerations; the ratio is "
+             "against the cheaper of lda and scdd.", "",
+             "Where it is dearer and where cheaper: its dense system has the closure's size (2 rows on the "
+             "five-bar, 6 on the 3-RRR, 9 on the TRIGLIDE, 18 on the HEXA), and the elastic coordinates do not "
+             "enter it, since they only grow the chains' own blocks. lda's system has the independent coordinates' "
+             "size, which grows with every elastic coordinate; scdd's has the platform's (none, 3, 3, 6). So kkt "
+             "costs about what the others do on the five-bar, 10-25 % more on the 3-RRR and the TRIGLIDE, and the most "
+             "on the rigid HEXA (18 rows against scdd's 6); and in the sweeps below it stays parallel to scdd while "
+             "lda climbs, overtaking lda on the HEXA from n_ek = 3.", "",
+             "| recipe | lda | scdd | kkt | kkt / cheaper |", "|---|---|---|---|---|"]
+    for name, methods in rec.items():
+        if "kkt" not in methods:
+            continue
+        tot = {m: methods[m]["cse"]["total"] for m in ("lda", "scdd", "kkt") if m in methods}
+        best = min((v for m, v in tot.items() if m != "kkt"), default=None)
+        lines.append(f"| {name} | {tot.get('lda', '-')} | {tot.get('scdd', '-')} | {tot['kkt']} | "
+                     + (f"{tot['kkt'] / best:.2f} |" if best else "- |"))
     return lines
 
 
@@ -488,10 +518,10 @@ def timings(names: list[str] | None = None, plot: str | None = None) -> str:
                 lines.append(f"| {name} | {meth} | {baked:.0f} | {rt:.0f} | {ratio:.2f} |")
     for robot, rows in studies.items():
         lines += ["", f"## {robot.upper()}: ns per state against n_ek", "",
-                  "| n_ek | lda ns | scdd ns | scdd/lda |", "|---|---|---|---|"]
+                  "| n_ek | lda ns | scdd ns | kkt ns | scdd/lda | kkt/lda |", "|---|---|---|---|---|---|"]
         for r in rows:
-            lines.append(f"| {r['n_ek']} | {r['lda_ns']:.0f} | {r['scdd_ns']:.0f} | "
-                         f"{r['scdd_ns'] / r['lda_ns']:.2f} |")
+            lines.append(f"| {r['n_ek']} | {r['lda_ns']:.0f} | {r['scdd_ns']:.0f} | {r['kkt_ns']:.0f} | "
+                         f"{r['scdd_ns'] / r['lda_ns']:.2f} | {r['kkt_ns'] / r['lda_ns']:.2f} |")
     if plot and studies:
         _plot(studies, plot)
         lines += ["", f"![scaling study]({plot.split('/')[-1]})"]
@@ -508,10 +538,11 @@ def _plot(studies: dict[str, list[dict[str, Any]]], path: str) -> None:
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
     for robot, rows in studies.items():
         n = [r["n_ek"] for r in rows]
-        for meth, style in (("lda", "o-"), ("scdd", "s--")):
+        for meth, style in (("lda", "o-"), ("scdd", "s--"), ("kkt", "^:")):
             axes[0].plot(n, [r[meth]["*"] for r in rows], style, label=f"{robot} {meth}")
             axes[1].plot(n, [r[f"{meth}_ns"] for r in rows], style, label=f"{robot} {meth}")
-            axes[2].plot(n, [r[f"{meth}_formula"] for r in rows], style, label=f"{robot} {meth}")
+            if f"{meth}_formula" in rows[0]:
+                axes[2].plot(n, [r[f"{meth}_formula"] for r in rows], style, label=f"{robot} {meth}")
     titles = ("multiplications after CSE", "ns per state (forward_batch)",
               "chapter's formula (cube of matrix sizes, not ops)")
     for ax, title in zip(axes, titles, strict=True):

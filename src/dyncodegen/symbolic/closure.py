@@ -202,9 +202,36 @@ def _constraints(tree: Tree) -> None:
     if not parts:  # a serial mechanism (one chain, a point at its tip): no closure
         tree.c, tree.C, tree.Cdot_dq = ca.SX(0, 1), ca.SX(0, nq), ca.SX(0, 1)
         return
-    tree.c = ca.vertcat(*parts)
-    tree.C = ca.vertcat(*jac)
-    tree.Cdot_dq = ca.vertcat(*vp)
+    tree.c, tree.C, tree.Cdot_dq = _drop_redundant(tree, ca.vertcat(*parts), ca.vertcat(*jac), ca.vertcat(*vp))
+
+
+def _closure_name(tree: Tree, g: int) -> str:
+    """The g-th closure of tree.groups in words: a held chain, then the loops."""
+    if g < len(tree.constrained):
+        return f"chain {tree.constrained[g] + 1}'s hold on the platform"
+    return f"loop {tree.mech.loops[g - len(tree.constrained)].name}"
+
+
+def _drop_redundant(tree: Tree, c: ca.SX, C: ca.SX, vp: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """The closure without its rows that are redundant by construction: a row that no coordinate moves and
+    that holds identically (a planar closure written with three rows has one), so that no method has to
+    regularise it at run time; ``tree.groups`` follows. A row that no coordinate moves but that does not
+    hold cannot be closed: refused."""
+    keep, groups, start = [], [], 0
+    for g, n in enumerate(tree.groups):
+        kept = 0
+        for r in range(start, start + n):
+            moved = any(not C[r, k].is_zero() for k in range(C.shape[1]))
+            if moved:
+                keep.append(r)
+                kept += 1
+            elif not c[r].is_zero():
+                raise ValueError(f"{tree.mech.name}: row {r - start} of {_closure_name(tree, g)} does not depend on "
+                                 f"any coordinate and does not hold ({c[r]} = 0): the mechanism cannot close")
+        groups.append(kept)  # kept even when empty: the groups stay one per closure, in order
+        start += n
+    tree.groups = groups
+    return c[keep], C[keep, :], vp[keep]
 
 
 def _loop(cm: ChainModel, lp: Loop) -> tuple[ca.SX, ca.SX, ca.SX]:
