@@ -51,7 +51,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-CORE = ("src/dyncodegen/methods/common.py", "src/dyncodegen/methods/lda.py", "src/dyncodegen/methods/scdd.py",
+CORE = ("src/dyncodegen/methods/common.py", "src/dyncodegen/methods/kkt.py", "src/dyncodegen/methods/lda.py",
+        "src/dyncodegen/methods/scdd.py",
         "src/dyncodegen/methods/scdd_lagged.py", "src/dyncodegen/symbolic/chain.py",
         "src/dyncodegen/symbolic/closure.py", "src/dyncodegen/symbolic/linalg.py")
 # compared with committed output: any change fails them (see the module docstring)

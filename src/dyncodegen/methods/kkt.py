@@ -46,7 +46,7 @@ def forward(tree: Tree, baumgarte: ca.SX | None = None) -> dict[str, object]:
     ddq = a0
     lam = ca.SX.zeros(nr, 1)
     if nr:
-        A = _delassus(C, MiCt)
+        A = linalg.sym_jmj(C, MiCt)
         b = ca.mtimes(C, a0) + tree.Cdot_dq
         if baumgarte is not None:
             b = b + 2.0 * baumgarte[0] * ca.mtimes(C, tree.dq) + baumgarte[1] * baumgarte[1] * tree.c
@@ -62,7 +62,7 @@ def delassus_condition(tree: Tree) -> ca.SX | None:
         return None
     Mt, _ = tree.tree_mass_bias()
     _, MiCt, _ = _block_solves(tree, Mt, ca.SX.zeros(tree.nq, 1))
-    return linalg.ldl_solve(_delassus(tree.C, MiCt), ca.SX.zeros(tree.C.shape[0], 1))[1]
+    return linalg.ldl_solve(linalg.sym_jmj(tree.C, MiCt), ca.SX.zeros(tree.C.shape[0], 1))[1]
 
 
 def _block_solves(tree: Tree, Mt: ca.SX, rhs: ca.SX) -> tuple[ca.SX, ca.SX, list[ca.SX]]:
@@ -88,18 +88,6 @@ def _check_block_diagonal(Mt: ca.SX, blocks: list[list[int]]) -> None:
         if owner[r] != owner[c] and not Mt[r, c].is_zero():
             raise ValueError(f"kkt: the tree's mass matrix couples tree coordinates {r} and {c}, which belong to "
                              "different chains (or a chain and the platform)")
-
-
-def _delassus(C: ca.SX, MiCt: ca.SX) -> ca.SX:
-    """A = C M^-1 C' (symmetric), each entry once."""
-    n = int(C.shape[0])
-    A = ca.SX.zeros(n, n)
-    for i in range(n):
-        for j in range(i + 1):
-            e = ca.dot(C[i, :].T, MiCt[:, j])
-            A[i, j] = e
-            A[j, i] = e
-    return A
 
 
 def _cut_forces(tree: Tree, ddq: ca.SX, lam: ca.SX) -> ca.SX:

@@ -24,7 +24,6 @@ def forward(tree: Tree, baumgarte: ca.SX | None = None) -> dict[str, object]:
     conds: list[ca.SX] = []
     shift = _baumgarte_shifts(tree, baumgarte)
     parts = []
-    m = tree.mech.dim
     lhs = tree.M_X
     rhs_x = ca.mtimes(tree.E_X.T, tree.f_ext) - tree.h_X
     for cm, sl, G, g, s in zip(tree.chains, tree.slices, tree.G, tree.g_vp, shift, strict=True):
@@ -34,7 +33,7 @@ def forward(tree: Tree, baumgarte: ca.SX | None = None) -> dict[str, object]:
                 tau_i[k] = tree.tau[tree.actuated.index(gk)]
         sol, c_m = linalg.ldl_solve(cm.M, ca.horzcat(tau_i - cm.h - cm.spring, cm.J.T))
         a0, MiJt = sol[:, 0], sol[:, 1:]
-        A = _sym_jmj(cm.J, MiJt, m)
+        A = linalg.sym_jmj(cm.J, MiJt)
         b = ca.mtimes(cm.J, a0) + cm.Jdot_dq + s
         L, c_a = linalg.small_inverse(A)
         GL = ca.mtimes(G.T, L)
@@ -61,7 +60,7 @@ def chain_conditions(tree: Tree) -> list[ca.SX]:
     out = []
     for cm in tree.chains:
         MiJt, _ = linalg.ldl_solve(cm.M, cm.J.T)
-        out.append(linalg.small_inverse(_sym_jmj(cm.J, MiJt, tree.mech.dim))[1])
+        out.append(linalg.small_inverse(linalg.sym_jmj(cm.J, MiJt))[1])
     return out
 
 
@@ -79,14 +78,3 @@ def _baumgarte_shifts(tree: Tree, baumgarte: ca.SX | None) -> list[ca.SX]:
         cdot = ca.mtimes(cm.J, tree.dq[sl]) - ca.mtimes(tree.G[i], dX)
         out[i] = 2.0 * alpha * cdot + beta * beta * c
     return out
-
-
-def _sym_jmj(J: ca.SX, MiJt: ca.SX, m: int) -> ca.SX:
-    """A = J M^-1 J' (symmetric), each entry once."""
-    A = ca.SX.zeros(m, m)
-    for i in range(m):
-        for j in range(i + 1):
-            e = ca.dot(J[i, :].T, MiJt[:, j])
-            A[i, j] = e
-            A[j, i] = e
-    return A

@@ -468,9 +468,10 @@ class Runner:
             msg += (f" (with Baumgarte, kkt also stops where its estimate of C M^-1 C' passes RANK_MAX = "
                     f"{RANK_LOSS_LIMIT:g}: near a rank loss of the closure Jacobian, where assembly branches meet "
                     "and the motion is no longer determined to working accuracy; docs/singularities.md)")
+        hint = ""
         if (st in (code["ERR_SINGULAR"], code["ERR_DIVERGED"], code["ERR_NO_ASSEMBLY"]) and self.opt.method != "kkt"
                 and "kkt" in m.methods):
-            msg += ("; near a singular pose, kkt on the tree state follows the motion through folded chains and "
+            hint = ("; near a singular pose, kkt on the tree state follows the motion through folded chains and "
                     "parallel singularities: simulate('kkt', ...) (docs/singularities.md)")
         where = ""
         if rows:
@@ -478,7 +479,7 @@ class Runner:
                      f"[{', '.join(f'{v:.6g}' for v in partial.q[-1])}], closure error "
                      f"{partial.closure_error[-1]:.3g} m")
         raise SimulationError(st, f"{self.opt.method} ({self.opt.state} state, {self.opt.integrator}): {msg} "
-                                  f"in step {when} (from t = {when * dt:.6g} s){where}", when, when * dt, partial)
+                                  f"in step {when} (from t = {when * dt:.6g} s){where}{hint}", when, when * dt, partial)
 
 
 def _tail(a: np.ndarray | None, rows: int) -> np.ndarray | None:

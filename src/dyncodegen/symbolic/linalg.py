@@ -178,3 +178,16 @@ def sym_product(W: ca.SX, M: ca.SX) -> ca.SX:
             out[i, j] = e
             out[j, i] = e
     return out
+
+
+def sym_jmj(J: ca.SX, MiJt: ca.SX) -> ca.SX:
+    """J (M^-1 J') for a given M^-1 J', the symmetric result's entries computed once (row i of J dotted with
+    column j of MiJt, j <= i): a chain's J M^-1 J' in scdd, the Delassus matrix C M^-1 C' in kkt."""
+    n = int(J.shape[0])
+    A = ca.SX.zeros(n, n)
+    for i in range(n):
+        for j in range(i + 1):
+            e = ca.dot(J[i, :].T, MiJt[:, j])
+            A[i, j] = e
+            A[j, i] = e
+    return A

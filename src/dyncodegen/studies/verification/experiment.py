@@ -26,7 +26,10 @@ from ...runtime import statics
 from .. import trajectory
 from ..scenario import DTS, P_A, P_E, RECIPE, RIGID_RECIPE, T_MOVE, T_REST, locked_rigid_params
 
-METHODS = SIM_METHODS  # every method the simulator integrates
+# The chapter's methods and exact SCDD, every one the simulator integrated before kkt. kkt is not in it yet:
+# its free-motion checks are tests/simulation/test_kkt_swing.py; adding it here means regenerating
+# docs/verification/ and a longer reproduction test.
+METHODS = tuple(m for m in SIM_METHODS if m != "kkt")
 BAUMGARTE_GAIN = BAUMGARTE_RATE  # alpha = beta = BAUMGARTE_GAIN / dt: the simulator's default gains
 LAGGED_LOOP = FAITHFUL_LAG  # scdd_lagged fed the previous evaluation's accelerations: the chapter's loop
 RECORD_DT = 1e-5  # s, interval of the recorded states the numbers are computed from
