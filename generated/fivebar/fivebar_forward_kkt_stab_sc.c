@@ -24,9 +24,9 @@
 /* the same, sin and cos of q given (sn, cs)
  * in:  arg[0] = q [NQ = 4], arg[1] = dq [NQ = 4], arg[2] = tau [NU = 2], arg[3] = f_ext [NF = 2],
  *      arg[4] = baumgarte [2]
- * out: res[0] = ddq [NQ = 4], res[1] = f_cut [NCUT = 4], res[2] = rank [1], res[3] = cond [2]
+ * out: res[0] = ddq [NQ = 4], res[1] = f_cut [NCUT = 4], res[2] = rank [1], res[3] = cond [3]
  * sn[k], cs[k] = sin and cos of q[k] (arg[0][k]), read for k = 0, 1, 2, 3
- * 420 statements, 54 intermediates: W(k) = w_k (with -DFIVEBAR_INTERMEDIATES_IN_WORK: w[k]) */
+ * 421 statements, 54 intermediates: W(k) = w_k (with -DFIVEBAR_INTERMEDIATES_IN_WORK: w[k]) */
 void fivebar_kernel_forward_kkt_stab_sc(const double *const *arg, double *const *res, const double *sn,
     const double *cs, double *w) {
 #ifndef FIVEBAR_INTERMEDIATES_IN_WORK
@@ -437,6 +437,7 @@ void fivebar_kernel_forward_kkt_stab_sc(const double *const *arg, double *const 
   W(6) = W(6) < W(12) ? W(6) : W(12);
   W(42) = copysign(W(42), W(6));
   res[2][0] = W(42);
+  res[3][0] = W(42);
   W(42) = W(3) > W(0) ? W(3) : W(0);
   W(42) = fabs(W(42));
   W(33) = -W(33);
@@ -446,7 +447,7 @@ void fivebar_kernel_forward_kkt_stab_sc(const double *const *arg, double *const 
   W(42) = W(42) * W(33);
   W(3) = W(3) < W(0) ? W(3) : W(0);
   W(42) = copysign(W(42), W(3));
-  res[3][0] = W(42);
+  res[3][1] = W(42);
   W(42) = W(30) > W(40) ? W(30) : W(40);
   W(42) = fabs(W(42));
   W(4) = -W(4);
@@ -456,7 +457,7 @@ void fivebar_kernel_forward_kkt_stab_sc(const double *const *arg, double *const 
   W(42) = W(42) * W(4);
   W(30) = W(30) < W(40) ? W(30) : W(40);
   W(42) = copysign(W(42), W(30));
-  res[3][1] = W(42);
+  res[3][2] = W(42);
 }
 
 #undef W

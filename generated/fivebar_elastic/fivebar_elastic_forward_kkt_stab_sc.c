@@ -24,9 +24,9 @@
 /* the same, sin and cos of q given (sn, cs)
  * in:  arg[0] = q [NQ = 6], arg[1] = dq [NQ = 6], arg[2] = tau [NU = 2], arg[3] = f_ext [NF = 2],
  *      arg[4] = baumgarte [2]
- * out: res[0] = ddq [NQ = 6], res[1] = f_cut [NCUT = 4], res[2] = rank [1], res[3] = cond [2]
+ * out: res[0] = ddq [NQ = 6], res[1] = f_cut [NCUT = 4], res[2] = rank [1], res[3] = cond [3]
  * sn[k], cs[k] = sin and cos of q[k] (arg[0][k]), read for k = 0, 2, 3, 5
- * 676 statements,
+ * 677 statements,
  *      72 intermediates: W(k) = w_k (with -DFIVEBAR_ELASTIC_INTERMEDIATES_IN_WORK: w[k]) */
 void fivebar_elastic_kernel_forward_kkt_stab_sc(const double *const *arg, double *const *res, const double *sn,
     const double *cs, double *w) {
@@ -687,6 +687,7 @@ void fivebar_elastic_kernel_forward_kkt_stab_sc(const double *const *arg, double
   W(11) = W(11) < W(55) ? W(11) : W(55);
   W(57) = copysign(W(57), W(11));
   res[2][0] = W(57);
+  res[3][0] = W(57);
   W(57) = W(30) > W(20) ? W(30) : W(20);
   W(57) = W(57) > W(42) ? W(57) : W(42);
   W(57) = fabs(W(57));
@@ -700,7 +701,7 @@ void fivebar_elastic_kernel_forward_kkt_stab_sc(const double *const *arg, double
   W(30) = W(30) < W(20) ? W(30) : W(20);
   W(30) = W(30) < W(42) ? W(30) : W(42);
   W(57) = copysign(W(57), W(30));
-  res[3][0] = W(57);
+  res[3][1] = W(57);
   W(57) = W(26) > W(25) ? W(26) : W(25);
   W(57) = W(57) > W(53) ? W(57) : W(53);
   W(57) = fabs(W(57));
@@ -714,7 +715,7 @@ void fivebar_elastic_kernel_forward_kkt_stab_sc(const double *const *arg, double
   W(26) = W(26) < W(25) ? W(26) : W(25);
   W(26) = W(26) < W(53) ? W(26) : W(53);
   W(57) = copysign(W(57), W(26));
-  res[3][1] = W(57);
+  res[3][2] = W(57);
 }
 
 #undef W

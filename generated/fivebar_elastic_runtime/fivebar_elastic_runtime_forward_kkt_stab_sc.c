@@ -24,9 +24,9 @@
 /* the same, sin and cos of q given (sn, cs)
  * in:  arg[0] = q [NQ = 6], arg[1] = dq [NQ = 6], arg[2] = tau [NU = 2], arg[3] = f_ext [NF = 2],
  *      arg[4] = baumgarte [2], arg[5] = p [NP = 5]
- * out: res[0] = ddq [NQ = 6], res[1] = f_cut [NCUT = 4], res[2] = rank [1], res[3] = cond [2]
+ * out: res[0] = ddq [NQ = 6], res[1] = f_cut [NCUT = 4], res[2] = rank [1], res[3] = cond [3]
  * sn[k], cs[k] = sin and cos of q[k] (arg[0][k]), read for k = 0, 2, 3, 5
- * 699 statements,
+ * 700 statements,
  *      73 intermediates: W(k) = w_k (with -DFIVEBAR_ELASTIC_RUNTIME_INTERMEDIATES_IN_WORK: w[k]) */
 void fivebar_elastic_runtime_kernel_forward_kkt_stab_sc(const double *const *arg, double *const *res, const double *sn,
     const double *cs, double *w) {
@@ -711,6 +711,7 @@ void fivebar_elastic_runtime_kernel_forward_kkt_stab_sc(const double *const *arg
   W(11) = W(11) < W(57) ? W(11) : W(57);
   W(59) = copysign(W(59), W(11));
   res[2][0] = W(59);
+  res[3][0] = W(59);
   W(59) = W(32) > W(22) ? W(32) : W(22);
   W(59) = W(59) > W(19) ? W(59) : W(19);
   W(59) = fabs(W(59));
@@ -724,7 +725,7 @@ void fivebar_elastic_runtime_kernel_forward_kkt_stab_sc(const double *const *arg
   W(32) = W(32) < W(22) ? W(32) : W(22);
   W(32) = W(32) < W(19) ? W(32) : W(19);
   W(59) = copysign(W(59), W(32));
-  res[3][0] = W(59);
+  res[3][1] = W(59);
   W(59) = W(28) > W(27) ? W(28) : W(27);
   W(59) = W(59) > W(14) ? W(59) : W(14);
   W(59) = fabs(W(59));
@@ -738,7 +739,7 @@ void fivebar_elastic_runtime_kernel_forward_kkt_stab_sc(const double *const *arg
   W(28) = W(28) < W(27) ? W(28) : W(27);
   W(28) = W(28) < W(14) ? W(28) : W(14);
   W(59) = copysign(W(59), W(28));
-  res[3][1] = W(59);
+  res[3][2] = W(59);
 }
 
 #undef W

@@ -642,7 +642,7 @@ int fivebar_runtime_forward_scdd_stab_batch(size_t n, const double *q, const dou
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int fivebar_runtime_forward_kkt_stab_finish(double *const *res, double *ddq, double *f_cut) {
   if (!fivebar_runtime_rank_ok(res[2], 1)) return FIVEBAR_RUNTIME_ERR_SINGULAR;
-  if (!fivebar_runtime_cond_ok(res[3], 2)) return FIVEBAR_RUNTIME_ERR_SINGULAR;
+  if (!fivebar_runtime_cond_ok(res[3], 3)) return FIVEBAR_RUNTIME_ERR_SINGULAR;
   if (!fivebar_runtime_finite_here(res[0], 4)) return FIVEBAR_RUNTIME_ERR_NONFINITE_OUTPUT;
   if (f_cut && !fivebar_runtime_finite_here(res[1], 4)) return FIVEBAR_RUNTIME_ERR_NONFINITE_OUTPUT;
   memcpy(ddq, res[0], 4 * sizeof(double));

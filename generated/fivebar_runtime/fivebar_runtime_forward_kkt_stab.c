@@ -26,7 +26,7 @@
  * and runs fivebar_runtime_kernel_forward_kkt_stab_sc
  * in:  arg[0] = q [NQ = 4], arg[1] = dq [NQ = 4], arg[2] = tau [NU = 2], arg[3] = f_ext [NF = 2],
  *      arg[4] = baumgarte [2], arg[5] = p [NP = 5]
- * out: res[0] = ddq [NQ = 4], res[1] = f_cut [NCUT = 4], res[2] = rank [1], res[3] = cond [2]
+ * out: res[0] = ddq [NQ = 4], res[1] = f_cut [NCUT = 4], res[2] = rank [1], res[3] = cond [3]
  * sn[k], cs[k] computed here for k = 0, 1, 2, 3 */
 void fivebar_runtime_kernel_forward_kkt_stab(const double *const *arg, double *const *res, double *w) {
   double sn[4] = {0.0}, cs[4] = {0.0}, x;

@@ -24,9 +24,9 @@
 /* the same, sin and cos of q given (sn, cs)
  * in:  arg[0] = q [NQ = 4], arg[1] = dq [NQ = 4], arg[2] = tau [NU = 2], arg[3] = f_ext [NF = 2],
  *      arg[4] = baumgarte [2], arg[5] = p [NP = 5]
- * out: res[0] = ddq [NQ = 4], res[1] = f_cut [NCUT = 4], res[2] = rank [1], res[3] = cond [2]
+ * out: res[0] = ddq [NQ = 4], res[1] = f_cut [NCUT = 4], res[2] = rank [1], res[3] = cond [3]
  * sn[k], cs[k] = sin and cos of q[k] (arg[0][k]), read for k = 0, 1, 2, 3
- * 464 statements,
+ * 465 statements,
  *      56 intermediates: W(k) = w_k (with -DFIVEBAR_RUNTIME_INTERMEDIATES_IN_WORK: w[k]) */
 void fivebar_runtime_kernel_forward_kkt_stab_sc(const double *const *arg, double *const *res, const double *sn,
     const double *cs, double *w) {
@@ -482,6 +482,7 @@ void fivebar_runtime_kernel_forward_kkt_stab_sc(const double *const *arg, double
   W(6) = W(6) < W(12) ? W(6) : W(12);
   W(44) = copysign(W(44), W(6));
   res[2][0] = W(44);
+  res[3][0] = W(44);
   W(44) = W(3) > W(9) ? W(3) : W(9);
   W(44) = fabs(W(44));
   W(35) = -W(35);
@@ -491,7 +492,7 @@ void fivebar_runtime_kernel_forward_kkt_stab_sc(const double *const *arg, double
   W(44) = W(44) * W(35);
   W(3) = W(3) < W(9) ? W(3) : W(9);
   W(44) = copysign(W(44), W(3));
-  res[3][0] = W(44);
+  res[3][1] = W(44);
   W(44) = W(33) > W(42) ? W(33) : W(42);
   W(44) = fabs(W(44));
   W(4) = -W(4);
@@ -501,7 +502,7 @@ void fivebar_runtime_kernel_forward_kkt_stab_sc(const double *const *arg, double
   W(44) = W(44) * W(4);
   W(33) = W(33) < W(42) ? W(33) : W(42);
   W(44) = copysign(W(44), W(33));
-  res[3][1] = W(44);
+  res[3][2] = W(44);
 }
 
 #undef W

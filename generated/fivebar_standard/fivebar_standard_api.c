@@ -710,7 +710,7 @@ int fivebar_standard_forward_scdd_stab_batch(size_t n, const double *q, const do
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int fivebar_standard_forward_kkt_stab_finish(double *const *res, double *ddq, double *f_cut) {
   if (!fivebar_standard_rank_ok(res[2], 1)) return FIVEBAR_STANDARD_ERR_SINGULAR;
-  if (!fivebar_standard_cond_ok(res[3], 2)) return FIVEBAR_STANDARD_ERR_SINGULAR;
+  if (!fivebar_standard_cond_ok(res[3], 3)) return FIVEBAR_STANDARD_ERR_SINGULAR;
   if (!fivebar_standard_finite_here(res[0], 4)) return FIVEBAR_STANDARD_ERR_NONFINITE_OUTPUT;
   if (f_cut && !fivebar_standard_finite_here(res[1], 4)) return FIVEBAR_STANDARD_ERR_NONFINITE_OUTPUT;
   memcpy(ddq, res[0], 4 * sizeof(double));

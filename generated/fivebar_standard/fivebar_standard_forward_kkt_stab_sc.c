@@ -24,9 +24,9 @@
 /* the same, sin and cos of q given (sn, cs)
  * in:  arg[0] = q [NQ = 4], arg[1] = dq [NQ = 4], arg[2] = tau [NU = 2], arg[3] = f_ext [NF = 2],
  *      arg[4] = baumgarte [2], arg[5] = p [NP = 47]
- * out: res[0] = ddq [NQ = 4], res[1] = f_cut [NCUT = 4], res[2] = rank [1], res[3] = cond [2]
+ * out: res[0] = ddq [NQ = 4], res[1] = f_cut [NCUT = 4], res[2] = rank [1], res[3] = cond [3]
  * sn[k], cs[k] = sin and cos of q[k] (arg[0][k]), read for k = 0, 1, 2, 3
- * 431 statements,
+ * 432 statements,
  *      56 intermediates: W(k) = w_k (with -DFIVEBAR_STANDARD_INTERMEDIATES_IN_WORK: w[k]) */
 void fivebar_standard_kernel_forward_kkt_stab_sc(const double *const *arg, double *const *res, const double *sn,
     const double *cs, double *w) {
@@ -449,6 +449,7 @@ void fivebar_standard_kernel_forward_kkt_stab_sc(const double *const *arg, doubl
   W(46) = W(46) < W(6) ? W(46) : W(6);
   W(33) = copysign(W(33), W(46));
   res[2][0] = W(33);
+  res[3][0] = W(33);
   W(33) = W(27) > W(5) ? W(27) : W(5);
   W(33) = fabs(W(33));
   W(10) = -W(10);
@@ -458,7 +459,7 @@ void fivebar_standard_kernel_forward_kkt_stab_sc(const double *const *arg, doubl
   W(33) = W(33) * W(10);
   W(27) = W(27) < W(5) ? W(27) : W(5);
   W(33) = copysign(W(33), W(27));
-  res[3][0] = W(33);
+  res[3][1] = W(33);
   W(33) = W(40) > W(34) ? W(40) : W(34);
   W(33) = fabs(W(33));
   W(42) = -W(42);
@@ -468,7 +469,7 @@ void fivebar_standard_kernel_forward_kkt_stab_sc(const double *const *arg, doubl
   W(33) = W(33) * W(42);
   W(40) = W(40) < W(34) ? W(40) : W(34);
   W(33) = copysign(W(33), W(40));
-  res[3][1] = W(33);
+  res[3][2] = W(33);
 }
 
 #undef W

@@ -24,10 +24,10 @@
 /* the same, sin and cos of q given (sn, cs)
  * in:  arg[0] = q [NQ = 24], arg[1] = dq [NQ = 24], arg[2] = tau [NU = 6],
  *      arg[3] = f_ext [NF = 6], arg[4] = baumgarte [2]
- * out: res[0] = ddq [NQ = 24], res[1] = f_cut [NCUT = 18], res[2] = rank [1], res[3] = cond [7]
+ * out: res[0] = ddq [NQ = 24], res[1] = f_cut [NCUT = 18], res[2] = rank [1], res[3] = cond [8]
  * sn[k], cs[k] = sin and cos of q[k] (arg[0][k]), read for k = 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10,
  *      11, 12, 13, 14, 15, 16, 17, 21, 22, 23
- * 10151 statements, 425 intermediates: W(k) = w_k (with -DHEXA_INTERMEDIATES_IN_WORK: w[k]) */
+ * 10152 statements, 425 intermediates: W(k) = w_k (with -DHEXA_INTERMEDIATES_IN_WORK: w[k]) */
 void hexa_kernel_forward_kkt_stab_sc(const double *const *arg, double *const *res, const double *sn,
     const double *cs, double *w) {
 #ifndef HEXA_INTERMEDIATES_IN_WORK
@@ -10118,6 +10118,7 @@ void hexa_kernel_forward_kkt_stab_sc(const double *const *arg, double *const *re
   W(46) = W(46) < W(147) ? W(46) : W(147);
   W(129) = copysign(W(129), W(46));
   res[2][0] = W(129);
+  res[3][0] = W(129);
   W(129) = W(54) > W(10) ? W(54) : W(10);
   W(129) = W(129) > W(56) ? W(129) : W(56);
   W(129) = fabs(W(129));
@@ -10131,7 +10132,7 @@ void hexa_kernel_forward_kkt_stab_sc(const double *const *arg, double *const *re
   W(54) = W(54) < W(10) ? W(54) : W(10);
   W(54) = W(54) < W(56) ? W(54) : W(56);
   W(129) = copysign(W(129), W(54));
-  res[3][0] = W(129);
+  res[3][1] = W(129);
   W(129) = W(215) > W(131) ? W(215) : W(131);
   W(129) = W(129) > W(59) ? W(129) : W(59);
   W(129) = fabs(W(129));
@@ -10145,7 +10146,7 @@ void hexa_kernel_forward_kkt_stab_sc(const double *const *arg, double *const *re
   W(215) = W(215) < W(131) ? W(215) : W(131);
   W(215) = W(215) < W(59) ? W(215) : W(59);
   W(129) = copysign(W(129), W(215));
-  res[3][1] = W(129);
+  res[3][2] = W(129);
   W(129) = W(51) > W(233) ? W(51) : W(233);
   W(129) = W(129) > W(268) ? W(129) : W(268);
   W(129) = fabs(W(129));
@@ -10159,7 +10160,7 @@ void hexa_kernel_forward_kkt_stab_sc(const double *const *arg, double *const *re
   W(51) = W(51) < W(233) ? W(51) : W(233);
   W(51) = W(51) < W(268) ? W(51) : W(268);
   W(129) = copysign(W(129), W(51));
-  res[3][2] = W(129);
+  res[3][3] = W(129);
   W(129) = W(330) > W(248) ? W(330) : W(248);
   W(129) = W(129) > W(332) ? W(129) : W(332);
   W(129) = fabs(W(129));
@@ -10173,7 +10174,7 @@ void hexa_kernel_forward_kkt_stab_sc(const double *const *arg, double *const *re
   W(330) = W(330) < W(248) ? W(330) : W(248);
   W(330) = W(330) < W(332) ? W(330) : W(332);
   W(129) = copysign(W(129), W(330));
-  res[3][3] = W(129);
+  res[3][4] = W(129);
   W(129) = W(177) > W(361) ? W(177) : W(361);
   W(129) = W(129) > W(397) ? W(129) : W(397);
   W(129) = fabs(W(129));
@@ -10187,7 +10188,7 @@ void hexa_kernel_forward_kkt_stab_sc(const double *const *arg, double *const *re
   W(177) = W(177) < W(361) ? W(177) : W(361);
   W(177) = W(177) < W(397) ? W(177) : W(397);
   W(129) = copysign(W(129), W(177));
-  res[3][4] = W(129);
+  res[3][5] = W(129);
   W(129) = W(179) > W(161) ? W(179) : W(161);
   W(129) = W(129) > W(181) ? W(129) : W(181);
   W(129) = fabs(W(129));
@@ -10201,7 +10202,7 @@ void hexa_kernel_forward_kkt_stab_sc(const double *const *arg, double *const *re
   W(179) = W(179) < W(161) ? W(179) : W(161);
   W(179) = W(179) < W(181) ? W(179) : W(181);
   W(129) = copysign(W(129), W(179));
-  res[3][5] = W(129);
+  res[3][6] = W(129);
   W(129) = 0.5;
   W(179) = W(129) > W(6) ? W(129) : W(6);
   W(179) = W(179) > W(81) ? W(179) : W(81);
@@ -10219,7 +10220,7 @@ void hexa_kernel_forward_kkt_stab_sc(const double *const *arg, double *const *re
   W(129) = W(129) < W(81) ? W(129) : W(81);
   W(129) = W(129) < W(111) ? W(129) : W(111);
   W(179) = copysign(W(179), W(129));
-  res[3][6] = W(179);
+  res[3][7] = W(179);
 }
 
 #undef W

@@ -530,7 +530,7 @@ int hexa_elastic_forward_scdd_stab_batch(size_t n, const double *q, const double
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int hexa_elastic_forward_kkt_stab_finish(double *const *res, double *ddq, double *f_cut) {
   if (!hexa_elastic_rank_ok(res[2], 1)) return HEXA_ELASTIC_ERR_SINGULAR;
-  if (!hexa_elastic_cond_ok(res[3], 7)) return HEXA_ELASTIC_ERR_SINGULAR;
+  if (!hexa_elastic_cond_ok(res[3], 8)) return HEXA_ELASTIC_ERR_SINGULAR;
   if (!hexa_elastic_finite_here(res[0], 30)) return HEXA_ELASTIC_ERR_NONFINITE_OUTPUT;
   if (f_cut && !hexa_elastic_finite_here(res[1], 18)) return HEXA_ELASTIC_ERR_NONFINITE_OUTPUT;
   memcpy(ddq, res[0], 30 * sizeof(double));

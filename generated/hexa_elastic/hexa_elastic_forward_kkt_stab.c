@@ -26,7 +26,7 @@
  * and runs hexa_elastic_kernel_forward_kkt_stab_sc
  * in:  arg[0] = q [NQ = 30], arg[1] = dq [NQ = 30], arg[2] = tau [NU = 6],
  *      arg[3] = f_ext [NF = 6], arg[4] = baumgarte [2]
- * out: res[0] = ddq [NQ = 30], res[1] = f_cut [NCUT = 18], res[2] = rank [1], res[3] = cond [7]
+ * out: res[0] = ddq [NQ = 30], res[1] = f_cut [NCUT = 18], res[2] = rank [1], res[3] = cond [8]
  * sn[k], cs[k] computed here for k = 0, 2, 3, 4, 6, 7, 8, 10, 11, 12, 14, 15, 16, 18, 19, 20, 22,
  *      23, 27, 28, 29 */
 void hexa_elastic_kernel_forward_kkt_stab(const double *const *arg, double *const *res, double *w) {

@@ -24,10 +24,10 @@
 /* the same, sin and cos of q given (sn, cs)
  * in:  arg[0] = q [NQ = 30], arg[1] = dq [NQ = 30], arg[2] = tau [NU = 6],
  *      arg[3] = f_ext [NF = 6], arg[4] = baumgarte [2]
- * out: res[0] = ddq [NQ = 30], res[1] = f_cut [NCUT = 18], res[2] = rank [1], res[3] = cond [7]
+ * out: res[0] = ddq [NQ = 30], res[1] = f_cut [NCUT = 18], res[2] = rank [1], res[3] = cond [8]
  * sn[k], cs[k] = sin and cos of q[k] (arg[0][k]), read for k = 0, 2, 3, 4, 6, 7, 8, 10, 11, 12,
  *      14, 15, 16, 18, 19, 20, 22, 23, 27, 28, 29
- * 11240 statements,
+ * 11241 statements,
  *      470 intermediates: W(k) = w_k (with -DHEXA_ELASTIC_INTERMEDIATES_IN_WORK: w[k]) */
 void hexa_elastic_kernel_forward_kkt_stab_sc(const double *const *arg, double *const *res, const double *sn,
     const double *cs, double *w) {
@@ -11188,6 +11188,7 @@ void hexa_elastic_kernel_forward_kkt_stab_sc(const double *const *arg, double *c
   W(57) = W(57) < W(158) ? W(57) : W(158);
   W(139) = copysign(W(139), W(57));
   res[2][0] = W(139);
+  res[3][0] = W(139);
   W(139) = W(50) > W(66) ? W(50) : W(66);
   W(139) = W(139) > W(35) ? W(139) : W(35);
   W(139) = W(139) > W(61) ? W(139) : W(61);
@@ -11205,7 +11206,7 @@ void hexa_elastic_kernel_forward_kkt_stab_sc(const double *const *arg, double *c
   W(50) = W(50) < W(35) ? W(50) : W(35);
   W(50) = W(50) < W(61) ? W(50) : W(61);
   W(139) = copysign(W(139), W(50));
-  res[3][0] = W(139);
+  res[3][1] = W(139);
   W(139) = W(228) > W(241) ? W(228) : W(241);
   W(139) = W(139) > W(247) ? W(139) : W(247);
   W(139) = W(139) > W(236) ? W(139) : W(236);
@@ -11223,7 +11224,7 @@ void hexa_elastic_kernel_forward_kkt_stab_sc(const double *const *arg, double *c
   W(228) = W(228) < W(247) ? W(228) : W(247);
   W(228) = W(228) < W(236) ? W(228) : W(236);
   W(139) = copysign(W(139), W(228));
-  res[3][1] = W(139);
+  res[3][2] = W(139);
   W(139) = W(47) > W(301) ? W(47) : W(301);
   W(139) = W(139) > W(307) ? W(139) : W(307);
   W(139) = W(139) > W(296) ? W(139) : W(296);
@@ -11241,7 +11242,7 @@ void hexa_elastic_kernel_forward_kkt_stab_sc(const double *const *arg, double *c
   W(47) = W(47) < W(307) ? W(47) : W(307);
   W(47) = W(47) < W(296) ? W(47) : W(296);
   W(139) = copysign(W(139), W(47));
-  res[3][2] = W(139);
+  res[3][3] = W(139);
   W(139) = W(356) > W(370) ? W(356) : W(370);
   W(139) = W(139) > W(376) ? W(139) : W(376);
   W(139) = W(139) > W(365) ? W(139) : W(365);
@@ -11259,7 +11260,7 @@ void hexa_elastic_kernel_forward_kkt_stab_sc(const double *const *arg, double *c
   W(356) = W(356) < W(376) ? W(356) : W(376);
   W(356) = W(356) < W(365) ? W(356) : W(365);
   W(139) = copysign(W(139), W(356));
-  res[3][3] = W(139);
+  res[3][4] = W(139);
   W(139) = W(183) > W(441) ? W(183) : W(441);
   W(139) = W(139) > W(447) ? W(139) : W(447);
   W(139) = W(139) > W(437) ? W(139) : W(437);
@@ -11277,7 +11278,7 @@ void hexa_elastic_kernel_forward_kkt_stab_sc(const double *const *arg, double *c
   W(183) = W(183) < W(447) ? W(183) : W(447);
   W(183) = W(183) < W(437) ? W(183) : W(437);
   W(139) = copysign(W(139), W(183));
-  res[3][4] = W(139);
+  res[3][5] = W(139);
   W(139) = W(159) > W(198) ? W(159) : W(198);
   W(139) = W(139) > W(180) ? W(139) : W(180);
   W(139) = W(139) > W(193) ? W(139) : W(193);
@@ -11295,7 +11296,7 @@ void hexa_elastic_kernel_forward_kkt_stab_sc(const double *const *arg, double *c
   W(159) = W(159) < W(180) ? W(159) : W(180);
   W(159) = W(159) < W(193) ? W(159) : W(193);
   W(139) = copysign(W(139), W(159));
-  res[3][5] = W(139);
+  res[3][6] = W(139);
   W(139) = 0.5;
   W(159) = W(139) > W(92) ? W(139) : W(92);
   W(159) = W(159) > W(93) ? W(159) : W(93);
@@ -11313,7 +11314,7 @@ void hexa_elastic_kernel_forward_kkt_stab_sc(const double *const *arg, double *c
   W(139) = W(139) < W(93) ? W(139) : W(93);
   W(139) = W(139) < W(123) ? W(139) : W(123);
   W(159) = copysign(W(159), W(139));
-  res[3][6] = W(159);
+  res[3][7] = W(159);
 }
 
 #undef W

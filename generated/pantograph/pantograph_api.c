@@ -277,7 +277,7 @@ int pantograph_forward_kkt_batch(size_t n, const double *q, const double *dq, co
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int pantograph_forward_kkt_stab_finish(double *const *res, double *ddq, double *f_cut) {
   if (!pantograph_rank_ok(res[2], 1)) return PANTOGRAPH_ERR_SINGULAR;
-  if (!pantograph_cond_ok(res[3], 1)) return PANTOGRAPH_ERR_SINGULAR;
+  if (!pantograph_cond_ok(res[3], 2)) return PANTOGRAPH_ERR_SINGULAR;
   if (!pantograph_finite_here(res[0], 6)) return PANTOGRAPH_ERR_NONFINITE_OUTPUT;
   if (f_cut && !pantograph_finite_here(res[1], 3)) return PANTOGRAPH_ERR_NONFINITE_OUTPUT;
   memcpy(ddq, res[0], 6 * sizeof(double));

@@ -24,9 +24,9 @@
 /* the same, sin and cos of q given (sn, cs)
  * in:  arg[0] = q [NQ = 6], arg[1] = dq [NQ = 6], arg[2] = tau [NU = 2], arg[3] = f_ext [NF = 3],
  *      arg[4] = baumgarte [2]
- * out: res[0] = ddq [NQ = 6], res[1] = f_cut [NCUT = 3], res[2] = rank [1], res[3] = cond [1]
+ * out: res[0] = ddq [NQ = 6], res[1] = f_cut [NCUT = 3], res[2] = rank [1], res[3] = cond [2]
  * sn[k], cs[k] = sin and cos of q[k] (arg[0][k]), read for k = 0, 2, 3, 4, 5
- * 2015 statements, 175 intermediates: W(k) = w_k (with -DPANTOGRAPH_INTERMEDIATES_IN_WORK: w[k]) */
+ * 2016 statements, 175 intermediates: W(k) = w_k (with -DPANTOGRAPH_INTERMEDIATES_IN_WORK: w[k]) */
 void pantograph_kernel_forward_kkt_stab_sc(const double *const *arg, double *const *res, const double *sn,
     const double *cs, double *w) {
 #ifndef PANTOGRAPH_INTERMEDIATES_IN_WORK
@@ -2036,6 +2036,7 @@ void pantograph_kernel_forward_kkt_stab_sc(const double *const *arg, double *con
   W(170) = W(170) < W(113) ? W(170) : W(113);
   W(49) = copysign(W(49), W(170));
   res[2][0] = W(49);
+  res[3][0] = W(49);
   W(49) = W(21) > W(94) ? W(21) : W(94);
   W(49) = W(49) > W(156) ? W(49) : W(156);
   W(49) = W(49) > W(169) ? W(49) : W(169);
@@ -2061,7 +2062,7 @@ void pantograph_kernel_forward_kkt_stab_sc(const double *const *arg, double *con
   W(21) = W(21) < W(32) ? W(21) : W(32);
   W(21) = W(21) < W(86) ? W(21) : W(86);
   W(49) = copysign(W(49), W(21));
-  res[3][0] = W(49);
+  res[3][1] = W(49);
 }
 
 #undef W

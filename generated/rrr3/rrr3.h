@@ -156,10 +156,9 @@ extern "C" {
 /* Largest accepted estimate of kkt's C M^-1 C' in its Baumgarte-stabilised variant (forward_kkt_stab, what
  * the simulator integrates on the tree state): near a rank loss of the closure Jacobian C, assembly branches
  * meet and which one a motion takes is no longer decided by the state to working accuracy, although each
- * solve still is (docs/singularities.md: a symmetric five-bar release passed its spread pose at 3.5e5 and
- * ended 4.5 rad from the reference; regular motions stay below 120). Override with -DRRR3_RANK_MAX=... */
+ * solve still is (docs/singularities.md). Override with -DRRR3_RANK_MAX=... */
 #ifndef RRR3_RANK_MAX
-#define RRR3_RANK_MAX 1e5
+#define RRR3_RANK_MAX 100000
 #endif
 /* Relative tolerance of the acceleration-level closure check of rrr3_inverse. */
 #ifndef RRR3_CLOSURE_TOL

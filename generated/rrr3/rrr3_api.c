@@ -538,7 +538,7 @@ int rrr3_forward_scdd_stab_batch(size_t n, const double *q, const double *dq, co
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int rrr3_forward_kkt_stab_finish(double *const *res, double *ddq, double *f_cut) {
   if (!rrr3_rank_ok(res[2], 1)) return RRR3_ERR_SINGULAR;
-  if (!rrr3_cond_ok(res[3], 4)) return RRR3_ERR_SINGULAR;
+  if (!rrr3_cond_ok(res[3], 5)) return RRR3_ERR_SINGULAR;
   if (!rrr3_finite_here(res[0], 9)) return RRR3_ERR_NONFINITE_OUTPUT;
   if (f_cut && !rrr3_finite_here(res[1], 6)) return RRR3_ERR_NONFINITE_OUTPUT;
   memcpy(ddq, res[0], 9 * sizeof(double));

@@ -24,9 +24,9 @@
 /* the same, sin and cos of q given (sn, cs)
  * in:  arg[0] = q [NQ = 9], arg[1] = dq [NQ = 9], arg[2] = tau [NU = 3], arg[3] = f_ext [NF = 3],
  *      arg[4] = baumgarte [2]
- * out: res[0] = ddq [NQ = 9], res[1] = f_cut [NCUT = 6], res[2] = rank [1], res[3] = cond [4]
+ * out: res[0] = ddq [NQ = 9], res[1] = f_cut [NCUT = 6], res[2] = rank [1], res[3] = cond [5]
  * sn[k], cs[k] = sin and cos of q[k] (arg[0][k]), read for k = 0, 1, 2, 3, 4, 5, 8
- * 941 statements, 101 intermediates: W(k) = w_k (with -DRRR3_INTERMEDIATES_IN_WORK: w[k]) */
+ * 942 statements, 101 intermediates: W(k) = w_k (with -DRRR3_INTERMEDIATES_IN_WORK: w[k]) */
 void rrr3_kernel_forward_kkt_stab_sc(const double *const *arg, double *const *res, const double *sn,
     const double *cs, double *w) {
 #ifndef RRR3_INTERMEDIATES_IN_WORK
@@ -950,6 +950,7 @@ void rrr3_kernel_forward_kkt_stab_sc(const double *const *arg, double *const *re
   W(11) = W(11) < W(42) ? W(11) : W(42);
   W(78) = copysign(W(78), W(11));
   res[2][0] = W(78);
+  res[3][0] = W(78);
   W(78) = W(17) > W(25) ? W(17) : W(25);
   W(78) = fabs(W(78));
   W(0) = -W(0);
@@ -959,7 +960,7 @@ void rrr3_kernel_forward_kkt_stab_sc(const double *const *arg, double *const *re
   W(78) = W(78) * W(0);
   W(17) = W(17) < W(25) ? W(17) : W(25);
   W(78) = copysign(W(78), W(17));
-  res[3][0] = W(78);
+  res[3][1] = W(78);
   W(78) = W(69) > W(74) ? W(69) : W(74);
   W(78) = fabs(W(78));
   W(57) = -W(57);
@@ -969,7 +970,7 @@ void rrr3_kernel_forward_kkt_stab_sc(const double *const *arg, double *const *re
   W(78) = W(78) * W(57);
   W(69) = W(69) < W(74) ? W(69) : W(74);
   W(78) = copysign(W(78), W(69));
-  res[3][1] = W(78);
+  res[3][2] = W(78);
   W(78) = W(13) > W(84) ? W(13) : W(84);
   W(78) = fabs(W(78));
   W(15) = -W(15);
@@ -979,9 +980,9 @@ void rrr3_kernel_forward_kkt_stab_sc(const double *const *arg, double *const *re
   W(78) = W(78) * W(15);
   W(13) = W(13) < W(84) ? W(13) : W(84);
   W(78) = copysign(W(78), W(13));
-  res[3][2] = W(78);
-  W(78) = 312.5;
   res[3][3] = W(78);
+  W(78) = 312.5;
+  res[3][4] = W(78);
 }
 
 #undef W

@@ -24,9 +24,9 @@
 /* the same, sin and cos of q given (sn, cs)
  * in:  arg[0] = q [NQ = 12], arg[1] = dq [NQ = 12], arg[2] = tau [NU = 3],
  *      arg[3] = f_ext [NF = 3], arg[4] = baumgarte [2]
- * out: res[0] = ddq [NQ = 12], res[1] = f_cut [NCUT = 6], res[2] = rank [1], res[3] = cond [4]
+ * out: res[0] = ddq [NQ = 12], res[1] = f_cut [NCUT = 6], res[2] = rank [1], res[3] = cond [5]
  * sn[k], cs[k] = sin and cos of q[k] (arg[0][k]), read for k = 0, 2, 3, 5, 6, 8, 11
- * 1294 statements, 129 intermediates: W(k) = w_k (with -DRRR3_ELASTIC_INTERMEDIATES_IN_WORK: w[k]) */
+ * 1295 statements, 129 intermediates: W(k) = w_k (with -DRRR3_ELASTIC_INTERMEDIATES_IN_WORK: w[k]) */
 void rrr3_elastic_kernel_forward_kkt_stab_sc(const double *const *arg, double *const *res, const double *sn,
     const double *cs, double *w) {
 #ifndef RRR3_ELASTIC_INTERMEDIATES_IN_WORK
@@ -1293,6 +1293,7 @@ void rrr3_elastic_kernel_forward_kkt_stab_sc(const double *const *arg, double *c
   W(54) = W(54) < W(111) ? W(54) : W(111);
   W(98) = copysign(W(98), W(54));
   res[2][0] = W(98);
+  res[3][0] = W(98);
   W(98) = W(27) > W(33) ? W(27) : W(33);
   W(98) = W(98) > W(20) ? W(98) : W(20);
   W(98) = fabs(W(98));
@@ -1306,7 +1307,7 @@ void rrr3_elastic_kernel_forward_kkt_stab_sc(const double *const *arg, double *c
   W(27) = W(27) < W(33) ? W(27) : W(33);
   W(27) = W(27) < W(20) ? W(27) : W(20);
   W(98) = copysign(W(98), W(27));
-  res[3][0] = W(98);
+  res[3][1] = W(98);
   W(98) = W(84) > W(82) ? W(84) : W(82);
   W(98) = W(98) > W(93) ? W(98) : W(93);
   W(98) = fabs(W(98));
@@ -1320,7 +1321,7 @@ void rrr3_elastic_kernel_forward_kkt_stab_sc(const double *const *arg, double *c
   W(84) = W(84) < W(82) ? W(84) : W(82);
   W(84) = W(84) < W(93) ? W(84) : W(93);
   W(98) = copysign(W(98), W(84));
-  res[3][1] = W(98);
+  res[3][2] = W(98);
   W(98) = W(24) > W(32) ? W(24) : W(32);
   W(98) = W(98) > W(106) ? W(98) : W(106);
   W(98) = fabs(W(98));
@@ -1334,9 +1335,9 @@ void rrr3_elastic_kernel_forward_kkt_stab_sc(const double *const *arg, double *c
   W(24) = W(24) < W(32) ? W(24) : W(32);
   W(24) = W(24) < W(106) ? W(24) : W(106);
   W(98) = copysign(W(98), W(24));
-  res[3][2] = W(98);
-  W(98) = 312.5;
   res[3][3] = W(98);
+  W(98) = 312.5;
+  res[3][4] = W(98);
 }
 
 #undef W

@@ -538,7 +538,7 @@ int triglide_forward_scdd_stab_batch(size_t n, const double *q, const double *dq
 /* Checks on one state's kernel results; copies them out only when all pass. */
 static int triglide_forward_kkt_stab_finish(double *const *res, double *ddq, double *f_cut) {
   if (!triglide_rank_ok(res[2], 1)) return TRIGLIDE_ERR_SINGULAR;
-  if (!triglide_cond_ok(res[3], 4)) return TRIGLIDE_ERR_SINGULAR;
+  if (!triglide_cond_ok(res[3], 5)) return TRIGLIDE_ERR_SINGULAR;
   if (!triglide_finite_here(res[0], 12)) return TRIGLIDE_ERR_NONFINITE_OUTPUT;
   if (f_cut && !triglide_finite_here(res[1], 9)) return TRIGLIDE_ERR_NONFINITE_OUTPUT;
   memcpy(ddq, res[0], 12 * sizeof(double));

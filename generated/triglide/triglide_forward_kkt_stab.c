@@ -26,7 +26,7 @@
  * and runs triglide_kernel_forward_kkt_stab_sc
  * in:  arg[0] = q [NQ = 12], arg[1] = dq [NQ = 12], arg[2] = tau [NU = 3],
  *      arg[3] = f_ext [NF = 3], arg[4] = baumgarte [2]
- * out: res[0] = ddq [NQ = 12], res[1] = f_cut [NCUT = 9], res[2] = rank [1], res[3] = cond [4]
+ * out: res[0] = ddq [NQ = 12], res[1] = f_cut [NCUT = 9], res[2] = rank [1], res[3] = cond [5]
  * sn[k], cs[k] computed here for k = 1, 2, 4, 5, 7, 8 */
 void triglide_kernel_forward_kkt_stab(const double *const *arg, double *const *res, double *w) {
   double sn[12] = {0.0}, cs[12] = {0.0}, x;

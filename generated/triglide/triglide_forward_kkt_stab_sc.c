@@ -24,9 +24,9 @@
 /* the same, sin and cos of q given (sn, cs)
  * in:  arg[0] = q [NQ = 12], arg[1] = dq [NQ = 12], arg[2] = tau [NU = 3],
  *      arg[3] = f_ext [NF = 3], arg[4] = baumgarte [2]
- * out: res[0] = ddq [NQ = 12], res[1] = f_cut [NCUT = 9], res[2] = rank [1], res[3] = cond [4]
+ * out: res[0] = ddq [NQ = 12], res[1] = f_cut [NCUT = 9], res[2] = rank [1], res[3] = cond [5]
  * sn[k], cs[k] = sin and cos of q[k] (arg[0][k]), read for k = 1, 2, 4, 5, 7, 8
- * 1879 statements, 168 intermediates: W(k) = w_k (with -DTRIGLIDE_INTERMEDIATES_IN_WORK: w[k]) */
+ * 1880 statements, 168 intermediates: W(k) = w_k (with -DTRIGLIDE_INTERMEDIATES_IN_WORK: w[k]) */
 void triglide_kernel_forward_kkt_stab_sc(const double *const *arg, double *const *res, const double *sn,
     const double *cs, double *w) {
 #ifndef TRIGLIDE_INTERMEDIATES_IN_WORK
@@ -1884,6 +1884,7 @@ void triglide_kernel_forward_kkt_stab_sc(const double *const *arg, double *const
   W(2) = W(2) < W(156) ? W(2) : W(156);
   W(3) = copysign(W(3), W(2));
   res[2][0] = W(3);
+  res[3][0] = W(3);
   W(3) = W(13) > W(26) ? W(13) : W(26);
   W(3) = W(3) > W(25) ? W(3) : W(25);
   W(3) = fabs(W(3));
@@ -1896,7 +1897,7 @@ void triglide_kernel_forward_kkt_stab_sc(const double *const *arg, double *const
   W(26) = W(13) < W(26) ? W(13) : W(26);
   W(26) = W(26) < W(25) ? W(26) : W(25);
   W(3) = copysign(W(3), W(26));
-  res[3][0] = W(3);
+  res[3][1] = W(3);
   W(3) = W(13) > W(91) ? W(13) : W(91);
   W(3) = W(3) > W(90) ? W(3) : W(90);
   W(3) = fabs(W(3));
@@ -1909,7 +1910,7 @@ void triglide_kernel_forward_kkt_stab_sc(const double *const *arg, double *const
   W(91) = W(13) < W(91) ? W(13) : W(91);
   W(91) = W(91) < W(90) ? W(91) : W(90);
   W(3) = copysign(W(3), W(91));
-  res[3][1] = W(3);
+  res[3][2] = W(3);
   W(3) = W(13) > W(88) ? W(13) : W(88);
   W(3) = W(3) > W(19) ? W(3) : W(19);
   W(3) = fabs(W(3));
@@ -1922,9 +1923,9 @@ void triglide_kernel_forward_kkt_stab_sc(const double *const *arg, double *const
   W(13) = W(13) < W(88) ? W(13) : W(88);
   W(13) = W(13) < W(19) ? W(13) : W(19);
   W(3) = copysign(W(3), W(13));
-  res[3][2] = W(3);
-  W(3) = 1.0;
   res[3][3] = W(3);
+  W(3) = 1.0;
+  res[3][4] = W(3);
 }
 
 #undef W

@@ -26,7 +26,7 @@
  * and runs triglide_elastic_kernel_forward_kkt_stab_sc
  * in:  arg[0] = q [NQ = 15], arg[1] = dq [NQ = 15], arg[2] = tau [NU = 3],
  *      arg[3] = f_ext [NF = 3], arg[4] = baumgarte [2]
- * out: res[0] = ddq [NQ = 15], res[1] = f_cut [NCUT = 9], res[2] = rank [1], res[3] = cond [4]
+ * out: res[0] = ddq [NQ = 15], res[1] = f_cut [NCUT = 9], res[2] = rank [1], res[3] = cond [5]
  * sn[k], cs[k] computed here for k = 2, 3, 6, 7, 10, 11 */
 void triglide_elastic_kernel_forward_kkt_stab(const double *const *arg, double *const *res, double *w) {
   double sn[15] = {0.0}, cs[15] = {0.0}, x;

@@ -24,9 +24,9 @@
 /* the same, sin and cos of q given (sn, cs)
  * in:  arg[0] = q [NQ = 15], arg[1] = dq [NQ = 15], arg[2] = tau [NU = 3],
  *      arg[3] = f_ext [NF = 3], arg[4] = baumgarte [2]
- * out: res[0] = ddq [NQ = 15], res[1] = f_cut [NCUT = 9], res[2] = rank [1], res[3] = cond [4]
+ * out: res[0] = ddq [NQ = 15], res[1] = f_cut [NCUT = 9], res[2] = rank [1], res[3] = cond [5]
  * sn[k], cs[k] = sin and cos of q[k] (arg[0][k]), read for k = 2, 3, 6, 7, 10, 11
- * 2095 statements,
+ * 2096 statements,
  *      191 intermediates: W(k) = w_k (with -DTRIGLIDE_ELASTIC_INTERMEDIATES_IN_WORK: w[k]) */
 void triglide_elastic_kernel_forward_kkt_stab_sc(const double *const *arg, double *const *res, const double *sn,
     const double *cs, double *w) {
@@ -2102,6 +2102,7 @@ void triglide_elastic_kernel_forward_kkt_stab_sc(const double *const *arg, doubl
   W(2) = W(2) < W(0) ? W(2) : W(0);
   W(15) = copysign(W(15), W(2));
   res[2][0] = W(15);
+  res[3][0] = W(15);
   W(15) = W(13) > W(27) ? W(13) : W(27);
   W(15) = W(15) > W(26) ? W(15) : W(26);
   W(15) = fabs(W(15));
@@ -2115,7 +2116,7 @@ void triglide_elastic_kernel_forward_kkt_stab_sc(const double *const *arg, doubl
   W(27) = W(20) < W(27) ? W(20) : W(27);
   W(27) = W(27) < W(26) ? W(27) : W(26);
   W(15) = copysign(W(15), W(27));
-  res[3][0] = W(15);
+  res[3][1] = W(15);
   W(15) = W(13) > W(105) ? W(13) : W(105);
   W(15) = W(15) > W(104) ? W(15) : W(104);
   W(15) = fabs(W(15));
@@ -2128,7 +2129,7 @@ void triglide_elastic_kernel_forward_kkt_stab_sc(const double *const *arg, doubl
   W(105) = W(20) < W(105) ? W(20) : W(105);
   W(105) = W(105) < W(104) ? W(105) : W(104);
   W(15) = copysign(W(15), W(105));
-  res[3][1] = W(15);
+  res[3][2] = W(15);
   W(13) = W(13) > W(102) ? W(13) : W(102);
   W(13) = W(13) > W(19) ? W(13) : W(19);
   W(13) = fabs(W(13));
@@ -2141,9 +2142,9 @@ void triglide_elastic_kernel_forward_kkt_stab_sc(const double *const *arg, doubl
   W(20) = W(20) < W(102) ? W(20) : W(102);
   W(20) = W(20) < W(19) ? W(20) : W(19);
   W(13) = copysign(W(13), W(20));
-  res[3][2] = W(13);
-  W(13) = 1.0;
   res[3][3] = W(13);
+  W(13) = 1.0;
+  res[3][4] = W(13);
 }
 
 #undef W

@@ -32,7 +32,8 @@ from dyncodegen.errors import SimulationError, StatusError
 
 pytestmark = [pytest.mark.pin]
 pytest.importorskip("pinocchio")
-solve_ivp = pytest.importorskip("scipy.integrate").solve_ivp
+pytest.importorskip("scipy.integrate")
+singularities = pytest.importorskip("dyncodegen.studies.singularities")
 
 CASES: dict[str, dict[str, Any]] = {
     "fivebar": {"q0": [2.0, 1.1], "dq0": [0.0, 0.0], "t_end": 1.0, "dt": 1e-4},
@@ -47,15 +48,7 @@ RECORD = 1e-3  # s between recorded rows
 
 def _reference(m: dc.runtime.Mechanism, q0: np.ndarray, dq0: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Tree coordinates at times t by DOP853 over Pinocchio's constraint dynamics, no drive torques."""
-    ref = m.to_pinocchio()
-    nq, tau = m.nq, np.zeros(m.nu)
-
-    def rate(_t: float, y: np.ndarray) -> np.ndarray:
-        return np.concatenate([y[nq:], ref.forward(y[:nq], y[nq:], tau)])
-
-    sol = solve_ivp(rate, (0.0, t[-1]), np.concatenate([q0, dq0]), method="DOP853", rtol=1e-12, atol=1e-12, t_eval=t)
-    assert sol.status == 0, sol.message
-    return sol.y[:nq].T
+    return singularities.dop853_reference(m, q0, dq0, t)
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n == "hexa" else n for n in CASES])

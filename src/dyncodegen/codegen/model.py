@@ -146,17 +146,17 @@ def build_model(mech: MechanismDef, methods: list[str], bound: tuple[ca.SX, Bind
         cond, checks = out["cond"], {"cond": "cond"}
         outs = [(Port("ddq", nq, "tree accelerations"), out["ddq"]),
                 (Port("f_cut", n_cut, "force each chain exerts on the end effector, stacked"), out["f_cut"])]
-        if meth == "kkt":  # its estimate of C M^-1 C' comes first; held to RANK_MAX, not COND_MAX
+        if "rank" in out:  # a method's estimate held to RANK_MAX (kkt's C M^-1 C'), not only to COND_MAX
             outs.append((Port("rank", 1, "estimate of C M^-1 C' (<= RANK_MAX: away from a rank loss of C)"),
-                         cond[0]))
-            cond, checks = cond[1:], {"cond": "cond", "rank": "rank"}
+                         out["rank"]))
+            checks["rank"] = "rank"
         outs.append((Port("cond", int(cond.numel()), "condition estimates"), cond))
         fns[f"forward_{meth}_stab"] = fn(
             f"forward_{meth}_stab", [(p_q, t.q), (p_dq, t.dq), (p_tau, t.tau), (p_f, t.f_ext),
                                      (Port("baumgarte", 2, "Baumgarte gains [alpha, beta] in 1/s"), bg)],
             outs,
             f"{DOCS[meth].split(':')[0]} with Baumgarte stabilisation c'' + 2 alpha c' + beta^2 c = 0 of the closure"
-            + ("; refuses (ERR_SINGULAR) where its estimate of C M^-1 C' passes RANK_MAX" if meth == "kkt" else ""),
+            + ("; refuses (ERR_SINGULAR) where its estimate of C M^-1 C' passes RANK_MAX" if "rank" in out else ""),
             checks, optional=("f_cut",), role="stabilised", method=meth, trig=True)
     fns["inverse"] = _inverse(t, p_q, p_dq, p_f, tail)
     fns["regressor"] = _regressor(mech, tail)

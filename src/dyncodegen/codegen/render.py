@@ -309,6 +309,7 @@ def describe(recipe: Recipe, sm: SymbolicModel) -> dict[str, Any]:
         "sim_fn": _sim_functions(sm),
         "sim_work": simulator.work_layout(sm.tree.nq, len(mech.independent), work_size),
         "stabilised": [s.method for s in sm.functions.values() if s.role == "stabilised"],
+        "rank_max": simulator.RANK_MAX,
         "trig_q": sorted({k for f in functions if f["sc"] for k in f["sc"]["q"]}),
     }
 

@@ -25,6 +25,13 @@ METHOD_STATES = {"lda": ("independent",), "scdd": STATES, "scdd_lagged": STATES,
 INTEGRATOR_STATES = {"rk4": STATES, "imex_euler": ("independent",)}
 FAITHFUL_LAG = "previous"  # the chapter's lagged loop: the previous evaluation's accelerations
 
+# The largest estimate of kkt's C M^-1 C' that its Baumgarte-stabilised variant (what the simulator integrates
+# on the tree state) accepts, emitted as <NAME>_RANK_MAX: near a rank loss of C, assembly branches meet and
+# which one a motion takes is no longer decided by the state to working accuracy, although each solve still
+# is. A symmetric five-bar release passed its spread pose at 3.5e5 and ended 4.5 rad from the reference; the
+# regular motions measured stay below 120 (docs/singularities.md).
+RANK_MAX = 1e5
+
 # Baumgarte's alpha = beta = BAUMGARTE_RATE / dt: the closure error's own dynamics then has a
 # double pole at -BAUMGARTE_RATE / dt, far inside RK4's stability region (-2.78 / dt) at any step.
 # Measured on the five-bars (docs/simulation.md): larger gains hold a truncation-driven drift

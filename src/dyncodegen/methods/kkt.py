@@ -53,7 +53,10 @@ def forward(tree: Tree, baumgarte: ca.SX | None = None) -> dict[str, object]:
         lam, cond_a = linalg.ldl_solve(A, -b)
         ddq = a0 + ca.mtimes(MiCt, lam)
         conds.insert(0, cond_a)
-    return {"ddq": ddq, "f_cut": _cut_forces(tree, ddq, lam), "cond": ca.vertcat(*conds)}
+    out = {"ddq": ddq, "f_cut": _cut_forces(tree, ddq, lam), "cond": ca.vertcat(*conds)}
+    if nr:  # C M^-1 C^T's estimate again, for the stabilised variant's rank-loss check (codegen.simulator.RANK_MAX)
+        out["rank"] = conds[0]
+    return out
 
 
 def delassus_condition(tree: Tree) -> ca.SX | None:

@@ -24,7 +24,7 @@ import numpy as np
 
 from ..codegen import build as _build
 from ..codegen.simulator import DEFAULTS as _DEF
-from ..errors import CacheError, SimulationError
+from ..errors import CacheError
 from ..mechanism.params import ParamSpec
 from ..recipe import Recipe, load_recipe
 from . import simulation as _sim
@@ -467,12 +467,7 @@ class Mechanism:
             def report(done: int) -> None:
                 progress(done * dt, t_end)
 
-        try:
-            runner.fill(rec, n, q0, dq0, table, dt, fe, report, tenth)
-        except (SimulationError, KeyboardInterrupt) as exc:
-            if record_conditioning:
-                _sim.attach_conditioning(self, getattr(exc, "partial", None))
-            raise
+        _sim.fill_recording(self, runner, rec, record_conditioning, n, q0, dq0, table, dt, fe, report, tenth)
         res = rec.result(opt, dt, rows)
         if record_conditioning:
             _sim.attach_conditioning(self, res)
@@ -516,12 +511,7 @@ class Mechanism:
             row0 = -(-done // every)  # the recorded steps in [done, done + k]
             rows = (done + k) // every - row0 + 1
             rec = _sim.Recording.allocate(self, rows, record_forces, opt.method == "scdd_lagged", row0, every)
-            try:
-                runner.fill(rec, k, q0, dq0, table, dt, fe)
-            except (SimulationError, KeyboardInterrupt) as exc:
-                if record_conditioning:
-                    _sim.attach_conditioning(self, getattr(exc, "partial", None))
-                raise
+            _sim.fill_recording(self, runner, rec, record_conditioning, k, q0, dq0, table, dt, fe)
             done += k
             # the row at the chunk's end belongs to the next chunk (computed there as one call would)
             res = rec.result(opt, dt, rows if done == n or done % every else rows - 1)

@@ -7,7 +7,7 @@ The state a method integrates by default:
 - ``kkt``: the tree, with Baumgarte gains (as ``scdd``) and no projection (``project=True`` is refused: the
   closed-form assembly would put the tree on its one branch wherever the motion went). It follows motions
   through folded chains and parallel singularities, and stops (ERR_SINGULAR) near a rank loss of C
-  (RANK_LOSS_LIMIT). It is ``Mechanism.default_method`` wherever the recipe builds it.
+  (RANK_MAX). It is ``Mechanism.default_method`` wherever the recipe builds it.
 - ``scdd`` and ``scdd_lagged``: the tree, chains as separate states, the way the chapter does; the
   closure drifts at the integrator's accuracy. Defaults keep it bounded: Baumgarte gains for
   ``scdd`` (alpha = beta = BAUMGARTE_RATE / dt = 0.02 / dt) and, for ``scdd_lagged`` (which has no
@@ -40,6 +40,7 @@ from ..codegen.simulator import (
     INTEGRATORS,
     LAG_MODES,
     METHOD_STATES,
+    RANK_MAX,
     STATES,
     default_state,
 )
@@ -48,10 +49,6 @@ from ..errors import AssemblyError, SimulationError
 # Tree-state runs stop (SimulationError) when a recorded state's closure error exceeds this, unless
 # faithful=True or closure_limit=None: a drifting tree is reported, never returned silently.
 CLOSURE_LIMIT = 1e-6  # m
-# A kkt run on the tree state with Baumgarte integrates forward_kkt_stab, which refuses (ERR_SINGULAR) at any
-# evaluation where its estimate of C M^-1 C' passes the C's RANK_MAX (1e5): near a rank loss of C, where
-# assembly branches meet (docs/singularities.md). RANK_LOSS_LIMIT is that default, for the messages.
-RANK_LOSS_LIMIT = 1e5
 # A run is cut into pieces of about PIECE_SECONDS of C each (the C resumes exactly where it stopped), so
 # Ctrl-C stops it within about that long and progress is reported; the first piece is FIRST_PIECE steps.
 PIECE_SECONDS = 0.25
@@ -263,6 +260,17 @@ def row_bytes(mech: Any, opt: Options, record_forces: bool, record_conditioning:
                 + (conditioning_columns(mech, opt.method) if record_conditioning else 0))
 
 
+def fill_recording(mech: Any, runner: Runner, rec: Recording, record_conditioning: bool, *args: Any) -> None:
+    """``runner.fill(rec, *args)``; with ``record_conditioning``, the partial result a failed or interrupted run
+    raises with gets its condition estimates too."""
+    try:
+        runner.fill(rec, *args)
+    except (SimulationError, KeyboardInterrupt) as exc:
+        if record_conditioning:
+            attach_conditioning(mech, getattr(exc, "partial", None))
+        raise
+
+
 def attach_conditioning(mech: Any, res: SimulationResult | None) -> None:
     """Fill ``res.conditioning`` with the integrated method's estimates at every recorded row."""
     if res is None:
@@ -466,7 +474,7 @@ class Runner:
                     "eigenvalue 1, as on robots whose platform coordinates are independent: docs/lagged.md)")
         if st == code["ERR_SINGULAR"] and self.opt.method == "kkt" and self.opt.baumgarte:
             msg += (f" (with Baumgarte, kkt also stops where its estimate of C M^-1 C' passes RANK_MAX = "
-                    f"{RANK_LOSS_LIMIT:g}: near a rank loss of the closure Jacobian, where assembly branches meet "
+                    f"{RANK_MAX:g}: near a rank loss of the closure Jacobian, where assembly branches meet "
                     "and the motion is no longer determined to working accuracy; docs/singularities.md)")
         hint = ""
         if (st in (code["ERR_SINGULAR"], code["ERR_DIVERGED"], code["ERR_NO_ASSEMBLY"]) and self.opt.method != "kkt"

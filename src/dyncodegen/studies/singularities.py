@@ -5,7 +5,7 @@ gravity: both chains fold, and the elbows pass close to each other (the parallel
 tree state integrates it; at every recorded state ``Mechanism.conditioning`` gives what each method would
 invert there. lda and scdd are run on the same motion to show where they stop.
 
-    python -m dyncodegen.studies.singularities [--out docs/figures/swing_conditioning.png]
+    python -m dyncodegen.studies.singularities --out docs/figures/swing_conditioning.png
     python -m dyncodegen.studies.singularities --bench [--repeats 7]   # kkt's speed, measured side by side
 
 ``--bench`` prints (1) kkt's ns per state (forward_batch over 2000 random workspace states) against the faster
@@ -17,6 +17,7 @@ same release, timed in turn, with each one's closure error and its distance from
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -24,7 +25,7 @@ import numpy as np
 from ..errors import SimulationError
 
 SWING = {"recipe": "fivebar", "q0": (2.0, 1.1), "t_end": 1.0, "dt": 1e-4, "every": 5}
-FIGURE = "docs/figures/swing_conditioning.png"
+FIGURE = "swing_conditioning.png"  # the committed one: docs/figures/swing_conditioning.png
 
 
 def swing(m: Any, q0: Any = SWING["q0"], t_end: float = SWING["t_end"], dt: float = SWING["dt"],
@@ -71,7 +72,9 @@ def figure(data: dict[str, Any], path: str) -> None:
     ax.legend(loc="upper left", fontsize=8)
     ax.grid(True, which="major", alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    from ..outputs import write_with
+
+    write_with(Path(path), lambda fh: fig.savefig(fh, format="png", dpi=110), "--out")
     plt.close(fig)
 
 
@@ -104,13 +107,29 @@ def per_state(names: list[str], repeats: int = 7, n_batch: int = 2000) -> list[d
     return rows
 
 
+def dop853_reference(m: Any, q0: np.ndarray, dq0: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Tree coordinates at times t (from 0) by scipy's DOP853 at rtol = atol = 1e-12 over Pinocchio's
+    constraint dynamics on the exported tree (``Mechanism.to_pinocchio``), no drive torques: a reference that
+    shares none of our C."""
+    from scipy.integrate import solve_ivp
+
+    ref = m.to_pinocchio()
+    nq, tau = m.nq, np.zeros(m.nu)
+
+    def rate(_t: float, y: np.ndarray) -> np.ndarray:
+        return np.concatenate([y[nq:], ref.forward(y[:nq], y[nq:], tau)])
+
+    sol = solve_ivp(rate, (0.0, t[-1]), np.concatenate([q0, dq0]), method="DOP853", rtol=1e-12, atol=1e-12, t_eval=t)
+    if sol.status != 0:
+        raise RuntimeError(f"the DOP853 reference failed: {sol.message}")
+    return sol.y[:nq].T
+
+
 def swing_against_mujoco(repeats: int = 7, every: int = 100) -> dict[str, Any]:
     """The five-bar's swing (SWING) at dt = 1e-4 by our kkt RK4 and by MuJoCo's RK4, timed in turn: median
     wall times, their ratio, each one's largest closure error (every step, untimed runs) and largest
     coordinate distance from DOP853 over Pinocchio (rtol = atol = 1e-12) at the recorded rows."""
     import time
-
-    from scipy.integrate import solve_ivp
 
     from ..peers.mujoco_fivebar import MujocoFivebar
     from ..runtime.mechanism import load
@@ -136,15 +155,7 @@ def swing_against_mujoco(repeats: int = 7, every: int = 100) -> dict[str, Any]:
             fn(every)
             times[key].append(time.perf_counter() - t0)
     med = {k: float(np.median(v)) for k, v in times.items()}
-    ref = m.to_pinocchio()
-    nq = m.nq
-
-    def rate(_t: float, y: np.ndarray) -> np.ndarray:
-        return np.concatenate([y[nq:], ref.forward(y[:nq], y[nq:], np.zeros(m.nu))])
-
-    t_rec = np.arange(0, n + 1, every) * dt
-    want = solve_ivp(rate, (0.0, t_end), np.concatenate([q0, dq0]), method="DOP853", rtol=1e-12, atol=1e-12,
-                     t_eval=t_rec).y[:nq].T
+    want = dop853_reference(m, q0, dq0, np.arange(0, n + 1, every) * dt)
     out: dict[str, Any] = {"time": med, "ratio": med["mujoco"] / med["ours"], "repeats": repeats}
     for key, fn in (("ours", ours), ("mujoco", theirs)):
         full = fn(1)
